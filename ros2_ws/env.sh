@@ -1,0 +1,26 @@
+# Source me (bash): puts the project's venv, the built workspace and loopback-only DDS
+# discovery into this shell, like a ROS setup.bash. Run ros2_ws/setup.sh once before.
+_pq_ws="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+if [[ ! -f "$_pq_ws/install/setup.bash" ]]; then
+    echo "env.sh: $_pq_ws/install/setup.bash not found; run $_pq_ws/setup.sh first" >&2
+    return 1 2>/dev/null || exit 1
+fi
+_pq_venv="${PLANAR_QUAD_VENV:-$_pq_ws/.venv}"
+# shellcheck disable=SC1091
+source "$_pq_venv/bin/activate"
+if [[ "$(cat "$_pq_ws/.mode" 2>/dev/null)" == wheels ]]; then
+    case ":${AMENT_PREFIX_PATH:-}:" in
+        *":$_pq_venv:"*) ;;
+        *) export AMENT_PREFIX_PATH="$_pq_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;;
+    esac
+fi
+# shellcheck disable=SC1091
+source "$_pq_ws/install/setup.bash"
+# DDS discovery stays on loopback (mandatory on these machines; see README).
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+unset ROS_LOCALHOST_ONLY
+# Without a real ROS 2 CLI, a stand-in `ros2 run` with the same lookup goes on PATH.
+if ! command -v ros2 >/dev/null 2>&1 || [[ "$(command -v ros2)" == "$_pq_ws/bin/ros2" ]]; then
+    case ":$PATH:" in *":$_pq_ws/bin:"*) ;; *) export PATH="$_pq_ws/bin:$PATH" ;; esac
+fi
+unset _pq_ws _pq_venv

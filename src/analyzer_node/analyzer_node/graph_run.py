@@ -1,0 +1,98 @@
+"""One lockstep (or realtime) run of the node graph, started with ``ros2 run``. No rclpy.
+
+Starts the recorder, the policy and the simulator as separate processes in a fresh
+``ROS_DOMAIN_ID``, waits for the simulator to finish its episodes and the recorder to close
+its bag, and always stops what it started. The suppressor joins the chain in later issues.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analyzer_node.launcher import Graph, domain_lease, wait_all
+from analyzer_node.records import RunRecord, load_run
+
+
+@dataclass
+class GraphRunSpec:
+    """What to run: scenario, seed, episodes x horizon, timing, and extra node parameters."""
+
+    scenario: str = "nominal_hover"
+    seed: int = 0
+    n_episodes: int = 10
+    horizon: int = 80
+    timing_mode: str = "lockstep"
+    cmd_timeout: float = 2.0
+    sim_params: dict[str, Any] = field(default_factory=dict)
+    policy_params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class GraphRunResult:
+    """Where the bag is, how each process ended, and how long the run took."""
+
+    bag: Path
+    exit_codes: dict[str, int | None]
+    wall_s: float
+    domain: int
+    logs: dict[str, str]
+
+    @property
+    def ok(self) -> bool:
+        return all(code == 0 for code in self.exit_codes.values())
+
+    def record(self) -> RunRecord:
+        return load_run(self.bag)
+
+
+def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> GraphRunResult:
+    """Run the graph for ``spec`` and record it into ``out_dir/bag``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    bag = out_dir / "bag"
+    with domain_lease() as domain, Graph(domain, out_dir / "logs") as graph:
+        config = {"spec": asdict(spec), "domain": domain, "graph": ["recorder", "policy", "quad_sim"]}
+        t0 = time.monotonic()
+        recorder = graph.start("analyzer_node", "recorder", "recorder", params={
+            "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config),
+            "topics": ["/quad/state", "/quad/cmd", "/quad/episode", "/clock"],
+        })
+        policy = graph.start("policy_node", "policy", "policy",
+                             params={"scenario": spec.scenario, **spec.policy_params},
+                             remaps={"quad/cmd_raw": "quad/cmd"})
+        sim = graph.start("quad_sim", "sim", "quad_sim", params={
+            "scenario": spec.scenario, "seed": spec.seed, "n_episodes": spec.n_episodes,
+            "horizon": spec.horizon, "timing_mode": spec.timing_mode, "cmd_timeout": spec.cmd_timeout,
+            "wait_for_subscribers": 2, **spec.sim_params,
+        })
+        codes = wait_all([sim], timeout)
+        codes.update(wait_all([recorder], 15.0))
+        codes["policy"] = policy.stop()
+        if codes["quad_sim"] is None:
+            sim.stop()
+        if codes["recorder"] is None:
+            codes["recorder"] = recorder.stop()  # SIGINT: it drains and closes the bag
+        wall = time.monotonic() - t0
+        logs = {n.name: n.log() for n in graph.nodes}
+    return GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs)
+
+
+def compare_with_reference(record: RunRecord, reference: list) -> dict[str, Any]:
+    """Largest |state difference| between a recorded run and reference rollouts, plus
+    every (episode, step) missing from or duplicated in the recording."""
+    max_abs = 0.0
+    missing: list[tuple[int, int]] = []
+    for ref in reference:
+        for k, x in enumerate(ref.states):
+            got = record.states.get((ref.episode, k))
+            if got is None:
+                missing.append((ref.episode, k))
+            else:
+                max_abs = max(max_abs, float(np.max(np.abs(got - x))))
+    return {"max_abs_state_diff": max_abs, "missing": missing, "duplicates": dict(record.duplicates)}

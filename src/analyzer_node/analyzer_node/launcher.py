@@ -1,0 +1,167 @@
+"""Start graph nodes as separate processes with ``ros2 run``, each graph in its own domain.
+
+No rclpy: this is process management for tests, the harness and scripts. Every process gets
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the graph's ``ROS_DOMAIN_ID``; a graph stops
+the processes it started (by PID, SIGINT then SIGKILL) when it leaves its ``with`` block,
+whatever happened inside.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+#: Domains handed out by :func:`domain_lease` (0 is left to the user's own graph; 233+ fail).
+DOMAIN_RANGE = range(1, 233)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "planar_quad_domains"
+
+
+@contextmanager
+def domain_lease() -> Iterator[int]:
+    """Hold a ROS_DOMAIN_ID no other run on this machine holds (flock on a file per domain)."""
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    candidates = list(DOMAIN_RANGE)
+    random.shuffle(candidates)
+    for domain in candidates:
+        fh = open(_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+        return
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}")
+
+
+def ros2_executable() -> str:
+    """The ``ros2`` command: a real ROS 2 CLI or the workspace's stand-in (``source ros2_ws/env.sh``)."""
+    exe = shutil.which("ros2")
+    if exe is None:
+        raise RuntimeError("no 'ros2' command on PATH: run 'source ros2_ws/env.sh' first")
+    return exe
+
+
+@dataclass
+class NodeProcess:
+    """One started node: its command, process and log file."""
+
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen
+    log_path: Path
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def wait(self, timeout: float) -> int | None:
+        """Exit code, or None if still running after ``timeout`` seconds."""
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def stop(self, grace: float = 5.0) -> int:
+        """SIGINT, then SIGKILL after ``grace`` seconds; only this process's own group."""
+        if self.proc.poll() is None:
+            _signal_group(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                _signal_group(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=grace)
+        return self.proc.returncode
+
+
+def _signal_group(pid: int, sig: int) -> None:
+    try:
+        os.killpg(pid, sig)  # started with start_new_session: group id == our child's pid
+    except ProcessLookupError:
+        pass
+
+
+@dataclass
+class Graph:
+    """Processes of one graph run, sharing a domain and a log directory."""
+
+    domain: int
+    log_dir: Path
+    extra_env: dict[str, str] = field(default_factory=dict)
+    nodes: list[NodeProcess] = field(default_factory=list)
+
+    def env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env.update(self.extra_env)
+        env["ROS_DOMAIN_ID"] = str(self.domain)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env.pop("ROS_LOCALHOST_ONLY", None)
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    def start(
+        self,
+        package: str,
+        executable: str,
+        name: str,
+        params: dict[str, Any] | None = None,
+        remaps: dict[str, str] | None = None,
+        params_files: list[str | Path] | None = None,
+    ) -> NodeProcess:
+        """``ros2 run package executable --ros-args [--params-file F] [-r from:=to]``."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        argv = [ros2_executable(), "run", package, executable, "--ros-args"]
+        for f in params_files or []:
+            argv += ["--params-file", str(f)]
+        if params:
+            pfile = self.log_dir / f"{name}.params.yaml"
+            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True))
+            argv += ["--params-file", str(pfile)]
+        for src, dst in (remaps or {}).items():
+            argv += ["-r", f"{src}:={dst}"]
+        log_path = self.log_dir / f"{name}.log"
+        with open(log_path, "w") as log:
+            proc = subprocess.Popen(
+                argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                env=self.env(), start_new_session=True,
+            )
+        node = NodeProcess(name, argv, proc, log_path)
+        self.nodes.append(node)
+        return node
+
+    def stop_all(self) -> None:
+        """Stop every process this graph started, last started first."""
+        for node in reversed(self.nodes):
+            node.stop()
+
+    def __enter__(self) -> Graph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+
+def wait_all(nodes: list[NodeProcess], timeout: float) -> dict[str, int | None]:
+    """Wait up to ``timeout`` seconds in total for the nodes to exit; their exit codes."""
+    deadline = time.monotonic() + timeout
+    return {n.name: n.wait(max(0.0, deadline - time.monotonic())) for n in nodes}

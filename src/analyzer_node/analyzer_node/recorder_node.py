@@ -1,0 +1,133 @@
+"""Recorder node: writes the graph's topics, as received (raw CDR), into a rosbag2/MCAP bag.
+
+The run configuration given in ``metadata_json`` goes into the bag's metadata. On SIGINT or
+SIGTERM, or after the last episode ends when ``stop_on_run_end`` is set, it drains what is
+still queued and closes the bag, so metadata.yaml is always written on a clean stop.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import time
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+from planar_quad_msgs.msg import EpisodeInfo
+from quad_sim.ros_util import LATCHED_QOS, ManagedNode, ParamSpec, declare_params, number_in, run_node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from analyzer_node.bag_io import CONFIG_KEY, GRAPH_TOPICS, BagWriter, load_msgdefs
+
+
+def _topic_list_check(v: object) -> str | None:
+    try:
+        parse_topics(list(v))  # type: ignore[arg-type]
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def _json_check(v: object) -> str | None:
+    try:
+        json.loads(str(v) or "{}")
+    except json.JSONDecodeError as exc:
+        return f"expected a JSON object: {exc}"
+    return None
+
+
+def parse_topics(entries: list[str]) -> dict[str, str]:
+    """``["/topic=pkg/msg/Type", ...]`` to ``{topic: type}``; a bare topic takes the graph's type."""
+    out: dict[str, str] = {}
+    for e in entries:
+        name, _, ty = str(e).partition("=")
+        name = name.strip()
+        ty = ty.strip() or GRAPH_TOPICS.get(name, "")
+        if not name or not ty or ty.count("/") != 2:
+            raise ValueError(f"topic entry {e!r}: expected '/topic=pkg/msg/Type' or one of {sorted(GRAPH_TOPICS)}")
+        out[name] = ty
+    return out
+
+
+PARAMS = [
+    ParamSpec("output", "", "Bag directory to create (must not exist).",
+              lambda v: None if str(v).strip() else "expected a directory path", True),
+    ParamSpec("topics", sorted(GRAPH_TOPICS), "Topics to record: '/topic' (graph type) or '/topic=pkg/msg/Type'.",
+              _topic_list_check, True),
+    ParamSpec("metadata_json", "{}", "Run configuration (JSON) stored in the bag's metadata custom_data.",
+              _json_check, True),
+    ParamSpec("stop_on_run_end", False, "Stop once the EpisodeInfo of the run's last episode reports its end."),
+    ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
+              number_in(0.0, 10.0)),
+    ParamSpec("queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.",
+              lambda v: None if isinstance(v, int) and v >= 1 else "expected an integer >= 1", True),
+]
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RecorderNode(ManagedNode):
+    """Records raw messages of the configured topics into a rosbag2 directory."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        self.p = declare_params(self, PARAMS)
+        topics = parse_topics(self.p["topics"])
+        msg_dir = Path(get_package_share_directory("planar_quad_msgs")) / "msg"
+        self.writer = BagWriter(
+            self.p["output"],
+            topics,
+            msgdefs=load_msgdefs([msg_dir], "planar_quad_msgs"),
+            custom_data={CONFIG_KEY: json.dumps(json.loads(self.p["metadata_json"] or "{}"), sort_keys=True)},
+        )
+        stream_qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.p["queue_depth"],
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        self.t_last = time.monotonic()
+        self.ended: set[int] = set()
+        self.subs = []
+        for topic, ty in topics.items():
+            qos = LATCHED_QOS if ty.endswith("/EpisodeInfo") else stream_qos
+            self.subs.append(
+                self.create_subscription(_msg_class(ty), topic, self._callback(topic, ty), qos, raw=True)
+            )
+        self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
+
+    def _callback(self, topic: str, ty: str):
+        is_info = ty.endswith("/EpisodeInfo")
+
+        def on_msg(raw: bytes) -> None:
+            self.writer.write(topic, time.time_ns(), raw)
+            self.t_last = time.monotonic()
+            if is_info and self.p["stop_on_run_end"]:
+                info = deserialize_message(raw, EpisodeInfo)
+                if info.status != EpisodeInfo.STATUS_STARTED:
+                    self.ended.add(info.episode)
+                    if len(self.ended) >= info.n_episodes:
+                        self.finished = True
+
+        return on_msg
+
+    def on_stop(self, executor) -> None:
+        quiet = self.p["drain_seconds"]
+        self.t_last = time.monotonic()
+        while time.monotonic() - self.t_last < quiet:
+            executor.spin_once(timeout_sec=0.02)
+        self.writer.close()
+        total = sum(self.writer.counts.values())
+        self.get_logger().info(f"bag closed: {total} messages {self.writer.counts}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RecorderNode, args, prog="recorder")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

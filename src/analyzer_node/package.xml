@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>analyzer_node</name>
+  <version>0.1.0</version>
+  <description>Recorder node (rosbag2/MCAP), bag I/O, graph launcher, suite runner and offline analysis of the planar-quadrotor graph.</description>
+  <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>planar_quad_msgs</exec_depend>
+  <exec_depend>quad_sim</exec_depend>
+  <exec_depend>policy_node</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>policy_node</name>
+  <version>0.1.0</version>
+  <description>Policy node: serves the raw controller (LQR baseline; trained PyTorch policies) on the planar-quadrotor graph.</description>
+  <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>planar_quad_msgs</exec_depend>
+  <exec_depend>quad_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,70 @@
+"""Policy node: answers every non-terminal state with the raw command u_pi for the same step.
+
+Deterministic inference; the command carries the (episode, step) and stamp of the state it
+answers, so the suppressor and simulator can match it without guessing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, lqr_policy
+from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node
+from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
+
+
+def _scenario_check(v: object) -> str | None:
+    try:
+        get_scenario(str(v))
+    except ValueError:
+        return f"expected one of {', '.join(SCENARIO_KEYS)}"
+    return None
+
+
+def _weights(n: int):
+    def check(v: object) -> str | None:
+        vals = list(v) if not isinstance(v, str) else []
+        ok = len(vals) == n and all(isinstance(x, float) and np.isfinite(x) and x >= 0 for x in vals)
+        return None if ok else f"expected {n} finite non-negative floats"
+
+    return check
+
+
+PARAMS = [
+    ParamSpec("policy", "lqr", "Raw controller: lqr (discrete LQR on the scenario's design model).", one_of("lqr"), True),
+    ParamSpec("scenario", "nominal_hover", "Scenario whose design model the controller is built for.",
+              _scenario_check, True),
+    ParamSpec("lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True),
+    ParamSpec("lqr_r", list(DEFAULT_LQR_R), "LQR input weights [u_left, u_right] (> 0).", _weights(2), True),
+]
+
+
+class PolicyNode(ManagedNode):
+    """Subscribes ``quad/state``, publishes ``quad/cmd_raw``."""
+
+    def __init__(self) -> None:
+        super().__init__("policy")
+        self.p = declare_params(self, PARAMS)
+        scenario = get_scenario(self.p["scenario"])
+        self.policy = lqr_policy(scenario, self.p["lqr_q"], self.p["lqr_r"])
+        self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
+        self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS)
+        self.get_logger().info(f"policy={self.p['policy']} scenario={scenario.key} K={np.round(self.policy.gain, 4).tolist()}")
+
+    def _on_state(self, msg: PlanarQuadState) -> None:
+        if msg.terminal:
+            return
+        out = RotorCommand()
+        out.header = msg.header
+        out.episode = msg.episode
+        out.step = msg.step
+        out.u = self.policy(np.asarray(msg.state, dtype=float))
+        self.pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PolicyNode, args, prog="policy_node")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""quad_sim: planar-quadrotor model, scenario table, simulator core and node."""

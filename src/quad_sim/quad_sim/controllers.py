@@ -1,0 +1,78 @@
+"""Controller cores with no ROS: the policy interface and the LQR baseline (python-control dlqr).
+
+The LQR gain is designed on the discrete plant the simulator runs (exact RK4-map Jacobians
+of the scenario's *design* model at hover), so ``A_d - B_d K`` is the raw closed loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import control
+import numpy as np
+
+from quad_sim.model import ACTION_DIM, STATE_DIM, jacobians_rk4
+from quad_sim.scenarios import Scenario
+
+#: State weights of the LQR baseline, order [x, z, theta, vx, vz, omega].
+DEFAULT_LQR_Q = (10.0, 10.0, 1.0, 1.0, 1.0, 0.1)
+#: Input weights of the LQR baseline (normalised rotor commands).
+DEFAULT_LQR_R = (1.0, 1.0)
+
+
+class Policy(Protocol):
+    """A deterministic state-feedback policy: ``u = policy(x)`` for one state ``x`` (6,)."""
+
+    def __call__(self, x: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class LinearFeedbackPolicy:
+    """``u = u_op - K (x - x_op)``; the plant saturates, the policy does not clip."""
+
+    gain: np.ndarray
+    x_op: np.ndarray
+    u_op: np.ndarray
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.u_op - self.gain @ (np.asarray(x, dtype=float) - self.x_op)
+
+    def jacobian(self, x: np.ndarray | None = None) -> np.ndarray:
+        """du/dx, the same everywhere: ``-K``."""
+        return -self.gain
+
+
+def _diag(values: tuple[float, ...] | list[float] | np.ndarray, n: int, name: str) -> np.ndarray:
+    v = np.asarray(values, dtype=float).reshape(-1)
+    if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise ValueError(f"LQR {name} must be {n} finite non-negative weights, got {list(v)!r}")
+    return np.diag(v)
+
+
+def lqr_gain(
+    scenario: Scenario,
+    q: tuple[float, ...] | list[float] | np.ndarray = DEFAULT_LQR_Q,
+    r: tuple[float, ...] | list[float] | np.ndarray = DEFAULT_LQR_R,
+) -> np.ndarray:
+    """Discrete LQR gain K (2x6) for the scenario's design model at its operating point."""
+    qm = _diag(q, STATE_DIM, "Q")
+    rm = _diag(r, ACTION_DIM, "R")
+    if np.any(np.diag(rm) <= 0):
+        raise ValueError(f"LQR R weights must be > 0, got {list(np.diag(rm))!r}")
+    a, b = jacobians_rk4(np.asarray(scenario.x_op), np.asarray(scenario.u_op), scenario.design, scenario.dt)
+    k, _, _ = control.dlqr(a, b, qm, rm)
+    return np.asarray(k, dtype=float)
+
+
+def lqr_policy(
+    scenario: Scenario,
+    q: tuple[float, ...] | list[float] | np.ndarray = DEFAULT_LQR_Q,
+    r: tuple[float, ...] | list[float] | np.ndarray = DEFAULT_LQR_R,
+) -> LinearFeedbackPolicy:
+    """The LQR baseline policy of a scenario."""
+    return LinearFeedbackPolicy(
+        gain=lqr_gain(scenario, q, r),
+        x_op=np.asarray(scenario.x_op, dtype=float),
+        u_op=np.asarray(scenario.u_op, dtype=float),
+    )

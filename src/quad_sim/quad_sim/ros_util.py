@@ -1,0 +1,168 @@
+"""ROS glue shared by the project's nodes: QoS profiles, validated parameters, the spin loop.
+
+Nodes stay thin: they declare :class:`ParamSpec` lists, create topics with the profiles
+below, and run through :func:`run_node`, which turns a refused start-up parameter into a
+one-line error and exit code 2, and SIGINT/SIGTERM into a clean stop.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+#: State and command topics: every step matters (lockstep waits on it), so reliable;
+#: volatile, since a late joiner has no use for old steps.
+STREAM_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Episode info: latched (transient local), so a recorder or late node learns the episode.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: /clock: reliable publisher, which best-effort ``use_sim_time`` subscribers also accept.
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+Check = Callable[[Any], "str | None"]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A node parameter: default (which fixes its type), description, and a validity check.
+
+    ``check(value)`` returns the reason a value is refused, or None. ``read_only`` parameters
+    can be set at start-up (command line, YAML) but not changed at runtime.
+    """
+
+    name: str
+    default: Any
+    description: str
+    check: Check | None = None
+    read_only: bool = False
+    constraints: str = ""
+
+
+def one_of(*choices: str) -> Check:
+    """Refuse anything but the listed strings."""
+    return lambda v: None if v in choices else f"expected one of {', '.join(map(repr, choices))}"
+
+
+def number_in(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False) -> Check:
+    """Refuse non-finite numbers and numbers outside the interval given."""
+
+    def check(v: Any) -> str | None:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
+            return "expected a finite number"
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        span = f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            return f"expected a value in {span}"
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            return f"expected a value in {span}"
+        return None
+
+    return check
+
+
+def declare_params(
+    node: Node,
+    specs: Sequence[ParamSpec],
+    on_change: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Declare ``specs`` with descriptors, validate every set (start-up and runtime) in a
+    set-parameters callback, and call ``on_change`` with the accepted new values."""
+    table = {s.name: s for s in specs}
+
+    def validate(params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            spec = table.get(p.name)
+            if spec is None or spec.check is None:
+                continue
+            reason = spec.check(p.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=f"parameter {p.name}={p.value!r} refused: {reason}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)
+    for s in specs:
+        node.declare_parameter(
+            s.name,
+            s.default,
+            ParameterDescriptor(description=s.description, read_only=s.read_only, additional_constraints=s.constraints),
+        )
+    if on_change is not None:
+        node.add_post_set_parameters_callback(
+            lambda params: on_change({p.name: p.value for p in params if p.name in table})
+        )
+    return {s.name: node.get_parameter(s.name).value for s in specs}
+
+
+class ManagedNode(Node):
+    """A node that :func:`run_node` can stop: set ``finished`` to end the spin loop, and
+    override ``on_stop`` for work that must happen before exit (drain, close files)."""
+
+    finished: bool = False
+    exit_code: int = 0
+
+    def on_stop(self, executor: SingleThreadedExecutor) -> None:
+        """Called once after the spin loop ends, before the node is destroyed."""
+
+
+def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, prog: str = "node") -> int:
+    """Create the node, spin until it finishes or SIGINT/SIGTERM, then stop it cleanly.
+
+    A start-up parameter refused by validation (or a ValueError from the node's set-up)
+    prints ``prog: error: ...`` and returns 2 instead of a traceback.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"requested": False}
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stop["requested"] = True
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    node: ManagedNode | None = None
+    try:
+        try:
+            node = factory()
+        except (ParameterException, ValueError) as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while rclpy.ok() and not node.finished and not stop["requested"]:
+                executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+        node.on_stop(executor)
+        return node.exit_code
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -1,0 +1,300 @@
+"""quad_sim node: wires the episode core to /clock, state, command and episode-info topics.
+
+Lockstep: publish state k, wait for the command answering (episode, k), integrate, repeat;
+a missing command past ``cmd_timeout`` aborts the episode and the run moves on. Realtime: a
+timer at the control rate applies the latest command (zero-order hold) and counts late ones.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
+from rclpy.duration import Duration
+from rosgraph_msgs.msg import Clock
+
+from quad_sim.ros_util import (
+    CLOCK_QOS,
+    LATCHED_QOS,
+    STREAM_QOS,
+    ManagedNode,
+    ParamSpec,
+    declare_params,
+    number_in,
+    one_of,
+    run_node,
+)
+from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
+from quad_sim.sim_core import EpisodeSimulator, sim_time
+
+
+def _scenario_check(v: object) -> str | None:
+    try:
+        get_scenario(str(v))
+    except ValueError:
+        return f"expected one of {', '.join(SCENARIO_KEYS)}"
+    return None
+
+
+def _int_at_least(lo: int):
+    return lambda v: None if isinstance(v, int) and not isinstance(v, bool) and v >= lo else f"expected an integer >= {lo}"
+
+
+PARAMS = [
+    ParamSpec("scenario", "nominal_hover", "Scenario key or abbreviation from the scenario table.", _scenario_check, True),
+    ParamSpec("seed", 0, "Run seed; initial states derive from (seed, episode).", _int_at_least(0), True),
+    ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run.", _int_at_least(1), True),
+    ParamSpec("first_episode", 0, "Index of the first episode (to resume or split a run).", _int_at_least(0), True),
+    ParamSpec("horizon", 80, "Commands per episode (T).", _int_at_least(1), True),
+    ParamSpec("timing_mode", "lockstep", "lockstep (wait for each command) or realtime (timer, zero-order hold).",
+              one_of("lockstep", "realtime"), True),
+    ParamSpec("cmd_timeout", 1.0, "Wall seconds without the expected command before the episode is aborted.",
+              number_in(0.0, None, lo_open=True)),
+    ParamSpec("startup_timeout", 30.0, "Wall seconds to wait for peers before giving up (exit code 1).",
+              number_in(0.0, None, lo_open=True)),
+    ParamSpec("startup_settle", 0.5, "Wall seconds to wait after peers are matched, so their own discovery completes.",
+              number_in(0.0, None)),
+    ParamSpec("wait_for_subscribers", 1, "State subscribers (policy, recorder, ...) required before the run starts.",
+              _int_at_least(0)),
+    ParamSpec("wait_for_command_publishers", 1, "Command publishers required before the run starts.", _int_at_least(0)),
+    ParamSpec("state_limit", 100.0, "Abort the episode when any |state component| exceeds this (0 disables).",
+              number_in(0.0, None)),
+    ParamSpec("realtime_factor", 1.0, "Realtime mode: wall-clock speed-up of the control timer (1 = real time).",
+              number_in(0.0, None, lo_open=True), True),
+    ParamSpec("publish_clock", True, "Publish /clock with the simulation time."),
+    # Labels copied into EpisodeInfo so that a recorded bag describes its own run.
+    ParamSpec("condition", "", "Run condition label recorded in EpisodeInfo (e.g. white, filtered)."),
+    ParamSpec("noise_level", 0.0, "Label: source-noise std in normalised units.", number_in(0.0, None)),
+    ParamSpec("noise_kind", "none", "Label: source-noise kind.", one_of("none", "white", "ou")),
+    ParamSpec("beta", 1.0, "Label: suppressor smoothing factor in (0, 1].", number_in(0.0, 1.0, lo_open=True)),
+    ParamSpec("suppressor_mode", "", "Label: suppressor mode (command, injection, or empty).",
+              one_of("", "command", "injection")),
+]
+
+
+def _stamp(t: float) -> Time:
+    sec = int(np.floor(t))
+    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+class SimNode(ManagedNode):
+    """Planar-quadrotor simulator node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("quad_sim")
+        self.p = declare_params(self, PARAMS, self._on_change)
+        self.scenario = get_scenario(self.p["scenario"])
+        self.sim = EpisodeSimulator(self.scenario, self.p["seed"], self.p["horizon"], self.p["state_limit"])
+        self.lockstep = self.p["timing_mode"] == "lockstep"
+        self.pub_state = self.create_publisher(PlanarQuadState, "quad/state", STREAM_QOS)
+        self.pub_info = self.create_publisher(EpisodeInfo, "quad/episode", LATCHED_QOS)
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.sub_cmd = self.create_subscription(RotorCommand, "quad/cmd", self._on_cmd, STREAM_QOS)
+        self.episodes = range(self.p["first_episode"], self.p["first_episode"] + self.p["n_episodes"])
+        self.next_index = 0
+        self.running = False  # an episode is in progress
+        self.t_sent = 0.0  # wall time the pending state went out
+        self.t_last_cmd = 0.0  # realtime: wall time of the last command of this episode
+        self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
+        self.latest_cmd: RotorCommand | None = None
+        self.late = 0
+        self.stale = 0
+        self.completed = 0
+        self.aborted: list[tuple[int, str]] = []
+        self.t_start = time.monotonic()
+        self.t_matched: float | None = None
+        self.started = False
+        self.startup_timer = self.create_timer(0.02, self._startup)
+        self.watch_timer = None
+        self.tick_timer = None
+        self.get_logger().info(
+            f"scenario={self.scenario.key} seed={self.p['seed']} episodes={self.p['n_episodes']} "
+            f"horizon={self.p['horizon']} mode={self.p['timing_mode']} dt={self.scenario.dt}"
+        )
+
+    def _on_change(self, values: dict) -> None:
+        self.p.update(values)
+        if "state_limit" in values:
+            self.sim.state_limit = float(values["state_limit"])
+
+    # --- start-up -------------------------------------------------------------------
+    def _startup(self) -> None:
+        now = time.monotonic()
+        ready = (
+            self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
+            and self.sub_cmd.get_publisher_count() >= self.p["wait_for_command_publishers"]
+        )
+        if not ready:
+            self.t_matched = None
+            if now - self.t_start > self.p["startup_timeout"]:
+                self.get_logger().error(
+                    f"peers not found within startup_timeout={self.p['startup_timeout']} s: "
+                    f"{self.pub_state.get_subscription_count()} state subscribers "
+                    f"(need {self.p['wait_for_subscribers']}), {self.sub_cmd.get_publisher_count()} "
+                    f"command publishers (need {self.p['wait_for_command_publishers']})"
+                )
+                self.exit_code = 1
+                self.finished = True
+            return
+        if self.t_matched is None:
+            self.t_matched = now
+        if now - self.t_matched < self.p["startup_settle"]:
+            return
+        self.startup_timer.cancel()
+        self.started = True
+        if self.lockstep:
+            self.watch_timer = self.create_timer(min(0.02, self.p["cmd_timeout"] / 4), self._watchdog)
+            self._start_next_episode()
+        else:
+            period = self.scenario.dt / self.p["realtime_factor"]
+            self._start_next_episode()
+            self.tick_timer = self.create_timer(period, self._tick)
+
+    # --- episodes -------------------------------------------------------------------
+    def _start_next_episode(self) -> None:
+        if self.next_index >= len(self.episodes):
+            self._finish()
+            return
+        episode = self.episodes[self.next_index]
+        self.next_index += 1
+        self.sim.reset(episode)
+        self.late = 0
+        self.latest_cmd = None
+        self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
+        self.t_last_cmd = time.monotonic()
+        self.running = True
+        self._publish_info(EpisodeInfo.STATUS_STARTED, "")
+        self._publish_state(terminal=False)
+
+    def _end_episode(self, status: int, reason: str) -> None:
+        self.running = False
+        self._publish_state(terminal=True)
+        self._publish_info(status, reason)
+        if status == EpisodeInfo.STATUS_COMPLETED:
+            self.completed += 1
+        else:
+            self.aborted.append((self.sim.episode, reason))
+            self.get_logger().warning(f"episode {self.sim.episode} aborted at step {self.sim.step}: {reason}")
+        if self.lockstep:
+            self._start_next_episode()
+        elif self.next_index >= len(self.episodes):
+            self._finish()
+
+    def _apply(self, u: np.ndarray) -> None:
+        """Apply one command to the pending state and publish what follows."""
+        bad = self.sim.check_command(u)
+        if bad is not None:
+            self._end_episode(EpisodeInfo.STATUS_ABORTED, f"refused command for step {self.sim.step}: {bad}")
+            return
+        self.sim.apply(u)
+        bad = self.sim.out_of_bounds()
+        if bad is not None:
+            self._end_episode(EpisodeInfo.STATUS_ABORTED, bad)
+        elif self.sim.done:
+            self._end_episode(EpisodeInfo.STATUS_COMPLETED, "")
+        else:
+            self._publish_state(terminal=False)
+
+    # --- lockstep -------------------------------------------------------------------
+    def _on_cmd(self, msg: RotorCommand) -> None:
+        if not self.running or msg.episode != self.sim.episode or msg.step > self.sim.step:
+            self.stale += 1
+            return
+        if self.lockstep:
+            if msg.step != self.sim.step:
+                self.stale += 1
+                return
+            self._apply(np.asarray(msg.u, dtype=float))
+        else:
+            self.latest_cmd = msg
+            self.t_last_cmd = time.monotonic()
+
+    def _watchdog(self) -> None:
+        if self.running and time.monotonic() - self.t_sent > self.p["cmd_timeout"]:
+            self._end_episode(
+                EpisodeInfo.STATUS_ABORTED,
+                f"no command for episode {self.sim.episode} step {self.sim.step} within "
+                f"cmd_timeout={self.p['cmd_timeout']} s",
+            )
+
+    # --- realtime -------------------------------------------------------------------
+    def _tick(self) -> None:
+        """Integrate the pending state with the command that answers it, or hold the last one."""
+        if not self.running:
+            self._start_next_episode()
+            return
+        if time.monotonic() - self.t_last_cmd > self.p["cmd_timeout"]:
+            self._end_episode(
+                EpisodeInfo.STATUS_ABORTED,
+                f"no command in episode {self.sim.episode} for more than cmd_timeout="
+                f"{self.p['cmd_timeout']} s (at step {self.sim.step})",
+            )
+            return
+        cmd = self.latest_cmd
+        if cmd is not None and cmd.step == self.sim.step:
+            self.u_hold = np.asarray(cmd.u, dtype=float)
+        else:
+            self.late += 1  # zero-order hold of the last applied command
+        self._apply(self.u_hold)
+
+    # --- publishing -----------------------------------------------------------------
+    def _publish_state(self, terminal: bool) -> None:
+        t = sim_time(self.sim.episode, self.sim.step, self.sim.horizon, self.scenario.dt)
+        msg = PlanarQuadState()
+        msg.header.stamp = _stamp(t)
+        msg.header.frame_id = self.scenario.key
+        msg.episode = self.sim.episode
+        msg.step = self.sim.step
+        msg.terminal = terminal
+        msg.state = self.sim.state
+        if self.p["publish_clock"]:
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+        self.t_sent = time.monotonic()
+        self.pub_state.publish(msg)
+
+    def _publish_info(self, status: int, reason: str) -> None:
+        msg = EpisodeInfo()
+        msg.header.stamp = _stamp(sim_time(self.sim.episode, 0, self.sim.horizon, self.scenario.dt))
+        msg.header.frame_id = self.scenario.key
+        msg.scenario = self.scenario.key
+        msg.seed = self.p["seed"]
+        msg.episode = self.sim.episode
+        msg.n_episodes = self.p["n_episodes"]
+        msg.horizon = self.p["horizon"]
+        msg.dt = self.scenario.dt
+        msg.noise_level = float(self.p["noise_level"])
+        msg.noise_kind = self.p["noise_kind"]
+        msg.beta = float(self.p["beta"])
+        msg.condition = self.p["condition"]
+        msg.suppressor_mode = self.p["suppressor_mode"]
+        msg.timing_mode = self.p["timing_mode"]
+        msg.status = status
+        msg.steps_completed = self.sim.step
+        msg.late_commands = self.late
+        msg.reason = reason
+        msg.initial_state = self.scenario.initial_state(self.p["seed"], self.sim.episode)
+        self.pub_info.publish(msg)
+
+    def _finish(self) -> None:
+        for timer in (self.watch_timer, self.tick_timer):
+            if timer is not None:
+                timer.cancel()
+        self.get_logger().info(
+            f"run done: {self.completed} completed, {len(self.aborted)} aborted, {self.stale} stale commands ignored"
+        )
+        self.finished = True
+
+    def on_stop(self, executor) -> None:
+        # Let reliable subscribers (recorder) acknowledge the last messages before exit.
+        for pub in (self.pub_state, self.pub_info):
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimNode, args, prog="quad_sim")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
