@@ -6,6 +6,8 @@ if [[ ! -f "$_pq_ws/install/setup.bash" ]]; then
     return 1 2>/dev/null || exit 1
 fi
 _pq_venv="${PLANAR_QUAD_VENV:-$_pq_ws/.venv}"
+# venv activate and colcon's setup.bash read unset variables: allow it for callers with set -u.
+case $- in *u*) _pq_nounset=1; set +u ;; *) _pq_nounset=0 ;; esac
 # shellcheck disable=SC1091
 source "$_pq_venv/bin/activate"
 if [[ "$(cat "$_pq_ws/.mode" 2>/dev/null)" == wheels ]]; then
@@ -23,4 +25,5 @@ unset ROS_LOCALHOST_ONLY
 if ! command -v ros2 >/dev/null 2>&1 || [[ "$(command -v ros2)" == "$_pq_ws/bin/ros2" ]]; then
     case ":$PATH:" in *":$_pq_ws/bin:"*) ;; *) export PATH="$_pq_ws/bin:$PATH" ;; esac
 fi
-unset _pq_ws _pq_venv
+[[ $_pq_nounset == 1 ]] && set -u
+unset _pq_ws _pq_venv _pq_nounset

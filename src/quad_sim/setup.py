@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "sim = quad_sim.sim_node:main",
             "reference = quad_sim.reference:main",
+            "scenarios = quad_sim.scenarios:main",
         ],
     },
 )

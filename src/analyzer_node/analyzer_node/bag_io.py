@@ -12,6 +12,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -92,19 +93,21 @@ class BagWriter:
             self._writer.close()
 
 
+def read_metadata(bag: str | Path) -> dict:
+    """The ``rosbag2_bagfile_information`` mapping of a bag directory's metadata.yaml."""
+    path = Path(bag) / "metadata.yaml"
+    if not path.exists():
+        raise BagError(f"{str(Path(bag))!r} is not a rosbag2 directory: metadata.yaml is missing")
+    try:
+        return yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+    except (yaml.YAMLError, KeyError, TypeError) as exc:
+        raise BagError(f"{str(path)!r} is not valid rosbag2 metadata: {exc}") from exc
+
+
 def read_config(bag: str | Path) -> dict:
-    """The run configuration stored in a bag's metadata (empty when absent)."""
-    with _open(bag) as reader:
-        raw = _custom_data(reader).get(CONFIG_KEY)
+    """The run configuration stored in a bag's metadata custom_data (empty when absent)."""
+    raw = (read_metadata(bag).get("custom_data") or {}).get(CONFIG_KEY)
     return json.loads(raw) if raw else {}
-
-
-def _custom_data(reader: AnyReader) -> dict[str, str]:
-    for r in getattr(reader, "readers", []):
-        meta = getattr(r, "custom_data", None)
-        if meta:
-            return dict(meta)
-    return {}
 
 
 def _open(bag: str | Path) -> AnyReader:

@@ -13,12 +13,12 @@ import time
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
-from planar_quad_msgs.msg import EpisodeInfo
-from quad_sim.ros_util import LATCHED_QOS, ManagedNode, ParamSpec, declare_params, number_in, run_node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from analyzer_node.bag_io import CONFIG_KEY, GRAPH_TOPICS, BagWriter, load_msgdefs
+from planar_quad_msgs.msg import EpisodeInfo
+from quad_sim.ros_util import LATCHED_QOS, ManagedNode, ParamSpec, declare_params, number_in, run_node
 
 
 def _topic_list_check(v: object) -> str | None:

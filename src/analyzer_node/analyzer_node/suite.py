@@ -15,13 +15,13 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
-from quad_sim.controllers import lqr_policy
-from quad_sim.reference import run_reference
-from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
 from tqdm import tqdm
 
 from analyzer_node import metrics
 from analyzer_node.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from quad_sim.controllers import lqr_policy
+from quad_sim.reference import run_reference
+from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
 
 
 def summarise(scenario_key: str, seed: int, n_episodes: int, horizon: int, out_dir: Path) -> dict:

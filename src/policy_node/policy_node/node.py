@@ -7,6 +7,7 @@ answers, so the suppressor and simulator can match it without guessing.
 from __future__ import annotations
 
 import numpy as np
+
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, lqr_policy
 from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node

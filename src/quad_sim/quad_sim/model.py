@@ -93,8 +93,13 @@ def dynamics(x: np.ndarray, u: np.ndarray, p: QuadParams) -> np.ndarray:
 
 def rk4_step(x: np.ndarray, u: np.ndarray, p: QuadParams, dt: float) -> np.ndarray:
     """One classical Runge-Kutta 4 step of length ``dt`` with ``u`` held (zero-order hold)."""
+    return rk4_step_thrust(x, rotor_thrusts(np.asarray(u, dtype=float), p), p, dt)
+
+
+def rk4_step_thrust(x: np.ndarray, thrust: np.ndarray, p: QuadParams, dt: float) -> np.ndarray:
+    """RK4 step for physical rotor thrusts [N] held over the step (no saturation applied)."""
     x = np.asarray(x, dtype=float)
-    thrust = rotor_thrusts(np.asarray(u, dtype=float), p)
+    thrust = np.asarray(thrust, dtype=float)
     k1 = dynamics_thrust(x, thrust, p)
     k2 = dynamics_thrust(x + (0.5 * dt) * k1, thrust, p)
     k3 = dynamics_thrust(x + (0.5 * dt) * k2, thrust, p)

@@ -112,3 +112,28 @@ def get_scenario(name: str) -> Scenario:
             return s
     valid = ", ".join(f"{s.key} ({s.abbrev})" for s in SCENARIOS.values())
     raise ValueError(f"unknown scenario {name!r}; expected one of: {valid}")
+
+
+def scenario_table_markdown() -> str:
+    """The scenario table as Markdown (printed by ``ros2 run quad_sim scenarios``)."""
+    rows = [
+        "| key | abbrev | mass kg | inertia kg m^2 | arm m | max thrust N | T/W | controller model | "
+        "init box [x, z, theta, vx, vz, omega] | why |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in SCENARIOS.values():
+        p = s.plant
+        model = "plant" if s.matched else f"nominal ({s.design.mass} kg, {s.design.inertia} kg m^2)"
+        rows.append(
+            f"| {s.key} | {s.abbrev} | {p.mass} | {p.inertia} | {p.arm_length} | {p.max_thrust} | "
+            f"{2 * p.max_thrust / p.weight:.2f} | {model} | {list(s.init_half_width)} | {s.rationale} |"
+        )
+    return "\n".join(rows)
+
+
+def main() -> int:
+    """CLI: print the scenario table."""
+    print(scenario_table_markdown())
+    print(f"\nAll scenarios: dt = {DEFAULT_DT} s, g = {NOMINAL_PARAMS.gravity} m/s^2, "
+          "operating point hover at the origin with u = 0.")
+    return 0

@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
+from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 from quad_sim.ros_util import (
     CLOCK_QOS,
     LATCHED_QOS,
@@ -168,9 +168,12 @@ class SimNode(ManagedNode):
         self._publish_info(EpisodeInfo.STATUS_STARTED, "")
         self._publish_state(terminal=False)
 
-    def _end_episode(self, status: int, reason: str) -> None:
+    def _end_episode(self, status: int, reason: str, state_pending: bool) -> None:
+        """End the episode; ``state_pending`` says the current state is not yet published
+        (it then goes out once, marked terminal), so every (episode, step) is sent once."""
         self.running = False
-        self._publish_state(terminal=True)
+        if state_pending:
+            self._publish_state(terminal=True)
         self._publish_info(status, reason)
         if status == EpisodeInfo.STATUS_COMPLETED:
             self.completed += 1
@@ -186,14 +189,14 @@ class SimNode(ManagedNode):
         """Apply one command to the pending state and publish what follows."""
         bad = self.sim.check_command(u)
         if bad is not None:
-            self._end_episode(EpisodeInfo.STATUS_ABORTED, f"refused command for step {self.sim.step}: {bad}")
+            self._end_episode(EpisodeInfo.STATUS_ABORTED, f"refused command for step {self.sim.step}: {bad}", False)
             return
         self.sim.apply(u)
         bad = self.sim.out_of_bounds()
         if bad is not None:
-            self._end_episode(EpisodeInfo.STATUS_ABORTED, bad)
+            self._end_episode(EpisodeInfo.STATUS_ABORTED, bad, True)
         elif self.sim.done:
-            self._end_episode(EpisodeInfo.STATUS_COMPLETED, "")
+            self._end_episode(EpisodeInfo.STATUS_COMPLETED, "", True)
         else:
             self._publish_state(terminal=False)
 
@@ -217,6 +220,7 @@ class SimNode(ManagedNode):
                 EpisodeInfo.STATUS_ABORTED,
                 f"no command for episode {self.sim.episode} step {self.sim.step} within "
                 f"cmd_timeout={self.p['cmd_timeout']} s",
+                False,
             )
 
     # --- realtime -------------------------------------------------------------------
@@ -230,6 +234,7 @@ class SimNode(ManagedNode):
                 EpisodeInfo.STATUS_ABORTED,
                 f"no command in episode {self.sim.episode} for more than cmd_timeout="
                 f"{self.p['cmd_timeout']} s (at step {self.sim.step})",
+                False,
             )
             return
         cmd = self.latest_cmd

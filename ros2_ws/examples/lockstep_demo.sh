@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Example: the simulator, the LQR policy and the recorder as three `ros2 run` processes in
+# lockstep, parameters from the YAML files in ros2_ws/params. Usage:
+#   ros2_ws/examples/lockstep_demo.sh [BAG_DIR] [EPISODES]
+# Every process it starts is stopped on exit, by PID.
+set -euo pipefail
+WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# shellcheck disable=SC1091
+source "$WS/env.sh"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((100 + RANDOM % 100))}"
+BAG="${1:-runs/demo-$(date +%Y%m%d-%H%M%S)}"
+EPISODES="${2:-4}"
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+trap cleanup EXIT
+
+ros2 run analyzer_node recorder --ros-args --params-file "$WS/params/recorder.yaml" -p "output:=$BAG" &
+pids+=($!)
+# The policy publishes quad/cmd_raw; without a suppressor it is remapped straight to quad/cmd.
+ros2 run policy_node policy --ros-args --params-file "$WS/params/policy.yaml" -r quad/cmd_raw:=quad/cmd &
+pids+=($!)
+ros2 run quad_sim sim --ros-args --params-file "$WS/params/quad_sim.yaml" \
+    -p "n_episodes:=$EPISODES" -p wait_for_subscribers:=2 &
+sim=$!
+pids+=("$sim")
+wait "$sim"
+wait "${pids[0]}"   # the recorder stops by itself at the run's end
+echo "bag written: $BAG (domain $ROS_DOMAIN_ID)"

@@ -1,0 +1,24 @@
+"""Metric formulas of paper Sec. II-A on cases with known values."""
+
+import numpy as np
+
+from analyzer_node import metrics
+
+
+def test_covariance_excludes_x0_and_uses_1_over_t():
+    states = np.zeros((1, 5, 2))
+    states[0, 0] = [100.0, 100.0]  # x_0 must not count
+    states[0, 1:, 0] = [1.0, -1.0, 1.0, -1.0]
+    sigma = metrics.empirical_state_covariance(states)
+    assert np.allclose(sigma[0], [[1.0, 0.0], [0.0, 0.0]])
+    assert np.allclose(metrics.trace_state_covariance(states), [1.0])
+
+
+def test_peak_norm_and_action_variance():
+    states = np.zeros((2, 3, 2))
+    states[0, 2] = [3.0, 4.0]
+    states[1, 0] = [9.0, 9.0]  # x_0 excluded
+    assert np.allclose(metrics.peak_state_norm(states), [5.0, 0.0])
+    u = np.stack([np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([[2.0, 2.0], [2.0, 2.0]])])
+    assert np.allclose(metrics.action_variance(u), [0.5, 0.0])
+    assert metrics.reduction_pct(4.0, 1.0) == 75.0

@@ -1,0 +1,110 @@
+"""Simulator node as a process: aborts instead of hanging, refuses bad parameters, realtime mode."""
+
+import time
+
+import pytest
+import rclpy
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+pytestmark = pytest.mark.graph
+
+FAST = {"startup_settle": 0.0}
+
+
+def _recorder(graph, tmp_path, topics=("/quad/state", "/quad/episode", "/quad/cmd")):
+    return graph.start("analyzer_node", "recorder", "recorder",
+                       params={"output": str(tmp_path / "bag"), "stop_on_run_end": True, "topics": list(topics)})
+
+
+def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
+    rec = _recorder(graph, tmp_path)
+    t0 = time.monotonic()
+    sim = graph.start("quad_sim", "sim", "sim", params={
+        **FAST, "n_episodes": 3, "horizon": 5, "cmd_timeout": 0.3, "wait_for_command_publishers": 0})
+    assert sim.wait(30) == 0, sim.log()
+    assert time.monotonic() - t0 < 20
+    assert rec.wait(15) == 0, rec.log()
+    from analyzer_node.records import load_run
+
+    run = load_run(tmp_path / "bag")
+    assert sorted(run.episodes) == [0, 1, 2]
+    for e, info in run.episodes.items():
+        assert info["status"] == "aborted" and info["steps_completed"] == 0
+        assert f"no command for episode {e} step 0 within cmd_timeout=0.3 s" in info["reason"]
+    assert sorted(run.states) == [(0, 0), (1, 0), (2, 0)] and not run.duplicates
+    assert "3 aborted" in sim.log()
+
+
+@pytest.mark.parametrize("arg, expected", [
+    ("scenario:=bogus", "parameter scenario='bogus' refused: expected one of nominal_hover"),
+    ("horizon:=0", "parameter horizon=0 refused: expected an integer >= 1"),
+    ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, inf]"),
+    ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
+    ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
+])
+def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
+    import subprocess
+
+    from analyzer_node.launcher import ros2_executable
+
+    out = subprocess.run([ros2_executable(), "run", "quad_sim", "sim", "--ros-args", "-p", arg],
+                         env=graph.env(), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out
+    assert expected in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_startup_timeout_exits_1_with_a_reason(graph):
+    sim = graph.start("quad_sim", "sim", "sim", params={"startup_timeout": 1.0})
+    assert sim.wait(30) == 1
+    assert "peers not found within startup_timeout=1.0 s: 0 state subscribers (need 1)" in sim.log()
+
+
+def test_runtime_parameter_changes_are_validated(graph):
+    sim = graph.start("quad_sim", "sim", "sim", params={"startup_timeout": 60.0})
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=graph.domain)
+    node = rclpy.create_node("param_probe", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        client = node.create_client(SetParameters, "/quad_sim/set_parameters")
+        assert client.wait_for_service(timeout_sec=20), sim.log()
+
+        def set_param(name, value):
+            req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            fut = client.call_async(req)
+            executor.spin_until_future_complete(fut, timeout_sec=10)
+            return fut.result().results[0]
+
+        bad = set_param("cmd_timeout", -2.0)
+        assert not bad.successful and "cmd_timeout=-2.0 refused" in bad.reason
+        ro = set_param("scenario", "agile_pitch")
+        assert not ro.successful and "read-only" in ro.reason
+        ok = set_param("cmd_timeout", 0.5)
+        assert ok.successful
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        sim.stop()
+
+
+def test_realtime_mode_runs_at_the_control_rate(graph, tmp_path):
+    rec = _recorder(graph, tmp_path)
+    graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
+    t0 = time.monotonic()
+    sim = graph.start("quad_sim", "sim", "sim", params={
+        **FAST, "timing_mode": "realtime", "n_episodes": 2, "horizon": 50, "wait_for_subscribers": 2})
+    assert sim.wait(60) == 0, sim.log()
+    assert rec.wait(15) == 0, rec.log()
+    from analyzer_node.records import load_run
+
+    run = load_run(tmp_path / "bag")
+    assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
+    assert run.missing_steps([0, 1], 50)["state"] == []
+    # 100 control periods of 20 ms cannot finish faster than 2 s of wall time
+    assert time.monotonic() - t0 > 2.0
+    late = sum(run.episodes[e]["late_commands"] for e in (0, 1))
+    assert late <= 10, late  # a late command is held (ZOH) and counted, never silently dropped

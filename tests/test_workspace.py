@@ -1,0 +1,58 @@
+"""Workspace tooling: the ros2 stand-in, the example scripts, lint."""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from analyzer_node.launcher import ros2_executable
+from analyzer_node.records import load_run
+
+ROOT = Path(__file__).resolve().parents[1]
+WS = ROOT / "ros2_ws"
+
+
+def _ros2(*args, env=None):
+    return subprocess.run([ros2_executable(), *args], capture_output=True, text=True, timeout=60, env=env)
+
+
+@pytest.mark.skipif(shutil.which("ros2") != str(WS / "bin" / "ros2"), reason="a real ros2 CLI is installed")
+def test_ros2_run_stand_in_lookup_and_errors():
+    assert _ros2("run", "no_such_pkg", "x").stderr.strip() == "Package 'no_such_pkg' not found"
+    missing = _ros2("run", "quad_sim", "no_such_exe")
+    assert missing.returncode == 1 and "No executable found" in missing.stderr
+    other = _ros2("bag", "info")
+    assert other.returncode == 2 and "supports 'ros2 run' only" in other.stderr
+    ok = _ros2("run", "quad_sim", "reference", "--episodes", "1", "--horizon", "3")
+    assert ok.returncode == 0 and '"completed": 1' in ok.stdout
+    # the executable found is the first prefix in AMENT_PREFIX_PATH that has the package
+    env = dict(os.environ, AMENT_PREFIX_PATH="/nonexistent:" + os.environ["AMENT_PREFIX_PATH"])
+    assert _ros2("run", "quad_sim", "reference", "--episodes", "1", "--horizon", "2", env=env).returncode == 0
+
+
+@pytest.mark.graph
+def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
+    bag = tmp_path / "demo_bag"
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_DOMAIN_ID", None)
+    from analyzer_node.launcher import domain_lease
+
+    with domain_lease() as domain:
+        env["ROS_DOMAIN_ID"] = str(domain)
+        out = subprocess.run([str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"], capture_output=True,
+                             text=True, timeout=120, env=env, start_new_session=True)
+    assert out.returncode == 0, out.stderr[-3000:]
+    run = load_run(bag)
+    assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
+    missing = run.missing_steps([0, 1], 80)
+    assert missing["state"] == [] and missing["/quad/cmd"] == []
+    assert not run.duplicates
+
+
+def test_ruff_clean():
+    ruff = Path(os.environ.get("VIRTUAL_ENV", "")) / "bin" / "ruff"
+    out = subprocess.run([str(ruff) if ruff.exists() else "ruff", "check", "src", "tests"], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
