@@ -17,3 +17,70 @@ def graph(tmp_path) -> Iterator[Graph]:
     """A :class:`Graph` with a leased ROS_DOMAIN_ID; every process it started is stopped after the test."""
     with domain_lease() as domain, Graph(domain, tmp_path / "logs") as g:
         yield g
+
+
+class Probe:
+    """An in-process rclpy node in the graph's domain: publish, collect, set parameters."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("test_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list] = {}
+
+    def publisher(self, msg_type, topic: str, qos=None):
+        from quad_sim.ros_util import STREAM_QOS
+
+        return self.node.create_publisher(msg_type, topic, qos or STREAM_QOS)
+
+    def collect(self, msg_type, topic: str, qos=None) -> list:
+        from quad_sim.ros_util import STREAM_QOS
+
+        box = self.received.setdefault(topic, [])
+        self.node.create_subscription(msg_type, topic, box.append, qos or STREAM_QOS)
+        return box
+
+    def spin_until(self, predicate, timeout: float = 10.0) -> bool:
+        import time
+
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def set_params(self, node_name: str, values: dict) -> list:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        assert client.wait_for_service(timeout_sec=20), f"no parameter service for {node_name}"
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        fut = client.call_async(req)
+        self.executor.spin_until_future_complete(fut, timeout_sec=10)
+        return fut.result().results
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(graph) -> Iterator[Probe]:
+    """A :class:`Probe` in the ``graph`` fixture's domain."""
+    p = Probe(graph.domain)
+    try:
+        yield p
+    finally:
+        p.close()

@@ -53,6 +53,32 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
 
 def test_ruff_clean():
     ruff = Path(os.environ.get("VIRTUAL_ENV", "")) / "bin" / "ruff"
-    out = subprocess.run([str(ruff) if ruff.exists() else "ruff", "check", "src", "tests"], cwd=ROOT,
+    out = subprocess.run([str(ruff) if ruff.exists() else "ruff", "check", "src", "tests", "bench"], cwd=ROOT,
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.mark.graph
+def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
+    import signal
+
+    import numpy as np
+    from geometry_msgs.msg import Twist
+
+    env = dict(graph.env(), IN="/teleop/cmd_vel", OUT="/base/cmd_vel", TYPE="twist", BETA="0.5")
+    proc = subprocess.Popen([str(WS / "examples" / "suppressor_drop_in.sh")], env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = probe.collect(Twist, "/base/cmd_vel")
+        pub = probe.publisher(Twist, "/teleop/cmd_vel")
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30)
+        probe.spin_for(0.3)
+        for i, wz in enumerate((2.0, 0.0, 0.0)):
+            t = Twist()
+            t.angular.z = wz
+            pub.publish(t)
+            assert probe.spin_until(lambda i=i: len(out) > i, 5)
+        assert np.allclose([m.angular.z for m in out], [2.0, 1.0, 0.5])
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=10)

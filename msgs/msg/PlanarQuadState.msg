@@ -10,6 +10,11 @@ uint8 IDX_VX=3      # horizontal velocity [m/s]
 uint8 IDX_VZ=4      # vertical velocity [m/s]
 uint8 IDX_OMEGA=5   # pitch rate [rad/s]
 
+# Reserved episode number of the start-up handshake: before the first episode the
+# simulator repeats a state with this episode (step 0) until a command answering it
+# comes back through the whole control chain. Analyses skip it.
+uint32 HANDSHAKE_EPISODE=4294967295
+
 # stamp = simulation time of this state; frame_id = scenario name.
 std_msgs/Header header
 # Episode index within the run (0-based), and the step index within the

@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
   <exec_depend>policy_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -16,5 +16,5 @@ setup(
     maintainer_email="dev@planar-quad.invalid",
     description="Input-side variance suppressor node",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["suppressor = suppressor_node.node:main", "relay = suppressor_node.relay_node:main"]},
 )

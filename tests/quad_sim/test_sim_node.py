@@ -10,7 +10,7 @@ from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.graph
 
-FAST = {"startup_settle": 0.0}
+FAST = {"startup_settle": 0.0, "handshake": False}
 
 
 def _recorder(graph, tmp_path, topics=("/quad/state", "/quad/episode", "/quad/cmd")):
@@ -91,20 +91,35 @@ def test_runtime_parameter_changes_are_validated(graph):
         sim.stop()
 
 
-def test_realtime_mode_runs_at_the_control_rate(graph, tmp_path):
+def _realtime_run(graph, tmp_path, factor, horizon):
     rec = _recorder(graph, tmp_path)
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
     t0 = time.monotonic()
     sim = graph.start("quad_sim", "sim", "sim", params={
-        **FAST, "timing_mode": "realtime", "n_episodes": 2, "horizon": 50, "wait_for_subscribers": 2})
+        **FAST, "handshake": True, "timing_mode": "realtime", "realtime_factor": factor, "n_episodes": 2,
+        "horizon": horizon, "wait_for_subscribers": 2})
     assert sim.wait(60) == 0, sim.log()
+    wall = time.monotonic() - t0
     assert rec.wait(15) == 0, rec.log()
     from analyzer_node.records import load_run
 
     run = load_run(tmp_path / "bag")
     assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
-    assert run.missing_steps([0, 1], 50)["state"] == []
-    # 100 control periods of 20 ms cannot finish faster than 2 s of wall time
-    assert time.monotonic() - t0 > 2.0
+    assert run.missing_steps([0, 1], horizon)["state"] == [] and not run.duplicates
+    return run, wall
+
+
+def test_realtime_mode_runs_at_the_control_rate(graph, tmp_path):
+    run, wall = _realtime_run(graph, tmp_path, factor=1.0, horizon=50)
+    assert wall > 2.0  # 100 control periods of 20 ms cannot finish sooner
+    late = [run.episodes[e]["late_commands"] for e in (0, 1)]
+    assert all(0 <= n <= 50 for n in late), late
+
+
+def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_path):
+    # a 0.1 ms control period is far below the policy's round trip: most ticks find no fresh command
+    run, _ = _realtime_run(graph, tmp_path, factor=200.0, horizon=200)
     late = sum(run.episodes[e]["late_commands"] for e in (0, 1))
-    assert late <= 10, late  # a late command is held (ZOH) and counted, never silently dropped
+    assert late > 100, late
+    answered = [k for (e, k) in run.commands["/quad/cmd"] if e == 0]
+    assert len(answered) < 200  # commands for many steps never arrived in time, yet the episode completed

@@ -31,6 +31,18 @@ class GraphRunSpec:
     cmd_timeout: float = 2.0
     sim_params: dict[str, Any] = field(default_factory=dict)
     policy_params: dict[str, Any] = field(default_factory=dict)
+    #: Suppressor node parameters; None runs the policy straight into the plant.
+    suppressor: dict[str, Any] | None = None
+    condition: str = ""
+
+    def labels(self) -> dict[str, Any]:
+        """EpisodeInfo labels the simulator records for this run."""
+        if self.suppressor is None:
+            return {"condition": self.condition}
+        s = self.suppressor
+        return {"condition": self.condition, "beta": float(s.get("beta", 1.0)),
+                "noise_kind": s.get("noise_kind", "none"), "noise_level": float(s.get("noise_std", 0.0)),
+                "suppressor_mode": s.get("mode", "command")}
 
 
 @dataclass
@@ -57,23 +69,34 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> Grap
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / "bag"
     with domain_lease() as domain, Graph(domain, out_dir / "logs") as graph:
-        config = {"spec": asdict(spec), "domain": domain, "graph": ["recorder", "policy", "quad_sim"]}
+        chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
+        config = {"spec": asdict(spec), "domain": domain, "graph": chain}
+        topics = ["/quad/state", "/quad/cmd", "/quad/episode", "/clock"]
+        if spec.suppressor is not None:
+            topics += ["/quad/cmd_raw", "/quad/suppressor/status"]
         t0 = time.monotonic()
         recorder = graph.start("analyzer_node", "recorder", "recorder", params={
-            "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config),
-            "topics": ["/quad/state", "/quad/cmd", "/quad/episode", "/clock"],
+            "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config), "topics": topics,
+            "expected_publishers": [f"{t}=1" for t in topics],
         })
         policy = graph.start("policy_node", "policy", "policy",
                              params={"scenario": spec.scenario, **spec.policy_params},
-                             remaps={"quad/cmd_raw": "quad/cmd"})
+                             remaps=None if spec.suppressor is not None else {"quad/cmd_raw": "quad/cmd"})
+        others = []
+        if spec.suppressor is not None:
+            others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=spec.suppressor))
         sim = graph.start("quad_sim", "sim", "quad_sim", params={
             "scenario": spec.scenario, "seed": spec.seed, "n_episodes": spec.n_episodes,
             "horizon": spec.horizon, "timing_mode": spec.timing_mode, "cmd_timeout": spec.cmd_timeout,
-            "wait_for_subscribers": 2, **spec.sim_params,
+            "wait_for_subscribers": 2, "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None),
+            "wait_for_ready": ["recorder/ready"],
+            **spec.labels(), **spec.sim_params,
         })
         codes = wait_all([sim], timeout)
         codes.update(wait_all([recorder], 15.0))
         codes["policy"] = policy.stop()
+        for node in others:
+            codes[node.name] = node.stop()
         if codes["quad_sim"] is None:
             sim.stop()
         if codes["recorder"] is None:
@@ -81,6 +104,13 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> Grap
         wall = time.monotonic() - t0
         logs = {n.name: n.log() for n in graph.nodes}
     return GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs)
+
+
+def _expected_subscriptions(recorded: list[str], suppressed: bool) -> list[str]:
+    """'topic=N' for the simulator's start-up check: the chain's own subscriber plus the recorder."""
+    regular = {"/quad/state": 1, "/quad/cmd": 1, "/quad/cmd_raw": 1 if suppressed else 0,
+               "/quad/suppressor/status": 0, "/quad/episode": 1 if suppressed else 0, "/clock": 0}
+    return [f"{t}={regular.get(t, 0) + 1}" for t in recorded]
 
 
 def compare_with_reference(record: RunRecord, reference: list) -> dict[str, Any]:

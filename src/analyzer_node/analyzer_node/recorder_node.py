@@ -13,12 +13,23 @@ import time
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import Bool
 
 from analyzer_node.bag_io import CONFIG_KEY, GRAPH_TOPICS, BagWriter, load_msgdefs
 from planar_quad_msgs.msg import EpisodeInfo
-from quad_sim.ros_util import LATCHED_QOS, ManagedNode, ParamSpec, declare_params, number_in, run_node
+from quad_sim.ros_util import (
+    LATCHED_QOS,
+    ManagedNode,
+    ParamSpec,
+    declare_params,
+    number_in,
+    parse_topic_counts,
+    run_node,
+    topic_counts_check,
+)
 
 
 def _topic_list_check(v: object) -> str | None:
@@ -60,6 +71,9 @@ PARAMS = [
     ParamSpec("stop_on_run_end", False, "Stop once the EpisodeInfo of the run's last episode reports its end."),
     ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
               number_in(0.0, 10.0)),
+    ParamSpec("expected_publishers", Parameter.Type.STRING_ARRAY, "'topic=N': publish true on the latched "
+              "'recorder/ready' once each topic has N matched publishers (so a run can wait for the recorder).",
+              topic_counts_check, True),
     ParamSpec("queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.",
               lambda v: None if isinstance(v, int) and v >= 1 else "expected an integer >= 1", True),
 ]
@@ -98,7 +112,24 @@ class RecorderNode(ManagedNode):
             self.subs.append(
                 self.create_subscription(_msg_class(ty), topic, self._callback(topic, ty), qos, raw=True)
             )
+        self.expected = parse_topic_counts(self.p["expected_publishers"] or [])
+        unknown = sorted(set(self.expected) - set(topics))
+        if unknown:
+            raise ValueError(f"parameter expected_publishers names topics that are not recorded: {unknown}")
+        self.pub_ready = self.create_publisher(Bool, "recorder/ready", LATCHED_QOS)
+        self.pub_ready.publish(Bool(data=False))
+        self.ready_timer = self.create_timer(0.05, self._check_ready) if self.expected else None
         self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
+
+    def _check_ready(self) -> None:
+        """Announce readiness once every expected publisher is matched on the recorder's side."""
+        for sub in self.subs:
+            need = self.expected.get(sub.topic_name, 0)
+            if sub.get_publisher_count() < need:
+                return
+        self.ready_timer.cancel()
+        self.pub_ready.publish(Bool(data=True))
+        self.get_logger().info("ready: all expected publishers matched")
 
     def _callback(self, topic: str, ty: str):
         is_info = ty.endswith("/EpisodeInfo")

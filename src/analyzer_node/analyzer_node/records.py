@@ -15,6 +15,8 @@ import numpy as np
 from analyzer_node.bag_io import read_messages
 
 STATUS_NAMES = {0: "started", 1: "completed", 2: "aborted"}
+#: PlanarQuadState.HANDSHAKE_EPISODE: start-up handshake traffic, not part of any rollout.
+HANDSHAKE_EPISODE = 2**32 - 1
 
 
 @dataclass
@@ -26,6 +28,7 @@ class RunRecord:
     commands: dict[str, dict[tuple[int, int], np.ndarray]] = field(default_factory=lambda: defaultdict(dict))
     episodes: dict[int, dict] = field(default_factory=dict)
     duplicates: Counter = field(default_factory=Counter)
+    handshake_messages: int = 0
 
     def episode_states(self, episode: int) -> np.ndarray:
         """States x_0..x_n of one episode in step order, ``(n+1, 6)``."""
@@ -62,6 +65,9 @@ def load_run(bag: str | Path, state_topic: str = "/quad/state",
                 }
             continue
         key = (int(msg.episode), int(msg.step))
+        if key[0] == HANDSHAKE_EPISODE:
+            rec.handshake_messages += 1
+            continue
         if topic == state_topic:
             table, vec = rec.states, np.asarray(msg.state, dtype=float)
             if msg.terminal:

@@ -15,7 +15,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -87,6 +87,34 @@ def number_in(lo: float | None = None, hi: float | None = None, *, lo_open: bool
     return check
 
 
+def parse_topic_counts(entries: list[str]) -> dict[str, int]:
+    """``['quad/cmd=2', ...]`` to ``{'quad/cmd': 2}``; empty entries are ignored."""
+    out = {}
+    for e in entries:
+        if not str(e).strip():
+            continue
+        name, sep, count = str(e).partition("=")
+        if not sep or not name.strip() or not count.strip().isdigit():
+            raise ValueError(f"entry {e!r}: expected 'topic=N' with N a non-negative integer")
+        out[name.strip()] = int(count)
+    return out
+
+
+def topic_counts_check(v: object) -> str | None:
+    """ParamSpec check for a 'topic=N' list."""
+    try:
+        parse_topic_counts(list(v))  # type: ignore[call-overload]
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def string_list_check(v: object) -> str | None:
+    """ParamSpec check for a list of non-empty strings."""
+    ok = not isinstance(v, str) and all(isinstance(x, str) and x.strip() for x in v)  # type: ignore[attr-defined]
+    return None if ok else "expected a list of non-empty strings"
+
+
 def declare_params(
     node: Node,
     specs: Sequence[ParamSpec],
@@ -99,8 +127,8 @@ def declare_params(
     def validate(params: list[Parameter]) -> SetParametersResult:
         for p in params:
             spec = table.get(p.name)
-            if spec is None or spec.check is None:
-                continue
+            if spec is None or spec.check is None or p.value is None:
+                continue  # None: a typed parameter left unset (its default is derived by the node)
             reason = spec.check(p.value)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=f"parameter {p.name}={p.value!r} refused: {reason}")
@@ -117,7 +145,14 @@ def declare_params(
         node.add_post_set_parameters_callback(
             lambda params: on_change({p.name: p.value for p in params if p.name in table})
         )
-    return {s.name: node.get_parameter(s.name).value for s in specs}
+    return {s.name: _value_or_none(node, s.name) for s in specs}
+
+
+def _value_or_none(node: Node, name: str) -> Any:
+    try:
+        return node.get_parameter(name).value
+    except ParameterUninitializedException:
+        return None
 
 
 class ManagedNode(Node):

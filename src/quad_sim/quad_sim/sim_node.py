@@ -12,7 +12,9 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
 
 from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 from quad_sim.ros_util import (
@@ -24,7 +26,10 @@ from quad_sim.ros_util import (
     declare_params,
     number_in,
     one_of,
+    parse_topic_counts,
     run_node,
+    string_list_check,
+    topic_counts_check,
 )
 from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
 from quad_sim.sim_core import EpisodeSimulator, sim_time
@@ -54,8 +59,14 @@ PARAMS = [
               number_in(0.0, None, lo_open=True)),
     ParamSpec("startup_timeout", 30.0, "Wall seconds to wait for peers before giving up (exit code 1).",
               number_in(0.0, None, lo_open=True)),
-    ParamSpec("startup_settle", 0.5, "Wall seconds to wait after peers are matched, so their own discovery completes.",
+    ParamSpec("startup_settle", 0.2, "Wall seconds to wait after the handshake before the first episode.",
               number_in(0.0, None)),
+    ParamSpec("handshake", True, "Before the first episode, repeat a HANDSHAKE_EPISODE state until a command "
+              "answering it returns through the whole chain (policy, suppressor, ...)."),
+    ParamSpec("wait_for_topics", Parameter.Type.STRING_ARRAY, "Also wait until each 'topic=N' has at least N "
+              "subscriptions in the graph (e.g. 'quad/cmd=2' for the simulator and a recorder).", topic_counts_check),
+    ParamSpec("wait_for_ready", Parameter.Type.STRING_ARRAY, "Latched std_msgs/Bool topics (e.g. a recorder's "
+              "'recorder/ready') that must read true before the first episode.", string_list_check),
     ParamSpec("wait_for_subscribers", 1, "State subscribers (policy, recorder, ...) required before the run starts.",
               _int_at_least(0)),
     ParamSpec("wait_for_command_publishers", 1, "Command publishers required before the run starts.", _int_at_least(0)),
@@ -106,6 +117,13 @@ class SimNode(ManagedNode):
         self.t_start = time.monotonic()
         self.t_matched: float | None = None
         self.started = False
+        self.topic_counts = parse_topic_counts(self.p["wait_for_topics"] or [])
+        self.ready_topics = list(self.p["wait_for_ready"] or [])
+        self.ready_flags: dict[str, bool] = {}
+        for topic in self.ready_topics:
+            self.create_subscription(Bool, topic, lambda m, t=topic: self.ready_flags.__setitem__(t, m.data), LATCHED_QOS)
+        self.handshake_done = False
+        self.t_handshake = 0.0
         self.startup_timer = self.create_timer(0.02, self._startup)
         self.watch_timer = None
         self.tick_timer = None
@@ -120,23 +138,40 @@ class SimNode(ManagedNode):
             self.sim.state_limit = float(values["state_limit"])
 
     # --- start-up -------------------------------------------------------------------
+    def _missing_peers(self) -> list[str]:
+        """What the graph still lacks before the run can start (empty when ready)."""
+        missing = []
+        n_sub = self.pub_state.get_subscription_count()
+        if n_sub < self.p["wait_for_subscribers"]:
+            missing.append(f"{n_sub} state subscribers (need {self.p['wait_for_subscribers']})")
+        n_pub = self.sub_cmd.get_publisher_count()
+        if n_pub < self.p["wait_for_command_publishers"]:
+            missing.append(f"{n_pub} command publishers (need {self.p['wait_for_command_publishers']})")
+        for topic in self.ready_topics:
+            if not self.ready_flags.get(topic, False):
+                missing.append(f"{topic} not yet true")
+        for topic, need in self.topic_counts.items():
+            have = self.count_subscribers(topic)
+            if have < need:
+                missing.append(f"{have} subscriptions on {topic} (need {need})")
+        if self.p["handshake"] and self.p["wait_for_command_publishers"] > 0 and not self.handshake_done:
+            missing.append("no answer to the handshake state through the command chain")
+        return missing
+
     def _startup(self) -> None:
         now = time.monotonic()
-        ready = (
-            self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
-            and self.sub_cmd.get_publisher_count() >= self.p["wait_for_command_publishers"]
-        )
-        if not ready:
+        missing = self._missing_peers()
+        if missing:
             self.t_matched = None
             if now - self.t_start > self.p["startup_timeout"]:
                 self.get_logger().error(
-                    f"peers not found within startup_timeout={self.p['startup_timeout']} s: "
-                    f"{self.pub_state.get_subscription_count()} state subscribers "
-                    f"(need {self.p['wait_for_subscribers']}), {self.sub_cmd.get_publisher_count()} "
-                    f"command publishers (need {self.p['wait_for_command_publishers']})"
+                    f"peers not found within startup_timeout={self.p['startup_timeout']} s: " + "; ".join(missing)
                 )
                 self.exit_code = 1
                 self.finished = True
+            elif missing[-1].startswith("no answer to the handshake") and len(missing) == 1:
+                if now - self.t_handshake >= 0.1:
+                    self._publish_handshake()
             return
         if self.t_matched is None:
             self.t_matched = now
@@ -201,7 +236,19 @@ class SimNode(ManagedNode):
             self._publish_state(terminal=False)
 
     # --- lockstep -------------------------------------------------------------------
+    def _publish_handshake(self) -> None:
+        self.t_handshake = time.monotonic()
+        msg = PlanarQuadState(episode=PlanarQuadState.HANDSHAKE_EPISODE, step=0, terminal=False)
+        msg.header.frame_id = self.scenario.key
+        msg.state = np.asarray(self.scenario.x_op, dtype=float)
+        self.pub_state.publish(msg)
+
     def _on_cmd(self, msg: RotorCommand) -> None:
+        if msg.episode == PlanarQuadState.HANDSHAKE_EPISODE:
+            if not self.handshake_done:
+                self.handshake_done = True
+                self.get_logger().info("handshake answered: the command chain is connected")
+            return
         if not self.running or msg.episode != self.sim.episode or msg.step > self.sim.step:
             self.stale += 1
             return

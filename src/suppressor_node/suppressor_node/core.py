@@ -1,0 +1,215 @@
+"""Suppressor core, no rclpy: source-noise injection and the first-order beta-smoother.
+
+Paper Sec. III-C: ``u_raw_t = u_pi_t + eta_t`` and
+``u_app_t = (1 - beta) u_app_{t-1} + beta u_raw_t`` with ``u_app_0 = u_raw_0``, ``beta in (0, 1]``;
+``beta = 1`` is the unsuppressed path. Two places the smoother acts (DESIGN.md):
+
+- ``command``: the deployable layer, smooths the whole command ``u_pi + eta`` as above;
+- ``injection``: the paper's CI-3 intervention, smooths only the injected perturbation,
+  ``u_app = u_pi + eta_f`` with ``eta_f`` the same recursion applied to ``eta``
+  (``eta_f_0 = eta_0``), so the raw closed loop is untouched and noise 0 changes nothing.
+
+Noise is drawn from the stream ``(seed, episode, STREAM_NOISE)`` one standard-normal vector per
+step, so paired conditions (white vs filtered, command vs injection) share the realisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from quad_sim.seeding import STREAM_NOISE, episode_rng
+
+MODES = ("command", "injection")
+NOISE_KINDS = ("none", "white", "ou")
+
+
+def stationary_variance_ratio(beta: float) -> float:
+    """Var(F_beta w) / Var(w) for white w: ``beta / (2 - beta)``."""
+    check_beta(beta)
+    return beta / (2.0 - beta)
+
+
+def check_beta(beta: float) -> float:
+    """``beta`` as a float, or ValueError naming it: the smoother needs ``0 < beta <= 1``."""
+    b = float(beta)
+    if not (0.0 < b <= 1.0):
+        raise ValueError(f"beta={beta!r} is outside (0, 1]: 1 is the unsuppressed path, smaller smooths more")
+    return b
+
+
+class BetaSmoother:
+    """``y_t = (1 - beta) y_{t-1} + beta x_t``, ``y_0 = x_0``, for vectors of any length."""
+
+    def __init__(self, beta: float) -> None:
+        self.beta = check_beta(beta)
+        self.state: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the filter state: the next input initialises it."""
+        self.state = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self.state is None:
+            self.state = x.copy()
+        else:
+            self.state = (1.0 - self.beta) * self.state + self.beta * x
+        return self.state.copy()
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Source noise: ``none``, ``white`` Gaussian of std ``std``, or ``ou``: the stationary
+    AR(1) (discretised Ornstein-Uhlenbeck) ``eta_t = rho eta_{t-1} + sqrt(1 - rho^2) std w_t``,
+    ``eta_0 = std w_0``, whose per-step correlation is ``rho = correlation`` and variance std^2."""
+
+    kind: str = "none"
+    std: float = 0.0
+    correlation: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in NOISE_KINDS:
+            raise ValueError(f"noise kind {self.kind!r} unknown; expected one of {', '.join(NOISE_KINDS)}")
+        if not (np.isfinite(self.std) and self.std >= 0):
+            raise ValueError(f"noise std={self.std!r} must be a finite number >= 0")
+        if not (0.0 <= self.correlation < 1.0):
+            raise ValueError(f"noise correlation={self.correlation!r} must lie in [0, 1)")
+
+
+class NoiseSource:
+    """Per-episode seeded source noise of dimension ``dim``; ``sample(step)`` gives eta_step."""
+
+    def __init__(self, config: NoiseConfig, dim: int, seed: int) -> None:
+        self.config, self.dim, self.seed = config, int(dim), int(seed)
+        self.episode = -1
+        self._rng: np.random.Generator | None = None
+        self._next = 0
+        self._prev = np.zeros(self.dim)
+
+    def reset(self, episode: int) -> None:
+        self.episode = int(episode)
+        self._rng = episode_rng(self.seed, self.episode, STREAM_NOISE)
+        self._next = 0
+        self._prev = np.zeros(self.dim)
+
+    def sample(self, step: int | None = None) -> np.ndarray:
+        """eta for ``step`` (default: the next one); skipped steps are drawn and discarded so
+        eta_k always comes from the k-th draw of the episode's stream."""
+        if self._rng is None:
+            raise RuntimeError("NoiseSource.sample before reset(episode)")
+        step = self._next if step is None else int(step)
+        if step < self._next:
+            raise ValueError(f"noise for step {step} was already drawn (next is {self._next})")
+        while True:
+            w = self._rng.standard_normal(self.dim)  # drawn for every kind: common random numbers
+            c = self.config
+            if c.kind == "none" or c.std == 0.0:
+                eta = np.zeros(self.dim)
+            elif c.kind == "white" or self._next == 0:
+                eta = c.std * w
+            else:
+                eta = c.correlation * self._prev + np.sqrt(1.0 - c.correlation**2) * c.std * w
+            self._prev = eta
+            self._next += 1
+            if self._next > step:
+                return eta
+
+
+@dataclass(frozen=True)
+class SuppressorConfig:
+    """Everything that defines the suppressor's output for a given input sequence."""
+
+    beta: float = 1.0
+    mode: str = "command"
+    noise: NoiseConfig = NoiseConfig()
+    seed: int = 0
+    dim: int = 2
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        check_beta(self.beta)
+        if self.mode not in MODES:
+            raise ValueError(f"mode {self.mode!r} unknown; expected one of {', '.join(MODES)}")
+        if self.dim < 1:
+            raise ValueError(f"action dimension {self.dim!r} must be >= 1")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One suppressor step: the policy command, the injected noise, u_raw and u_app."""
+
+    u_pi: np.ndarray
+    eta: np.ndarray
+    u_raw: np.ndarray
+    u_app: np.ndarray
+
+
+class Suppressor:
+    """Noise injection plus beta-smoother (see module docstring); reset at every episode start.
+
+    ``beta`` and ``enabled`` changes apply from the next step; a new mode, noise or seed from
+    the next :meth:`reset`, so one rollout never mixes two configurations.
+    """
+
+    def __init__(self, config: SuppressorConfig) -> None:
+        self.config = config
+        self._pending = config
+        self.smoother = BetaSmoother(config.beta)
+        self.noise = NoiseSource(config.noise, config.dim, config.seed)
+        self.episode = -1
+        self.next_step = 0
+
+    def reconfigure(self, **changes: object) -> None:
+        """Validate and stage changes (see class docstring for when each applies)."""
+        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
+        self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
+        self.smoother.beta = self.config.beta
+
+    def reset(self, episode: int) -> None:
+        """Start ``episode``: fresh filter state and the episode's noise stream."""
+        self.config = self._pending
+        self.smoother = BetaSmoother(self.config.beta)
+        self.noise = NoiseSource(self.config.noise, self.config.dim, self.config.seed)
+        self.noise.reset(episode)
+        self.episode = int(episode)
+        self.next_step = 0
+
+    def step(self, u_pi: np.ndarray, step: int | None = None) -> StepResult:
+        """Apply the suppressor to the policy command of ``step`` (default: the next step)."""
+        u_pi = np.asarray(u_pi, dtype=float)
+        if u_pi.shape != (self.config.dim,):
+            raise ValueError(f"command has shape {u_pi.shape}, expected ({self.config.dim},)")
+        step = self.next_step if step is None else int(step)
+        eta = self.noise.sample(step)
+        self.next_step = step + 1
+        u_raw = u_pi + eta
+        if not self.config.enabled:
+            u_app = u_pi.copy()
+        elif self.config.mode == "command":
+            u_app = self.smoother(u_raw)
+        else:
+            u_app = u_pi + self.smoother(eta)
+        return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
+
+    def __call__(self, u_pi: np.ndarray, episode: int, step: int) -> np.ndarray:
+        """The reference runner's input-path interface: u_app for (episode, step)."""
+        if episode != self.episode:
+            self.reset(episode)
+        return self.step(u_pi, step).u_app
+
+
+def config_from_params(params: dict, dim: int = 2) -> SuppressorConfig:
+    """The :class:`SuppressorConfig` a suppressor node runs with these node parameters
+    (missing ones take the node's defaults): the one mapping, used by the node and by
+    whoever rebuilds its output offline (reference runner, harness)."""
+    noise = NoiseConfig(
+        kind=params.get("noise_kind", "none"),
+        std=float(params.get("noise_std", 0.0)),
+        correlation=float(params.get("noise_correlation", 0.0)),
+    )
+    return SuppressorConfig(
+        beta=float(params.get("beta", 1.0)), mode=params.get("mode", "command"), noise=noise,
+        seed=int(params.get("seed", 0)), dim=dim, enabled=bool(params.get("enabled", True)),
+    )

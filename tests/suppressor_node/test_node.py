@@ -1,0 +1,173 @@
+"""Suppressor node as a process: exact output, bad input, watchdog, resets, drop-in types."""
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Twist
+from std_msgs.msg import Float64MultiArray
+
+from planar_quad_msgs.msg import EpisodeInfo, RotorCommand, SuppressorStatus
+from quad_sim.ros_util import LATCHED_QOS
+from suppressor_node.core import Suppressor, config_from_params
+
+pytestmark = pytest.mark.graph
+
+
+def _start(graph, probe, params=None, remaps=None):
+    return graph.start("suppressor_node", "suppressor", "suppressor", params=params, remaps=remaps)
+
+
+def _wait_matched(probe, pub, timeout=20):
+    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, timeout), "suppressor did not subscribe"
+    probe.spin_for(0.3)
+
+
+def _cmd(e, k, u):
+    m = RotorCommand(episode=e, step=k)
+    m.u = np.asarray(u, dtype=float)
+    return m
+
+
+def test_output_equals_the_core_and_resets_on_episode_counter(graph, probe):
+    params = {"beta": 0.4, "mode": "command", "noise_kind": "white", "noise_std": 0.1, "seed": 3}
+    node = _start(graph, probe, params)
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    rng = np.random.default_rng(0)
+    sent = [(e, k, rng.normal(size=2)) for e in (0, 1) for k in range(20)]
+    for i, (e, k, u) in enumerate(sent):
+        pub.publish(_cmd(e, k, u))
+        assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 5), node.log()
+    core = Suppressor(config_from_params(params))
+    for (e, k, u), msg, st in zip(sent, out, status, strict=True):
+        assert (msg.episode, msg.step) == (e, k) and (st.episode, st.step) == (e, k)
+        assert np.array_equal(msg.u, core(u, e, k))
+        assert np.array_equal(st.u_app, msg.u) and np.array_equal(st.u_pi, u)
+        assert np.allclose(np.asarray(st.u_raw), np.asarray(st.u_pi) + np.asarray(st.eta), rtol=0, atol=0)
+    # episode 1 restarted the filter: its first output is u_raw itself
+    first = next(i for i, (e, k, _) in enumerate(sent) if e == 1)
+    assert np.array_equal(status[first].u_app, status[first].u_raw)
+
+
+def test_nan_and_wrong_length_are_never_forwarded(graph, probe):
+    node = _start(graph, probe, {"beta": 0.5})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    seq = [[0.2, 0.2], [np.nan, 0.0], [np.inf, 1.0], [-np.inf, np.nan], [0.4, 0.0]]
+    for k, u in enumerate(seq):
+        pub.publish(_cmd(0, k, u))
+        assert probe.spin_until(lambda k=k: len(out) > k and len(status) > k, 5), node.log()
+    us = [np.asarray(m.u) for m in out]
+    assert all(np.all(np.isfinite(u)) for u in us)
+    assert np.array_equal(us[1], us[0]) and np.array_equal(us[2], us[0]) and np.array_equal(us[3], us[0])  # held
+    assert np.array_equal(us[4], 0.5 * np.array([0.2, 0.2]) + 0.5 * np.array([0.4, 0.0]))  # filter skipped the bad ones
+    assert [s.rejected_count for s in status] == [0, 1, 2, 3, 3]
+    log = node.log()
+    assert log.count("refused raw command") == 1  # once per burst
+    assert "non-finite values" in log and "valid raw commands again after 3 refused" in log
+
+
+def test_wrong_length_is_refused_for_variable_length_types(graph, probe):
+    node = _start(graph, probe, {"beta": 1.0, "message_type": "float64_multi_array", "action_dim": 3})
+    out = probe.collect(Float64MultiArray, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    for i, v in enumerate(([1.0, 2.0, 3.0], [1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [4.0, 5.0, 6.0])):
+        pub.publish(Float64MultiArray(data=v))
+        assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 5), node.log()
+    assert [list(m.data) for m in out] == [[1.0, 2.0, 3.0]] * 3 + [[4.0, 5.0, 6.0]]
+    assert [s.rejected_count for s in status] == [0, 1, 2, 2]
+    assert "length 2, expected 3" in node.log()
+
+
+def test_watchdog_publishes_the_safe_command_and_releases(graph, probe):
+    node = _start(graph, probe, {"watchdog_timeout": 0.2, "safe_command": [-0.5, -0.5], "safe_command_period": 0.02})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    pub.publish(_cmd(0, 0, [0.3, 0.3]))
+    assert probe.spin_until(lambda: len(out) >= 1, 5)
+    assert probe.spin_until(lambda: any(s.watchdog_active for s in status), 3), node.log()
+    safe = [m for m, s in zip(out, status, strict=False) if s.watchdog_active]
+    assert np.array_equal(safe[0].u, [-0.5, -0.5])
+    assert (safe[0].episode, safe[0].step) == (0, 0)  # counters of the last answered step: never a fresh step
+    pub.publish(_cmd(0, 1, [0.3, 0.3]))
+    assert probe.spin_until(lambda: not status[-1].watchdog_active and status[-1].step == 1, 5)
+    assert "no raw command for 0.2 s" in node.log() and "watchdog released" in node.log()
+
+
+def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
+    node = _start(graph, probe, {"beta": 0.1, "message_type": "float64_multi_array", "action_dim": 3,
+                                 "watchdog_timeout": 0.2})
+    out = probe.collect(Float64MultiArray, "/quad/cmd")
+    pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
+    info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+    _wait_matched(probe, pub)
+    for i, v in enumerate(([1.0, 1.0, 1.0], [0.0, 0.0, 0.0])):
+        pub.publish(Float64MultiArray(data=v))
+        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+    assert np.allclose(out[1].data, [0.9, 0.9, 0.9])
+    info.publish(EpisodeInfo(episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2))
+    probe.spin_for(0.6)
+    assert len(out) == 2  # the episode ended: no safe command although raw commands stopped
+    info.publish(EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2))
+    probe.spin_for(0.3)
+    pub.publish(Float64MultiArray(data=[5.0, -5.0, 2.0]))
+    assert probe.spin_until(lambda: len(out) == 3, 5)
+    assert list(out[2].data) == [5.0, -5.0, 2.0]  # fresh filter: u_app_0 = u_raw_0
+
+
+def test_twist_drop_in_between_remapped_topics(graph, probe):
+    node = _start(graph, probe, {"beta": 0.5, "message_type": "twist"},
+                  remaps={"quad/cmd_raw": "/teleop/cmd_vel", "quad/cmd": "/base/cmd_vel"})
+    out = probe.collect(Twist, "/base/cmd_vel")
+    pub = probe.publisher(Twist, "/teleop/cmd_vel")
+    _wait_matched(probe, pub)
+    for i, vx in enumerate((1.0, 0.0)):
+        t = Twist()
+        t.linear.x, t.angular.z = vx, -vx
+        pub.publish(t)
+        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+    assert out[0].linear.x == 1.0 and out[1].linear.x == 0.5 and out[1].angular.z == -0.5
+
+
+@pytest.mark.parametrize("arg, expected", [
+    ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
+    ("beta:=0.0", "parameter beta=0.0 refused: expected a value in (0.0, 1.0]"),
+    ("mode:=both", "parameter mode='both' refused: expected one of 'command', 'injection'"),
+    ("noise_correlation:=1.0", "parameter noise_correlation=1.0 refused: expected a value in [0.0, 1.0)"),
+    ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
+])
+def test_bad_startup_parameters_exit_2(graph, arg, expected):
+    import subprocess
+
+    from analyzer_node.launcher import ros2_executable
+
+    out = subprocess.run([ros2_executable(), "run", "suppressor_node", "suppressor", "--ros-args", "-p", arg],
+                         env=graph.env(), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and expected in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_runtime_parameters_are_validated_and_applied(graph, probe):
+    node = _start(graph, probe, {"beta": 1.0})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    bad = probe.set_params("suppressor", {"beta": 0.0})[0]
+    assert not bad.successful and "beta=0.0 refused" in bad.reason
+    bad_len = probe.set_params("suppressor", {"safe_command": [1.0]})[0]
+    assert not bad_len.successful and "expected 2 values" in bad_len.reason
+    ro = probe.set_params("suppressor", {"message_type": "twist"})[0]
+    assert not ro.successful
+    pub.publish(_cmd(0, 0, [1.0, 1.0]))
+    assert probe.spin_until(lambda: len(out) == 1, 5)
+    assert probe.set_params("suppressor", {"beta": 0.25})[0].successful
+    pub.publish(_cmd(0, 1, [0.0, 0.0]))
+    assert probe.spin_until(lambda: len(out) == 2, 5), node.log()
+    assert np.array_equal(out[1].u, [0.75, 0.75])
