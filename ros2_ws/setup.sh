@@ -42,16 +42,19 @@ if [[ ! -x "$VENV/bin/python" ]]; then
         "$PY" -m venv "$VENV"
     fi
 fi
-stamp="$MODE $("$VENV/bin/python" -V 2>&1) $(cat "$WS/requirements.txt" "$WS/requirements-ros-wheels.txt" "$WS/constraints.txt" | sha256sum | cut -c1-16)"
+# requirements-train.txt (stable-baselines3, gymnasium) is a development/test extra: the
+# nodes need torch only, but the test suite retrains a short policy to check reproducibility.
+stamp="$MODE $("$VENV/bin/python" -V 2>&1) $(cat "$WS"/requirements*.txt "$WS/constraints.txt" | sha256sum | cut -c1-16)"
 if [[ "$(cat "$VENV/.planar_quad_stamp" 2>/dev/null)" != "$stamp" ]]; then
     say "installing pinned dependencies into $VENV (about a minute on a new machine)"
     quiet pip-upgrade "$VENV/bin/python" -m pip install --upgrade "pip==26.0.1" "setuptools==79.0.1" wheel
     if [[ $MODE == wheels ]]; then
         quiet pip-install "$VENV/bin/python" -m pip install -c "$WS/constraints.txt" \
-            -r "$WS/requirements-ros-wheels.txt" -r "$WS/requirements.txt"
+            -r "$WS/requirements-ros-wheels.txt" -r "$WS/requirements.txt" -r "$WS/requirements-train.txt"
     else
         grep -v 'wheels-only' "$WS/requirements.txt" > "$LOG/requirements-system.txt"
-        quiet pip-install "$VENV/bin/python" -m pip install -r "$LOG/requirements-system.txt"
+        quiet pip-install "$VENV/bin/python" -m pip install -r "$LOG/requirements-system.txt" \
+            -r "$WS/requirements-train.txt"
     fi
     echo "$stamp" > "$VENV/.planar_quad_stamp"
 else

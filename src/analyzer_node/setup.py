@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "recorder = analyzer_node.recorder_node:main",
             "run_suite = analyzer_node.suite:main",
+            "structure = analyzer_node.structure_cli:main",
         ],
     },
 )

@@ -11,6 +11,8 @@
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

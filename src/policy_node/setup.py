@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "policy_node"
@@ -9,6 +11,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/policies/nominal_hover_ppo",
+         [f for f in glob("policies/nominal_hover_ppo/*") if not f.endswith("monitor")]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +20,9 @@ setup(
     maintainer_email="dev@planar-quad.invalid",
     description="Policy node for the planar-quadrotor graph",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["policy = policy_node.node:main"]},
+    entry_points={"console_scripts": [
+        "policy = policy_node.node:main",
+        "train = policy_node.train:main",
+        "evaluate = policy_node.evaluate:main",
+    ]},
 )

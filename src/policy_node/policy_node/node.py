@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
-from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, lqr_policy
+from policy_node.policies import POLICY_KINDS, load_policy, policy_label
+from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R
 from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node
 from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
 
@@ -32,8 +33,11 @@ def _weights(n: int):
 
 
 PARAMS = [
-    ParamSpec("policy", "lqr", "Raw controller: lqr (discrete LQR on the scenario's design model).", one_of("lqr"), True),
-    ParamSpec("scenario", "nominal_hover", "Scenario whose design model the controller is built for.",
+    ParamSpec("policy", "lqr", "Raw controller: lqr (discrete LQR on the scenario's design model) or torchscript "
+              "(a TorchScript actor: policy_file, default the shipped PPO hover policy).", one_of(*POLICY_KINDS), True),
+    ParamSpec("policy_file", "", "TorchScript actor file (state (N,6) -> command (N,2)); empty = the shipped policy.",
+              None, True),
+    ParamSpec("scenario", "nominal_hover", "Scenario whose design model the LQR controller is built for.",
               _scenario_check, True),
     ParamSpec("lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True),
     ParamSpec("lqr_r", list(DEFAULT_LQR_R), "LQR input weights [u_left, u_right] (> 0).", _weights(2), True),
@@ -47,10 +51,11 @@ class PolicyNode(ManagedNode):
         super().__init__("policy")
         self.p = declare_params(self, PARAMS)
         scenario = get_scenario(self.p["scenario"])
-        self.policy = lqr_policy(scenario, self.p["lqr_q"], self.p["lqr_r"])
+        self.policy = load_policy(self.p["policy"], scenario, self.p["policy_file"] or None,
+                                  self.p["lqr_q"], self.p["lqr_r"])
         self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
         self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS)
-        self.get_logger().info(f"policy={self.p['policy']} scenario={scenario.key} K={np.round(self.policy.gain, 4).tolist()}")
+        self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key}")
 
     def _on_state(self, msg: PlanarQuadState) -> None:
         if msg.terminal:

@@ -1,0 +1,92 @@
+"""Evaluate a raw controller in process (reference runner, noise 0) on every scenario and write
+``eval.json`` and ``eval.png``: bounded state, final error, closed-loop spectral radius.
+
+    ros2 run policy_node evaluate --policy torchscript [--policy-file F] --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from policy_node.linearise import closed_loop
+from policy_node.policies import POLICY_KINDS, load_policy, policy_label
+from quad_sim.reference import run_reference
+from quad_sim.scenarios import SCENARIOS
+
+
+def evaluate(kind: str, policy_file: str | None, seed: int, episodes: int, horizon: int) -> dict:
+    """Per-scenario rollout figures of one controller."""
+    out: dict = {"policy": kind, "seed": seed, "episodes": episodes, "horizon": horizon, "scenarios": {}}
+    for key, scenario in SCENARIOS.items():
+        policy = load_policy(kind, scenario, policy_file)
+        out["policy_label"] = policy_label(policy)
+        runs = run_reference(scenario, seed, episodes, horizon, policy)
+        states = np.stack([r.states for r in runs])
+        norms = np.linalg.norm(states, axis=2)
+        loop = closed_loop(scenario, policy)
+        out["scenarios"][key] = {
+            "completed": int(sum(r.status == "completed" for r in runs)),
+            "initial_norm_mean": float(norms[:, 0].mean()),
+            "final_norm_mean": float(norms[:, -1].mean()),
+            "final_norm_max": float(norms[:, -1].max()),
+            "max_abs_state": float(np.abs(states).max()),
+            "max_abs_command": float(max(np.abs(r.u_pi).max() for r in runs)),
+            "rho_a_cl": loop.rho,
+            "u_pi_at_operating_point": loop.u_pi_op.tolist(),
+            "_norms": norms,
+        }
+    return out
+
+
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(result["scenarios"]), figsize=(13, 3.2), sharey=True)
+    for ax, (key, row) in zip(axes, result["scenarios"].items(), strict=True):
+        norms = row["_norms"]
+        t = np.arange(norms.shape[1]) * 0.02
+        ax.plot(t, norms.T, color="tab:blue", lw=0.6, alpha=0.35)
+        ax.plot(t, norms.mean(axis=0), color="k", lw=2, label="mean")
+        ax.set_title(f"{key}\nrho(A_cl)={row['rho_a_cl']:.3f}", fontsize=9)
+        ax.set_xlabel("t [s]")
+    axes[0].set_ylabel("||x_t||")
+    axes[0].legend()
+    fig.suptitle(f"{result['policy_label']}: {result['episodes']} seeded episodes (seed {result['seed']}), noise 0")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="evaluate", description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", choices=POLICY_KINDS, default="torchscript")
+    ap.add_argument("--policy-file", default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=48)
+    ap.add_argument("--horizon", type=int, default=80)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args(argv)
+    try:
+        result = evaluate(args.policy, args.policy_file, args.seed, args.episodes, args.horizon)
+    except ValueError as exc:
+        print(f"evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot(result, args.out / "eval.png")
+    for row in result["scenarios"].values():
+        row.pop("_norms")
+    (args.out / "eval.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result["scenarios"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

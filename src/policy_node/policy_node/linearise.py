@@ -1,0 +1,66 @@
+"""Linearisation hook: the policy's Jacobian at an operating point and the closed loop
+``A_cl = A_d + B_d dpi/dx`` of plant and policy for each scenario (the paper's
+``transient_raw`` operator). No rclpy; used by the analyzer.
+
+``A_d, B_d`` are the exact Jacobians of the simulated RK4 map of the scenario's *plant*
+(in payload mismatch the plant differs from the model the controller was built for).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_sim.controllers import Policy
+from quad_sim.model import ACTION_DIM, STATE_DIM, jacobians_rk4
+from quad_sim.scenarios import Scenario
+
+
+def policy_jacobian(policy: Policy, x: np.ndarray) -> np.ndarray:
+    """du/dx (2x6) at ``x``: the gain for linear feedback, autograd for a TorchScript policy."""
+    jac = getattr(policy, "jacobian", None)
+    if jac is None:
+        raise TypeError(f"policy {type(policy).__name__} has no jacobian(x); expected LQR or TorchPolicy")
+    out = np.asarray(jac(np.asarray(x, dtype=float)), dtype=float)
+    if out.shape != (ACTION_DIM, STATE_DIM):
+        raise ValueError(f"policy Jacobian has shape {out.shape}, expected ({ACTION_DIM}, {STATE_DIM})")
+    return out
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Linearised closed loop of one scenario at its operating point."""
+
+    scenario: str
+    a: np.ndarray  # plant A_d (6x6)
+    b: np.ndarray  # plant B_d (6x2)
+    policy_jac: np.ndarray  # dpi/dx (2x6)
+    a_cl: np.ndarray  # A_d + B_d dpi/dx
+    u_pi_op: np.ndarray  # pi(x_op): the policy's command at the operating point
+
+    @property
+    def rho(self) -> float:
+        return float(max(abs(np.linalg.eigvals(self.a_cl))))
+
+
+def closed_loop(scenario: Scenario, policy: Policy) -> ClosedLoop:
+    """``A_cl`` of the scenario's plant under ``policy``, linearised at the operating point."""
+    x_op = np.asarray(scenario.x_op, dtype=float)
+    u_op = np.asarray(scenario.u_op, dtype=float)
+    a, b = jacobians_rk4(x_op, u_op, scenario.plant, scenario.dt)
+    j = policy_jacobian(policy, x_op)
+    return ClosedLoop(scenario.key, a, b, j, a + b @ j, np.asarray(policy(x_op), dtype=float))
+
+
+def command_mode_closed_loop(loop: ClosedLoop, beta: float) -> np.ndarray:
+    """Augmented loop with the suppressor in ``command`` mode, state ``[x_t; u_app_{t-1}]``.
+
+    ``u_t = (1 - beta) u_{t-1} + beta J x_t``, ``x_{t+1} = A x_t + B u_t``, so
+    ``[[A + beta B J, (1 - beta) B], [beta J, (1 - beta) I]]`` (8x8); ``beta = 1`` gives
+    ``A_cl`` plus two modes at 0. The filter state is inside the loop: its structure differs.
+    """
+    n, m = loop.b.shape
+    top = np.hstack([loop.a + beta * loop.b @ loop.policy_jac, (1 - beta) * loop.b])
+    bottom = np.hstack([beta * loop.policy_jac, (1 - beta) * np.eye(m)])
+    return np.vstack([top, bottom])

@@ -1,0 +1,156 @@
+"""Train the hover policy with stable-baselines3 PPO on the project's Gymnasium env, export the
+actor to TorchScript, and write its config, learning curve and evaluation.
+
+    ros2 run policy_node train --out DIR [--timesteps 400000] [--seed 0]
+
+Seeded and single-threaded, so a rerun on the same machine gives the same weights. Needs
+the development extra (ros2_ws/requirements-train.txt); the runtime needs torch only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+HYPERPARAMS = {
+    "algorithm": "PPO",
+    "n_envs": 8,
+    "n_steps": 256,
+    "batch_size": 512,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "net_arch": [64, 64],
+    "activation": "tanh",
+    "log_std_init": -1.0,
+    "train_horizon": 200,
+}
+
+
+class Actor(nn.Module):
+    """The deterministic part of an SB3 ActorCriticPolicy: state -> mean action."""
+
+    def __init__(self, policy_net: nn.Module, action_net: nn.Module) -> None:
+        super().__init__()
+        self.policy_net = policy_net
+        self.action_net = action_net
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.action_net(self.policy_net(x))
+
+
+def export_actor(model, path: Path) -> None:
+    """TorchScript file of the PPO actor's mean action (float32 weights)."""
+    import copy
+
+    actor = Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net)).float().eval()
+    torch.jit.script(actor).save(str(path))
+
+
+def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover", quiet: bool = False) -> dict:
+    """Train, export and document one policy into ``out``; returns the config written."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from policy_node.gym_env import TRAIN_SEED_BASE, PlanarQuadHoverEnv
+
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    set_random_seed(seed)
+    hp = HYPERPARAMS
+    log_dir = out / "monitor"
+    log_dir.mkdir(exist_ok=True)
+
+    def make(i: int):
+        env = PlanarQuadHoverEnv(scenario, horizon=hp["train_horizon"], seed=TRAIN_SEED_BASE + 100 * seed + i)
+        return Monitor(env, str(log_dir / f"env{i}"))
+
+    venv = DummyVecEnv([lambda i=i: make(i) for i in range(hp["n_envs"])])
+    model = PPO(
+        "MlpPolicy", venv, n_steps=hp["n_steps"], batch_size=hp["batch_size"], n_epochs=hp["n_epochs"],
+        learning_rate=hp["learning_rate"], gamma=hp["gamma"], gae_lambda=hp["gae_lambda"],
+        clip_range=hp["clip_range"], ent_coef=hp["ent_coef"], seed=seed, device="cpu", verbose=0,
+        policy_kwargs={"net_arch": hp["net_arch"], "activation_fn": nn.Tanh, "log_std_init": hp["log_std_init"]},
+    )
+    t0 = time.monotonic()
+    model.learn(total_timesteps=timesteps, progress_bar=not quiet)
+    wall = time.monotonic() - t0
+    export_actor(model, out / "policy.pt")
+    import stable_baselines3
+
+    config = {
+        "scenario": scenario, "seed": seed, "timesteps": timesteps, "train_seed_base": TRAIN_SEED_BASE,
+        "hyperparameters": hp, "wall_s": round(wall, 1),
+        "versions": {"torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
+                     "numpy": np.__version__, "python": platform.python_version()},
+        "reward": "1 - dt * (x' diag(10,10,1,1,1,0.1) x + u'u); terminated outside |x|,|z|<=3 m, |theta|<=1.2 rad",
+        "observation": "state [x, z, theta, vx, vz, omega], unscaled", "action": "mean of the Gaussian, unclipped",
+    }
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+    _learning_curve(log_dir, out / "learning_curve.png", out / "learning_curve.csv")
+    return config
+
+
+def _learning_curve(log_dir: Path, png: Path, csv: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = []
+    for f in sorted(log_dir.glob("*.monitor.csv")):
+        for line in f.read_text().splitlines()[2:]:
+            r, length, t = line.split(",")[:3]
+            rows.append((float(t), float(r), int(length)))
+    rows.sort()
+    data = np.array(rows)
+    steps = np.cumsum(data[:, 2])
+    np.savetxt(csv, np.column_stack([steps, data[:, 1], data[:, 2]]), delimiter=",",
+               header="timesteps,episode_return,episode_length", comments="")
+    k = max(1, len(data) // 50)
+    smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
+    ax.plot(steps[k - 1:], smooth, lw=2, label=f"moving mean ({k} episodes)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return (max 200)")
+    ax.set_title("PPO on nominal hover")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="train", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--timesteps", type=int, default=400_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        print("train: error: stable-baselines3 is missing; install ros2_ws/requirements-train.txt", file=sys.stderr)
+        return 2
+    cfg = train(args.out, args.timesteps, args.seed, quiet=args.quiet)
+    print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Policy node as a process: the trained policy through the graph, bad files refused at start-up."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from analyzer_node.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from analyzer_node.launcher import ros2_executable
+from policy_node.policies import shipped_policy_path
+from policy_node.torch_policy import TorchPolicy
+from quad_sim.reference import run_reference
+from quad_sim.scenarios import get_scenario
+
+pytestmark = pytest.mark.graph
+
+
+def test_graph_with_the_trained_policy_equals_the_reference_runner(tmp_path):
+    spec = GraphRunSpec(scenario="payload_mismatch", seed=1, n_episodes=10, horizon=80,
+                        policy_params={"policy": "torchscript"})
+    result = run_graph(spec, tmp_path, timeout=120)
+    assert result.ok, (result.exit_codes, result.logs)
+    rec = result.record()
+    reference = run_reference(get_scenario("payload_mismatch"), 1, 10, 80, TorchPolicy(shipped_policy_path()))
+    check = compare_with_reference(rec, reference)
+    assert check["missing"] == [] and not check["duplicates"]
+    assert check["max_abs_state_diff"] <= 1e-12
+    for ref in reference:
+        assert np.max(np.abs(rec.episode_commands("/quad/cmd", ref.episode) - ref.u_pi)) <= 1e-12
+
+
+@pytest.mark.parametrize("setup, expected", [
+    (lambda d: str(d / "missing.pt"), "missing.pt' does not exist; expected a TorchScript actor"),
+    (lambda d: (d / "junk.pt").write_bytes(b"junk") and str(d / "junk.pt"), "is not a TorchScript module"),
+])
+def test_bad_policy_file_exits_2_with_a_clear_message(graph, tmp_path, setup, expected):
+    path = setup(tmp_path)
+    out = subprocess.run([ros2_executable(), "run", "policy_node", "policy", "--ros-args", "-p", "policy:=torchscript",
+                          "-p", f"policy_file:={path}"], env=graph.env(), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out
+    assert expected in out.stderr and "Traceback" not in out.stderr
