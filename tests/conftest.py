@@ -39,10 +39,12 @@ class Probe:
         return self.node.create_publisher(msg_type, topic, qos or STREAM_QOS)
 
     def collect(self, msg_type, topic: str, qos=None) -> list:
-        from quad_sim.ros_util import STREAM_QOS
+        """Every message on ``topic`` (reliable, deep queue: the probe must not drop bursts)."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         box = self.received.setdefault(topic, [])
-        self.node.create_subscription(msg_type, topic, box.append, qos or STREAM_QOS)
+        deep = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(msg_type, topic, box.append, qos or deep)
         return box
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:

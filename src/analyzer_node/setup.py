@@ -21,6 +21,9 @@ setup(
             "recorder = analyzer_node.recorder_node:main",
             "run_suite = analyzer_node.suite:main",
             "structure = analyzer_node.structure_cli:main",
+            "analyze = analyzer_node.report:main",
+            "recover = analyzer_node.recover_cli:main",
+            "replay = analyzer_node.replay:main",
         ],
     },
 )

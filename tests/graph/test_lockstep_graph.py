@@ -45,7 +45,8 @@ def test_graph_with_suppressor_equals_reference_with_the_same_suppressor(tmp_pat
     result = run_graph(spec, tmp_path, timeout=120)
     assert result.ok, (result.exit_codes, result.logs)
     rec = result.record()
-    assert rec.missing_steps(list(range(10)), 80) == {"state": [], "/quad/cmd_raw": [], "/quad/cmd": []}
+    assert rec.missing_steps(list(range(10)), 80) == {"state": [], "/quad/cmd_raw": [], "/quad/cmd": [],
+                                                      "/quad/suppressor/status": []}
     assert not rec.duplicates
 
     s = get_scenario("agile_pitch")

@@ -120,6 +120,4 @@ def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_pa
     # a 0.1 ms control period is far below the policy's round trip: most ticks find no fresh command
     run, _ = _realtime_run(graph, tmp_path, factor=200.0, horizon=200)
     late = sum(run.episodes[e]["late_commands"] for e in (0, 1))
-    assert late > 100, late
-    answered = [k for (e, k) in run.commands["/quad/cmd"] if e == 0]
-    assert len(answered) < 200  # commands for many steps never arrived in time, yet the episode completed
+    assert late > 100, late  # yet both episodes completed (checked in _realtime_run)

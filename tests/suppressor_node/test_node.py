@@ -171,3 +171,19 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
     pub.publish(_cmd(0, 1, [0.0, 0.0]))
     assert probe.spin_until(lambda: len(out) == 2, 5), node.log()
     assert np.array_equal(out[1].u, [0.75, 0.75])
+
+
+@pytest.mark.parametrize("stale_episode", [1, 3], ids=["late-earlier", "early-next"])
+def test_episode_info_out_of_order_with_counted_commands_does_not_reset_the_filter(graph, probe, stale_episode):
+    node = _start(graph, probe, {"beta": 0.5})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+    _wait_matched(probe, pub)
+    pub.publish(_cmd(2, 0, [1.0, 1.0]))
+    assert probe.spin_until(lambda: len(out) == 1, 5)
+    info.publish(EpisodeInfo(episode=stale_episode, status=EpisodeInfo.STATUS_STARTED, n_episodes=4))
+    probe.spin_for(0.3)
+    pub.publish(_cmd(2, 1, [0.0, 0.0]))
+    assert probe.spin_until(lambda: len(out) == 2, 5), node.log()
+    assert np.array_equal(out[1].u, [0.5, 0.5])  # the counters decide: the filter kept its state

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,12 @@ def make_typestore(msgdefs: dict[str, str] | None = None) -> Any:
 
 
 class BagWriter:
-    """Incremental rosbag2/MCAP writer of raw CDR messages for a fixed set of topics."""
+    """Incremental rosbag2/MCAP writer of raw CDR messages for a fixed set of topics.
+
+    A chunk is closed and handed to the OS every ``chunk_messages`` messages and on
+    :meth:`flush`, so a crash loses at most the pending chunk; :meth:`close` writes the MCAP
+    summary and metadata.yaml.
+    """
 
     def __init__(
         self,
@@ -64,8 +70,12 @@ class BagWriter:
         topics: dict[str, str],
         msgdefs: dict[str, str] | None = None,
         custom_data: dict[str, str] | None = None,
+        chunk_messages: int = 256,
     ) -> None:
         self.path = Path(path)
+        if chunk_messages < 0:
+            raise BagError(f"chunk_messages must be >= 0 (0: only rosbags' 1 MiB chunks), got {chunk_messages}")
+        self.chunk_messages = int(chunk_messages)
         if self.path.exists():
             raise BagError(f"bag output {str(self.path)!r} already exists; choose a new directory")
         store = make_typestore(msgdefs)
@@ -79,12 +89,26 @@ class BagWriter:
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
         self.counts = dict.fromkeys(topics, 0)
+        self._unflushed = 0
         self.closed = False
 
     def write(self, topic: str, t_ns: int, raw: bytes) -> None:
         """Append one serialized message received at ``t_ns``."""
         self._writer.write(self._conns[topic], t_ns, bytes(raw))
         self.counts[topic] += 1
+        self._unflushed += 1
+        if self.chunk_messages and self._unflushed >= self.chunk_messages:
+            self.flush()
+
+    def flush(self) -> int:
+        """Close the pending MCAP chunk and hand it to the OS, so a crash after this call
+        loses nothing written before it; returns the number of messages flushed."""
+        storage = self._writer.storage
+        n, self._unflushed = self._unflushed, 0
+        if n and storage is not None:
+            storage.close_chunk()  # rosbags' MCAP writer: one complete chunk record per call
+            storage.bio.flush()
+        return n
 
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml."""
@@ -122,6 +146,83 @@ def _open(bag: str | Path) -> AnyReader:
     except Exception as exc:  # rosbags raises several types for damaged bags
         raise BagError(f"cannot open bag {str(path)!r}: {exc}") from exc
     return reader
+
+
+def mcap_files(bag: str | Path) -> list[Path]:
+    """The .mcap files of a bag directory (or the file itself)."""
+    path = Path(bag)
+    files = [path] if path.is_file() else sorted(path.glob("*.mcap"))
+    if not files:
+        raise BagError(f"{str(path)!r} holds no .mcap file")
+    return files
+
+
+@dataclass
+class RawScan:
+    """Result of :func:`scan_raw`: whether the stream ended cleanly, and why not."""
+
+    complete: bool = True
+    error: str = ""
+    messages: int = 0
+
+
+def scan_raw(bag: str | Path, scan: RawScan | None = None) -> Iterator[tuple[str, str, str, int, bytes]]:
+    """Yield ``(topic, msgtype, msgdef, log_time_ns, cdr_bytes)`` record by record from the
+    MCAP stream, without metadata.yaml and up to the first damaged or missing byte: what a
+    crashed recorder left. ``scan.complete`` says whether the file ended cleanly."""
+    from mcap import records as mr
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+
+    scan = scan if scan is not None else RawScan()
+    schemas: dict[int, tuple[str, str]] = {}
+    channels: dict[int, tuple[str, str, str]] = {}
+    for f in mcap_files(bag):
+        with open(f, "rb") as fh:
+            try:
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, mr.Schema):
+                        schemas[rec.id] = (rec.name, rec.data.decode())
+                    elif isinstance(rec, mr.Channel):
+                        name, text = schemas.get(rec.schema_id, ("", ""))
+                        channels[rec.id] = (rec.topic, name, text)
+                    elif isinstance(rec, mr.Message) and rec.channel_id in channels:
+                        topic, name, text = channels[rec.channel_id]
+                        scan.messages += 1
+                        yield topic, name, text, rec.log_time, rec.data
+            except (McapError, EOFError, ValueError, OSError) as exc:
+                scan.complete = False
+                detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                scan.error = f"{f.name}: stream ends early after {scan.messages} messages ({detail})"
+
+
+def recover_bag(bag: str | Path, out: str | Path) -> dict[str, Any]:
+    """Write every message still readable from a damaged bag (no or stale metadata.yaml,
+    truncated .mcap) into a new, valid bag ``out``; the damaged bag is left untouched."""
+    out = Path(out)
+    if out.exists():
+        raise BagError(f"recovery output {str(out)!r} already exists; choose a new directory")
+    scan = RawScan()
+    writer: Writer | None = None
+    conns: dict[str, Any] = {}
+    store = get_typestore(BASE_STORE)
+    counts: dict[str, int] = {}
+    try:
+        for topic, msgtype, msgdef, t_ns, raw in scan_raw(bag, scan):
+            if writer is None:
+                writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+                writer.open()
+            if topic not in conns:
+                if msgtype not in store.types:
+                    store.register(get_types_from_msg(msgdef, msgtype))  # schema text from the file itself
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
+            writer.write(conns[topic], t_ns, raw)
+            counts[topic] = counts.get(topic, 0) + 1
+    finally:
+        if writer is not None:
+            writer.close()
+    return {"recovered": sum(counts.values()), "topics": counts, "complete": scan.complete, "error": scan.error,
+            "out": str(out) if writer is not None else None}
 
 
 def read_messages(bag: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:

@@ -69,6 +69,10 @@ PARAMS = [
     ParamSpec("metadata_json", "{}", "Run configuration (JSON) stored in the bag's metadata custom_data.",
               _json_check, True),
     ParamSpec("stop_on_run_end", False, "Stop once the EpisodeInfo of the run's last episode reports its end."),
+    ParamSpec("flush_period", 0.1, "Seconds between chunk flushes: a crash loses at most this much (0 = off).",
+              number_in(0.0, None), True),
+    ParamSpec("chunk_messages", 32, "Messages per MCAP chunk: a crash loses at most one chunk (0 = 1 MiB chunks).",
+              lambda v: None if isinstance(v, int) and v >= 0 else "expected an integer >= 0", True),
     ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
               number_in(0.0, 10.0)),
     ParamSpec("expected_publishers", Parameter.Type.STRING_ARRAY, "'topic=N': publish true on the latched "
@@ -97,6 +101,7 @@ class RecorderNode(ManagedNode):
             topics,
             msgdefs=load_msgdefs([msg_dir], "planar_quad_msgs"),
             custom_data={CONFIG_KEY: json.dumps(json.loads(self.p["metadata_json"] or "{}"), sort_keys=True)},
+            chunk_messages=self.p["chunk_messages"],
         )
         stream_qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
@@ -119,6 +124,8 @@ class RecorderNode(ManagedNode):
         self.pub_ready = self.create_publisher(Bool, "recorder/ready", LATCHED_QOS)
         self.pub_ready.publish(Bool(data=False))
         self.ready_timer = self.create_timer(0.05, self._check_ready) if self.expected else None
+        if self.p["flush_period"] > 0:
+            self.flush_timer = self.create_timer(self.p["flush_period"], self.writer.flush)
         self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
 
     def _check_ready(self) -> None:

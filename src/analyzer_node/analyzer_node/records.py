@@ -51,9 +51,9 @@ class RunRecord:
 
 
 def load_run(bag: str | Path, state_topic: str = "/quad/state",
-             command_topics: tuple[str, ...] = ("/quad/cmd_raw", "/quad/cmd"),
+             command_topics: tuple[str, ...] = ("/quad/cmd_raw", "/quad/cmd", "/quad/suppressor/status"),
              episode_topic: str = "/quad/episode") -> RunRecord:
-    """Read a bag into a :class:`RunRecord`."""
+    """Read a bag into a :class:`RunRecord` (status records are keyed like commands, by u_app)."""
     rec = RunRecord()
     for topic, _, msg in read_messages(bag, [state_topic, *command_topics, episode_topic]):
         if topic == episode_topic:
@@ -73,7 +73,8 @@ def load_run(bag: str | Path, state_topic: str = "/quad/state",
             if msg.terminal:
                 rec.terminal.add(key)
         else:
-            table, vec = rec.commands[topic], np.asarray(msg.u, dtype=float)
+            table = rec.commands[topic]
+            vec = np.asarray(msg.u if hasattr(msg, "u") else msg.u_app, dtype=float)
         if key in table:
             rec.duplicates[(topic, *key)] += 1
         table[key] = vec

@@ -23,6 +23,11 @@ class Adapter:
     msg_type: type
     fixed_dim: int | None  # None: any length (taken from the action_dim parameter)
 
+    @property
+    def counted(self) -> bool:
+        """True when messages carry (episode, step) counters."""
+        return self.msg_type is RotorCommand
+
     def unpack(self, msg: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
         if self.msg_type is RotorCommand:
             return np.asarray(msg.u, dtype=float), (int(msg.episode), int(msg.step))

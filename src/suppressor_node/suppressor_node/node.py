@@ -17,7 +17,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from planar_quad_msgs.msg import EpisodeInfo, SuppressorStatus
+from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, SuppressorStatus
 from quad_sim.ros_util import (
     LATCHED_QOS,
     ManagedNode,
@@ -138,7 +138,13 @@ class SuppressorNode(ManagedNode):
 
     def _on_episode(self, msg: EpisodeInfo) -> None:
         if msg.status == EpisodeInfo.STATUS_STARTED:
-            if msg.episode != self.core.episode:
+            # Commands with counters say their episode themselves, and they are authoritative:
+            # episode info on another topic can arrive early or late relative to them (executor
+            # order, DDS repair). Only uncounted types (Float64MultiArray, Twist) reset from it,
+            # and only forward, so a late STARTED of an earlier episode never restarts the filter.
+            if self.adapter.counted:
+                return
+            if msg.episode > self.core.episode or self.core.episode == PlanarQuadState.HANDSHAKE_EPISODE:
                 self._start_episode(int(msg.episode))
         elif msg.episode == self.core.episode:
             self.t_last_raw = None  # between episodes no command is due: the watchdog rests

@@ -1,0 +1,43 @@
+"""Fast decoding of the graph's fixed-layout messages straight from CDR bytes. No rclpy.
+
+``PlanarQuadState`` and ``RotorCommand`` are a std_msgs/Header, two uint32 counters and a
+fixed float64 array; only the header's frame_id has a variable length. Decoding them with
+``struct`` at computed offsets is several times faster than generic deserialisation, which
+keeps offline analysis at the speed of reading the bag. Checked against rosbags in the tests.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+_U32 = struct.Struct("<I")
+_HDR = struct.Struct("<iiI")  # stamp.sec, stamp.nanosec (read as int), frame_id length
+
+
+def _after_header(raw: bytes) -> int:
+    if raw[1] != 1:  # encapsulation 0x0001 = CDR little endian
+        raise ValueError(f"unsupported CDR encapsulation {raw[:2].hex()}; expected little-endian CDR (0001)")
+    n = _U32.unpack_from(raw, 12)[0]  # 4-byte encapsulation + sec + nanosec, then the string length
+    off = 16 + n  # string bytes include the terminating NUL
+    return off + (-(off - 4) % 4)  # align to 4 relative to the CDR body
+
+
+def decode_state(raw: bytes) -> tuple[int, int, bool, np.ndarray]:
+    """``(episode, step, terminal, state[6])`` of a serialized PlanarQuadState."""
+    off = _after_header(raw)
+    episode, step = struct.unpack_from("<II", raw, off)
+    terminal = raw[off + 8] != 0
+    arr = off + 9
+    arr += -(arr - 4) % 8
+    return episode, step, terminal, np.frombuffer(raw, dtype="<f8", count=6, offset=arr)
+
+
+def decode_command(raw: bytes) -> tuple[int, int, np.ndarray]:
+    """``(episode, step, u[2])`` of a serialized RotorCommand."""
+    off = _after_header(raw)
+    episode, step = struct.unpack_from("<II", raw, off)
+    arr = off + 8
+    arr += -(arr - 4) % 8
+    return episode, step, np.frombuffer(raw, dtype="<f8", count=2, offset=arr)

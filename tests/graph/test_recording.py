@@ -1,0 +1,94 @@
+"""Recording the graph: nothing lost, crash-safe, and replayable through a suppressor."""
+
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from analyzer_node.bag_io import read_messages, read_metadata, recover_bag
+from analyzer_node.graph_run import GraphRunSpec, run_graph
+from analyzer_node.launcher import ros2_executable
+from planar_quad_msgs.msg import RotorCommand
+
+pytestmark = pytest.mark.graph
+
+SUPPRESSOR = {"beta": 0.85, "mode": "command", "noise_kind": "white", "noise_std": 0.1, "seed": 2}
+STREAMS = ["/quad/state", "/quad/cmd_raw", "/quad/cmd", "/quad/suppressor/status"]
+
+
+def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
+    spec = GraphRunSpec(scenario="heavy_payload", seed=2, n_episodes=48, horizon=80, suppressor=SUPPRESSOR,
+                        condition="filtered")
+    result = run_graph(spec, tmp_path, timeout=300)
+    assert result.ok, result.exit_codes
+    rec = result.record()
+    missing = rec.missing_steps(list(range(48)), 80)
+    assert missing == {"state": [], "/quad/cmd_raw": [], "/quad/cmd": [], "/quad/suppressor/status": []}
+    assert not rec.duplicates  # every (episode, step) exactly once on every stream
+    assert sorted(rec.episodes) == list(range(48))
+    meta = read_metadata(result.bag)
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts["/quad/cmd"] >= 48 * 80  # plus the start-up handshake answers
+    assert counts["/quad/episode"] == 96
+
+
+def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path):
+    common = {"stop_on_run_end": True, "topics": ["/quad/state", "/quad/cmd", "/quad/episode"],
+              "expected_publishers": ["/quad/state=1", "/quad/cmd=1", "/quad/episode=1"]}
+    victim = graph.start("analyzer_node", "recorder", "victim", params={**common, "output": str(tmp_path / "a")},
+                         remaps={"recorder/ready": "victim/ready", "__node": "victim"})
+    witness = graph.start("analyzer_node", "recorder", "witness", params={**common, "output": str(tmp_path / "b")},
+                          remaps={"recorder/ready": "witness/ready", "__node": "witness"})
+    graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
+    sim = graph.start("quad_sim", "sim", "sim", params={
+        "n_episodes": 48, "horizon": 80, "wait_for_subscribers": 3, "wait_for_ready": ["victim/ready", "witness/ready"]})
+    deadline = time.monotonic() + 60
+    while "handshake answered" not in sim.log():
+        assert time.monotonic() < deadline and sim.proc.poll() is None, sim.log()
+        time.sleep(0.05)
+    time.sleep(4.0)
+    t_kill = time.time_ns()
+    os.killpg(victim.pid, signal.SIGKILL)
+    victim.proc.wait(timeout=10)
+    assert sim.wait(120) == 0 and witness.wait(30) == 0
+    assert not (tmp_path / "a" / "metadata.yaml").exists()
+    res = recover_bag(tmp_path / "a", tmp_path / "a_recovered")
+    before = sum(1 for _, t, _ in read_messages(tmp_path / "b") if t <= t_kill)
+    assert before > 3000, before  # the kill happened mid-run, with thousands of messages recorded
+    assert res["recovered"] >= 0.99 * before, (res, before)
+    assert res["recovered"] <= before + 200  # and nothing after the kill (clock skew of a few ms aside)
+
+
+def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_commands(tmp_path, graph, probe):
+    spec = GraphRunSpec(scenario="agile_pitch", seed=2, n_episodes=4, horizon=80, suppressor=SUPPRESSOR,
+                        condition="filtered")
+    result = run_graph(spec, tmp_path / "rec", timeout=120)
+    assert result.ok
+    recorded = result.record()
+    sup = graph.start("suppressor_node", "suppressor", "suppressor", params=SUPPRESSOR)
+    got = probe.collect(RotorCommand, "/quad/cmd")
+    from planar_quad_msgs.msg import SuppressorStatus
+
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    assert probe.spin_until(lambda: probe.node.count_publishers("/quad/cmd") >= 1, 20)
+    replay = subprocess.Popen([ros2_executable(), "run", "analyzer_node", "replay", str(result.bag), "--topics",
+                               "/quad/episode", "/quad/cmd_raw", "--pace-by", "/quad/cmd"], env=graph.env(),
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        assert probe.spin_until(lambda: replay.poll() is not None, 120), "replay did not finish"
+        probe.spin_for(0.3)
+    finally:
+        if replay.poll() is None:
+            os.killpg(replay.pid, signal.SIGKILL)
+    out = replay.stdout.read()
+    assert replay.returncode == 0, out
+    answers = [s for s in status if not s.watchdog_active]  # the suppressor's answer to each raw command
+    replayed = {(s.episode, s.step): np.asarray(s.u_app) for s in answers}
+    assert len(replayed) == len(answers) == 4 * 80, (len(answers), sup.log()[-1500:], out[-300:])
+    assert [(m.episode, m.step) for m in got[:len(answers)]] == [(s.episode, s.step) for s in answers]
+    assert not recorded.duplicates, recorded.duplicates
+    for key, u in recorded.commands["/quad/cmd"].items():
+        assert np.array_equal(replayed[key], u), key
