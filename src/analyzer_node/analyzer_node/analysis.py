@@ -24,8 +24,9 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from analyzer_node import metrics
 from analyzer_node.bag_io import BagError, RawScan, read_config, read_metadata, scan_raw
-from analyzer_node.cdr import decode_command, decode_state
+from analyzer_node.cdr import decode_command_tuple, decode_state_tuple
 from analyzer_node.records import HANDSHAKE_EPISODE
+from analyzer_node.structure import lyapunov_covariance, peak_gain, spectral_radius
 
 STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC = "/quad/state", "/quad/cmd", "/quad/cmd_raw", "/quad/episode"
 METRICS = ("trace_sigma_x", "peak_state_norm", "action_var", "perturbation_var")
@@ -154,12 +155,12 @@ def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Epis
             e = int(info.episode)
             buf[e]["start" if info.status == 0 else "end"] = info
         elif topic == STATE_TOPIC:
-            e, k, _, x = decode_state(raw)
+            e, k, _, x = decode_state_tuple(raw)
             if e == HANDSHAKE_EPISODE:
                 continue
             buf[e]["x"][k] = x
         else:
-            e, k, u = decode_command(raw)
+            e, k, u = decode_command_tuple(raw)
             if e == HANDSHAKE_EPISODE:
                 continue
             buf[e]["app" if topic == APPLIED_TOPIC else "pi"][k] = u
@@ -207,8 +208,6 @@ class KoopmanAccumulator:
         self.count += len(x)
 
     def fit(self) -> dict[str, Any]:
-        from analyzer_node.structure import lyapunov_covariance, peak_gain, spectral_radius
-
         if self.count < self.sxx.shape[0] + 1:
             return {"error": f"{self.count} transitions are too few to fit a {self.sxx.shape[0]}-state surrogate"}
         k = self.syx @ np.linalg.pinv(self.sxx)

@@ -13,6 +13,10 @@ import struct
 import numpy as np
 
 _U32 = struct.Struct("<I")
+_STATE_TAIL = struct.Struct("<II?")
+_F6 = struct.Struct("<6d")
+_F2 = struct.Struct("<2d")
+_II = struct.Struct("<II")
 _HDR = struct.Struct("<iiI")  # stamp.sec, stamp.nanosec (read as int), frame_id length
 
 
@@ -24,20 +28,31 @@ def _after_header(raw: bytes) -> int:
     return off + (-(off - 4) % 4)  # align to 4 relative to the CDR body
 
 
-def decode_state(raw: bytes) -> tuple[int, int, bool, np.ndarray]:
-    """``(episode, step, terminal, state[6])`` of a serialized PlanarQuadState."""
+def decode_state_tuple(raw: bytes) -> tuple[int, int, bool, tuple[float, ...]]:
+    """``(episode, step, terminal, state)`` of a serialized PlanarQuadState, state as a tuple."""
     off = _after_header(raw)
-    episode, step = struct.unpack_from("<II", raw, off)
-    terminal = raw[off + 8] != 0
+    episode, step, terminal = _STATE_TAIL.unpack_from(raw, off)
     arr = off + 9
     arr += -(arr - 4) % 8
-    return episode, step, terminal, np.frombuffer(raw, dtype="<f8", count=6, offset=arr)
+    return episode, step, terminal, _F6.unpack_from(raw, arr)
+
+
+def decode_command_tuple(raw: bytes) -> tuple[int, int, tuple[float, float]]:
+    """``(episode, step, u)`` of a serialized RotorCommand, u as a tuple."""
+    off = _after_header(raw)
+    episode, step = _II.unpack_from(raw, off)
+    arr = off + 8
+    arr += -(arr - 4) % 8
+    return episode, step, _F2.unpack_from(raw, arr)
+
+
+def decode_state(raw: bytes) -> tuple[int, int, bool, np.ndarray]:
+    """``(episode, step, terminal, state[6])`` of a serialized PlanarQuadState."""
+    e, k, t, x = decode_state_tuple(raw)
+    return e, k, t, np.array(x)
 
 
 def decode_command(raw: bytes) -> tuple[int, int, np.ndarray]:
     """``(episode, step, u[2])`` of a serialized RotorCommand."""
-    off = _after_header(raw)
-    episode, step = struct.unpack_from("<II", raw, off)
-    arr = off + 8
-    arr += -(arr - 4) % 8
-    return episode, step, np.frombuffer(raw, dtype="<f8", count=2, offset=arr)
+    e, k, u = decode_command_tuple(raw)
+    return e, k, np.array(u)

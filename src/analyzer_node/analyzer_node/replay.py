@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from analyzer_node.bag_io import BagError, read_metadata, scan_raw
-from analyzer_node.cdr import decode_command
+from analyzer_node.cdr import decode_command_tuple
 from analyzer_node.records import HANDSHAKE_EPISODE
 
 LATCHED_TYPES = ("planar_quad_msgs/msg/EpisodeInfo",)
@@ -91,7 +91,7 @@ def _replay(args, topics, types, remap) -> int:
         counted_answers = pace_type_name in COUNTED_TYPES
 
         def on_answer(raw: bytes) -> None:
-            answered.add(decode_command(raw)[:2] if counted_answers else len(answered))
+            answered.add(decode_command_tuple(raw)[:2] if counted_answers else len(answered))
 
         pace_sub = node.create_subscription(_msg_class(pace_type_name), args.pace_by, on_answer, STREAM_QOS, raw=True)
     try:
@@ -108,7 +108,7 @@ def _replay(args, topics, types, remap) -> int:
         sent, t0_wall, t0_bag, max_wait = 0, None, None, 0.0
         warmed: set[str] = set()
         for topic, _, _, t_ns, raw in scan_raw(args.bag):
-            if topic not in pubs or (types[topic] in COUNTED_TYPES and decode_command(raw)[0] == HANDSHAKE_EPISODE):
+            if topic not in pubs or (types[topic] in COUNTED_TYPES and decode_command_tuple(raw)[0] == HANDSHAKE_EPISODE):
                 continue  # start-up handshake traffic belongs to the recorded run, not to its data
             if args.rate is not None:
                 if t0_wall is None:
@@ -117,7 +117,7 @@ def _replay(args, topics, types, remap) -> int:
                 while time.monotonic() < due:
                     ex.spin_once(timeout_sec=max(0.0, min(0.01, due - time.monotonic())))
             if args.pace_by and topic == paced:
-                want = decode_command(raw)[:2] if types[topic] in COUNTED_TYPES else len(answered)
+                want = decode_command_tuple(raw)[:2] if types[topic] in COUNTED_TYPES else len(answered)
             pubs[topic].publish(bytes(raw))
             sent += 1
             if topic not in warmed and topic != paced:

@@ -1,0 +1,93 @@
+"""Benchmark: offline analysis speed against rosbags' own raw reading of the same bags, and
+peak memory of the analysis for 1x and 4x the data (it streams, so it should stay flat).
+
+Bags are written with the real BagWriter in the shape of CI-3 runs (48 episodes x 80 steps,
+state + raw command + applied command + episode info), so no ROS graph is needed.
+
+    source ros2_ws/env.sh && python bench/analysis_throughput.py [--bags 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "analyzer_node"))
+
+
+def make_bags(root: Path, n: int) -> list[Path]:
+    from synthetic import write_run
+
+    rng = np.random.default_rng(0)
+    bags = []
+    for i in range(n):
+        states = rng.normal(size=(48, 81, 6))
+        u_pi = rng.normal(size=(48, 80, 2)) * 0.3
+        u_app = u_pi + 0.1 * rng.normal(size=u_pi.shape)
+        cond = "white" if i % 2 == 0 else "filtered"
+        write_run(root / f"bag{i}", states, u_app, u_pi, seed=i // 2, condition=cond, beta=1.0 if cond == "white" else 0.85)
+        bags.append(root / f"bag{i}")
+    return bags
+
+
+def rosbags_raw(bags: list[Path]) -> tuple[int, float]:
+    from rosbags.rosbag2 import Reader
+
+    t0 = time.perf_counter()
+    n = 0
+    for b in bags:
+        with Reader(b) as r:
+            for _ in r.messages():
+                n += 1
+    return n, time.perf_counter() - t0
+
+
+def analysis_time(bags: list[Path]) -> float:
+    from analyzer_node.analysis import analyze
+
+    t0 = time.perf_counter()
+    analyze(bags, n_boot=200)
+    return time.perf_counter() - t0
+
+
+def peak_rss_mb(bags: list[Path]) -> float:
+    code = ("import sys, resource; from analyzer_node.analysis import analyze; analyze(sys.argv[1:], n_boot=200); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code, *map(str, bags)], capture_output=True, text=True, check=True)
+    return int(out.stdout.strip().splitlines()[-1]) / 1024
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bags", type=int, default=4, help="bags in the 1x set (the 4x set has four times as many)")
+    args = ap.parse_args()
+    print(f"# analysis throughput, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}")
+    with tempfile.TemporaryDirectory() as tmp:
+        bags = make_bags(Path(tmp), 4 * args.bags)
+        one, four = bags[: args.bags], bags
+        rosbags_raw(one[:1])
+        analysis_time(one[:1])  # warm: imports and first-use costs are not throughput
+        n, t_raw = rosbags_raw(one)
+        t_an = analysis_time(one)
+        print(f"1x: {len(one)} bags, {n} messages")
+        print(f"rosbags raw iteration: {n / t_raw:9.0f} msg/s")
+        print(f"analysis (decode + metrics + bootstrap + Koopman): {n / t_an:9.0f} msg/s "
+              f"= {t_raw / t_an:.2f}x rosbags raw iteration")
+        rss1, rss4 = peak_rss_mb(one), peak_rss_mb(four)
+        print(f"peak RSS of the analysis: 1x {rss1:.0f} MB, 4x {rss4:.0f} MB (ratio {rss4 / rss1:.2f})")
+        print(json.dumps({"messages_1x": n, "raw_msg_s": n / t_raw, "analysis_msg_s": n / t_an,
+                          "ratio": t_raw / t_an, "rss_mb_1x": rss1, "rss_mb_4x": rss4}))
+    _ = resource  # imported for the child's measurement code above
+
+
+if __name__ == "__main__":
+    main()
