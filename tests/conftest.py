@@ -86,3 +86,13 @@ def probe(graph) -> Iterator[Probe]:
         yield p
     finally:
         p.close()
+
+
+def run_refused(graph, package: str, executable: str, *ros_args: str):
+    """Start a node with bad ``--ros-args`` and return the finished process (it must refuse)."""
+    import subprocess
+
+    from analyzer_node.launcher import ros2_executable
+
+    return subprocess.run([ros2_executable(), "run", package, executable, "--ros-args", *ros_args],
+                          env=graph.env(), capture_output=True, text=True, timeout=60)

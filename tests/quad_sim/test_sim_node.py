@@ -4,6 +4,7 @@ import time
 
 import pytest
 import rclpy
+from conftest import run_refused
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -45,12 +46,7 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
 ])
 def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
-    import subprocess
-
-    from analyzer_node.launcher import ros2_executable
-
-    out = subprocess.run([ros2_executable(), "run", "quad_sim", "sim", "--ros-args", "-p", arg],
-                         env=graph.env(), capture_output=True, text=True, timeout=60)
+    out = run_refused(graph, "quad_sim", "sim", "-p", arg)
     assert out.returncode == 2, out
     assert expected in out.stderr
     assert "Traceback" not in out.stderr

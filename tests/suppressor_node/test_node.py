@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import run_refused
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
@@ -144,12 +145,7 @@ def test_twist_drop_in_between_remapped_topics(graph, probe):
     ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
 ])
 def test_bad_startup_parameters_exit_2(graph, arg, expected):
-    import subprocess
-
-    from analyzer_node.launcher import ros2_executable
-
-    out = subprocess.run([ros2_executable(), "run", "suppressor_node", "suppressor", "--ros-args", "-p", arg],
-                         env=graph.env(), capture_output=True, text=True, timeout=60)
+    out = run_refused(graph, "suppressor_node", "suppressor", "-p", arg)
     assert out.returncode == 2 and expected in out.stderr, out.stderr
     assert "Traceback" not in out.stderr
 

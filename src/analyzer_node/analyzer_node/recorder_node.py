@@ -25,6 +25,7 @@ from quad_sim.ros_util import (
     ManagedNode,
     ParamSpec,
     declare_params,
+    int_at_least,
     number_in,
     parse_topic_counts,
     run_node,
@@ -72,14 +73,14 @@ PARAMS = [
     ParamSpec("flush_period", 0.1, "Seconds between chunk flushes: a crash loses at most this much (0 = off).",
               number_in(0.0, None), True),
     ParamSpec("chunk_messages", 32, "Messages per MCAP chunk: a crash loses at most one chunk (0 = 1 MiB chunks).",
-              lambda v: None if isinstance(v, int) and v >= 0 else "expected an integer >= 0", True),
+              int_at_least(0), True),
     ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
               number_in(0.0, 10.0)),
     ParamSpec("expected_publishers", Parameter.Type.STRING_ARRAY, "'topic=N': publish true on the latched "
               "'recorder/ready' once each topic has N matched publishers (so a run can wait for the recorder).",
               topic_counts_check, True),
     ParamSpec("queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.",
-              lambda v: None if isinstance(v, int) and v >= 1 else "expected an integer >= 1", True),
+              int_at_least(1), True),
 ]
 
 

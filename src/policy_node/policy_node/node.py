@@ -11,16 +11,8 @@ import numpy as np
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R
-from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node
-from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
-
-
-def _scenario_check(v: object) -> str | None:
-    try:
-        get_scenario(str(v))
-    except ValueError:
-        return f"expected one of {', '.join(SCENARIO_KEYS)}"
-    return None
+from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node, scenario_name
+from quad_sim.scenarios import get_scenario
 
 
 def _weights(n: int):
@@ -38,7 +30,7 @@ PARAMS = [
     ParamSpec("policy_file", "", "TorchScript actor file (state (N,6) -> command (N,2)); empty = the shipped policy.",
               None, True),
     ParamSpec("scenario", "nominal_hover", "Scenario whose design model the LQR controller is built for.",
-              _scenario_check, True),
+              scenario_name, True),
     ParamSpec("lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True),
     ParamSpec("lqr_r", list(DEFAULT_LQR_R), "LQR input weights [u_left, u_right] (> 0).", _weights(2), True),
 ]

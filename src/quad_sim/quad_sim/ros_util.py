@@ -69,6 +69,22 @@ def one_of(*choices: str) -> Check:
     return lambda v: None if v in choices else f"expected one of {', '.join(map(repr, choices))}"
 
 
+def int_at_least(lo: int) -> Check:
+    """Refuse anything but integers >= lo (bool is not an integer here)."""
+    return lambda v: None if isinstance(v, int) and not isinstance(v, bool) and v >= lo else f"expected an integer >= {lo}"
+
+
+def scenario_name(v: Any) -> str | None:
+    """Refuse names that are not in the scenario table."""
+    from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
+
+    try:
+        get_scenario(str(v))
+    except ValueError:
+        return f"expected one of {', '.join(SCENARIO_KEYS)}"
+    return None
+
+
 def number_in(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False) -> Check:
     """Refuse non-finite numbers and numbers outside the interval given."""
 

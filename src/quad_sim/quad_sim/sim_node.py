@@ -24,35 +24,24 @@ from quad_sim.ros_util import (
     ManagedNode,
     ParamSpec,
     declare_params,
+    int_at_least,
     number_in,
     one_of,
     parse_topic_counts,
     run_node,
+    scenario_name,
     string_list_check,
     topic_counts_check,
 )
-from quad_sim.scenarios import SCENARIO_KEYS, get_scenario
+from quad_sim.scenarios import get_scenario
 from quad_sim.sim_core import EpisodeSimulator, sim_time
 
-
-def _scenario_check(v: object) -> str | None:
-    try:
-        get_scenario(str(v))
-    except ValueError:
-        return f"expected one of {', '.join(SCENARIO_KEYS)}"
-    return None
-
-
-def _int_at_least(lo: int):
-    return lambda v: None if isinstance(v, int) and not isinstance(v, bool) and v >= lo else f"expected an integer >= {lo}"
-
-
 PARAMS = [
-    ParamSpec("scenario", "nominal_hover", "Scenario key or abbreviation from the scenario table.", _scenario_check, True),
-    ParamSpec("seed", 0, "Run seed; initial states derive from (seed, episode).", _int_at_least(0), True),
-    ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run.", _int_at_least(1), True),
-    ParamSpec("first_episode", 0, "Index of the first episode (to resume or split a run).", _int_at_least(0), True),
-    ParamSpec("horizon", 80, "Commands per episode (T).", _int_at_least(1), True),
+    ParamSpec("scenario", "nominal_hover", "Scenario key or abbreviation from the scenario table.", scenario_name, True),
+    ParamSpec("seed", 0, "Run seed; initial states derive from (seed, episode).", int_at_least(0), True),
+    ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run.", int_at_least(1), True),
+    ParamSpec("first_episode", 0, "Index of the first episode (to resume or split a run).", int_at_least(0), True),
+    ParamSpec("horizon", 80, "Commands per episode (T).", int_at_least(1), True),
     ParamSpec("timing_mode", "lockstep", "lockstep (wait for each command) or realtime (timer, zero-order hold).",
               one_of("lockstep", "realtime"), True),
     ParamSpec("cmd_timeout", 1.0, "Wall seconds without the expected command before the episode is aborted.",
@@ -68,8 +57,8 @@ PARAMS = [
     ParamSpec("wait_for_ready", Parameter.Type.STRING_ARRAY, "Latched std_msgs/Bool topics (e.g. a recorder's "
               "'recorder/ready') that must read true before the first episode.", string_list_check),
     ParamSpec("wait_for_subscribers", 1, "State subscribers (policy, recorder, ...) required before the run starts.",
-              _int_at_least(0)),
-    ParamSpec("wait_for_command_publishers", 1, "Command publishers required before the run starts.", _int_at_least(0)),
+              int_at_least(0)),
+    ParamSpec("wait_for_command_publishers", 1, "Command publishers required before the run starts.", int_at_least(0)),
     ParamSpec("state_limit", 100.0, "Abort the episode when any |state component| exceeds this (0 disables).",
               number_in(0.0, None)),
     ParamSpec("realtime_factor", 1.0, "Realtime mode: wall-clock speed-up of the control timer (1 = real time).",
