@@ -41,12 +41,12 @@ class RunRecord:
         steps = sorted(k for (e, k) in table if e == episode)
         return np.asarray([table[(episode, k)] for k in steps]).reshape(len(steps), -1)
 
-    def missing_steps(self, n_episodes: list[int], horizon: int) -> dict[str, list[tuple[int, int]]]:
+    def missing_steps(self, episodes: list[int], horizon: int) -> dict[str, list[tuple[int, int]]]:
         """(episode, step) pairs absent from the state stream (0..horizon) and from each
         command stream (0..horizon-1), for the given episodes."""
-        out = {"state": [(e, k) for e in n_episodes for k in range(horizon + 1) if (e, k) not in self.states]}
+        out = {"state": [(e, k) for e in episodes for k in range(horizon + 1) if (e, k) not in self.states]}
         for topic, table in self.commands.items():
-            out[topic] = [(e, k) for e in n_episodes for k in range(horizon) if (e, k) not in table]
+            out[topic] = [(e, k) for e in episodes for k in range(horizon) if (e, k) not in table]
         return out
 
 

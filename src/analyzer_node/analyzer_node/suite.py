@@ -58,7 +58,7 @@ def summarise(scenario_key: str, seed: int, n_episodes: int, horizon: int, out_d
     return row
 
 
-def _table(rows: list[dict], horizon: int) -> str:
+def _table(rows: list[dict]) -> str:
     head = ("| scenario | done/aborted | max abs diff vs ref | mean final norm x | mean tr Sigma_x "
             "| J_peak | action var | steps/s |")
     lines = [head, "|" + "---|" * 8]
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     report = {"seed": args.seed, "episodes": episodes, "horizon": horizon, "wall_s": round(time.monotonic() - t0, 2),
               "rows": rows}
     (out / "summary.json").write_text(json.dumps(report, indent=2))
-    table = _table(rows, horizon)
+    table = _table(rows)
     (out / "summary.md").write_text(f"# Lockstep graph runs (seed {args.seed}, {episodes} x {horizon})\n\n{table}\n")
     print(table)
     print(f"\nwrote {out / 'summary.json'} and {out / 'summary.md'} ({report['wall_s']} s)")

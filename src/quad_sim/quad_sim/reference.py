@@ -136,7 +136,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         np.savez(
             args.out,
-            states=np.stack([r.states for r in runs]) if all(r.status == "completed" for r in runs) else np.array([]),
             **{f"states_{r.episode}": r.states for r in runs},
             **{f"u_pi_{r.episode}": r.u_pi for r in runs},
             **{f"u_app_{r.episode}": r.u_app for r in runs},

@@ -105,7 +105,6 @@ class SimNode(ManagedNode):
         self.aborted: list[tuple[int, str]] = []
         self.t_start = time.monotonic()
         self.t_matched: float | None = None
-        self.started = False
         self.topic_counts = parse_topic_counts(self.p["wait_for_topics"] or [])
         self.ready_topics = list(self.p["wait_for_ready"] or [])
         self.ready_flags: dict[str, bool] = {}
@@ -167,7 +166,6 @@ class SimNode(ManagedNode):
         if now - self.t_matched < self.p["startup_settle"]:
             return
         self.startup_timer.cancel()
-        self.started = True
         if self.lockstep:
             self.watch_timer = self.create_timer(min(0.02, self.p["cmd_timeout"] / 4), self._watchdog)
             self._start_next_episode()
