@@ -15,13 +15,17 @@ pids=()
 cleanup() { for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT
 
-ros2 run analyzer_node recorder --ros-args --params-file "$WS/params/recorder.yaml" -p "output:=$BAG" &
+# The recorder says on recorder/ready when it has matched these publishers itself; the
+# simulator waits for that (and for its handshake through the policy) before episode 0.
+ros2 run analyzer_node recorder --ros-args --params-file "$WS/params/recorder.yaml" -p "output:=$BAG" \
+    -p "topics:=[/quad/state, /quad/cmd, /quad/episode, /clock]" \
+    -p "expected_publishers:=[/quad/state=1, /quad/cmd=1, /quad/episode=1]" &
 pids+=($!)
 # The policy publishes quad/cmd_raw; without a suppressor it is remapped straight to quad/cmd.
 ros2 run policy_node policy --ros-args --params-file "$WS/params/policy.yaml" -r quad/cmd_raw:=quad/cmd &
 pids+=($!)
 ros2 run quad_sim sim --ros-args --params-file "$WS/params/quad_sim.yaml" \
-    -p "n_episodes:=$EPISODES" -p wait_for_subscribers:=2 &
+    -p "n_episodes:=$EPISODES" -p wait_for_subscribers:=2 -p "wait_for_ready:=[recorder/ready]" &
 sim=$!
 pids+=("$sim")
 wait "$sim"

@@ -44,24 +44,28 @@ def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path
                           remaps={"recorder/ready": "witness/ready", "__node": "witness"})
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
     sim = graph.start("quad_sim", "sim", "sim", params={
-        "n_episodes": 48, "horizon": 80, "wait_for_subscribers": 3, "wait_for_ready": ["victim/ready", "witness/ready"]})
+        "n_episodes": 96, "horizon": 80, "wait_for_subscribers": 3, "wait_for_ready": ["victim/ready", "witness/ready"]})
     deadline = time.monotonic() + 60
     while "handshake answered" not in sim.log():
         assert time.monotonic() < deadline and sim.proc.poll() is None, sim.log()
         time.sleep(0.05)
-    while not list((tmp_path / "a").glob("*.mcap")) or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 400_000:
+    while not list((tmp_path / "a").glob("*.mcap")) or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 600_000:
         assert time.monotonic() < deadline + 60 and sim.proc.poll() is None, "run ended before the kill point"
-        time.sleep(0.02)  # kill mid-run, once some 4000 messages are on disk, whatever the machine's load
+        time.sleep(0.02)  # kill mid-run (of ~15k messages), once ~6000 are on disk, whatever the load
     t_kill = time.time_ns()
     os.killpg(victim.pid, signal.SIGKILL)
     victim.proc.wait(timeout=10)
     assert sim.wait(120) == 0 and witness.wait(30) == 0
     assert not (tmp_path / "a" / "metadata.yaml").exists()
     res = recover_bag(tmp_path / "a", tmp_path / "a_recovered")
-    before = sum(1 for _, t, _ in read_messages(tmp_path / "b") if t <= t_kill)
-    assert before > 3000, before  # the kill happened mid-run, with thousands of messages recorded
-    assert res["recovered"] >= 0.99 * before, (res, before)
-    assert res["recovered"] <= before + 200  # and nothing after the kill (clock skew of a few ms aside)
+    # "Written before the kill": what the witness had received 0.25 s before it. The victim
+    # had written those too (its callback lag under load was seen at ~50 ms), so anything
+    # missing from them was lost on disk, not still queued in DDS.
+    times = [t for _, t, _ in read_messages(tmp_path / "b")]
+    written = sum(1 for t in times if t <= t_kill - 250_000_000)
+    assert written > 3000, written  # the kill happened mid-run, with thousands of messages recorded
+    assert res["recovered"] >= 0.99 * written, (res, written)
+    assert res["recovered"] <= sum(1 for t in times if t <= t_kill) + 200  # nothing from after the kill
 
 
 def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_commands(tmp_path, graph, probe):
