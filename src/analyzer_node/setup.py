@@ -24,6 +24,7 @@ setup(
             "analyze = analyzer_node.report:main",
             "recover = analyzer_node.recover_cli:main",
             "replay = analyzer_node.replay:main",
+            "synthetic = analyzer_node.synthetic_cli:main",
         ],
     },
 )

@@ -41,3 +41,18 @@ def test_batched_filter_is_the_suppressor_recursion():
     assert beta_for_variance_ratio(stationary_variance_ratio(0.4)) == pytest.approx(0.4)
     a = family(3.0)
     assert max(abs(np.linalg.eigvals(a))) == pytest.approx(0.93)
+
+
+def test_synthetic_command_writes_both_protocols(tmp_path):
+    import json
+
+    from analyzer_node.synthetic_cli import main
+
+    assert main(["--out", str(tmp_path), "--quick"]) == 0
+    ci1 = json.loads((tmp_path / "ci1.json").read_text())
+    assert len(ci1["alphas"]) == 21 and max(ci1["rho"]) - min(ci1["rho"]) < 1e-12
+    ci2 = json.loads((tmp_path / "ci2.json").read_text())
+    assert set(ci2) == {"0.8500", f"{beta_for_variance_ratio(0.00317 / 0.0399):.4f}"}
+    for r in ci2.values():
+        assert r["white"]["g_peak"] == r["filtered"]["g_peak"]
+    assert (tmp_path / "ci1.png").stat().st_size > 0 and (tmp_path / "ci2.png").stat().st_size > 0
