@@ -142,24 +142,24 @@ class SimNode(ManagedNode):
             have = self.count_subscribers(topic)
             if have < need:
                 missing.append(f"{have} subscriptions on {topic} (need {need})")
-        if self.p["handshake"] and self.p["wait_for_command_publishers"] > 0 and not self.handshake_done:
-            missing.append("no answer to the handshake state through the command chain")
         return missing
 
     def _startup(self) -> None:
         now = time.monotonic()
         missing = self._missing_peers()
-        if missing:
+        awaiting_handshake = self.p["handshake"] and self.p["wait_for_command_publishers"] > 0 and not self.handshake_done
+        if not missing and awaiting_handshake and now - self.t_handshake >= 0.1:
+            self._publish_handshake()  # peers are there: probe the whole chain, every 0.1 s
+        if missing or awaiting_handshake:
             self.t_matched = None
             if now - self.t_start > self.p["startup_timeout"]:
+                if awaiting_handshake:
+                    missing.append("no answer to the handshake state through the command chain")
                 self.get_logger().error(
                     f"peers not found within startup_timeout={self.p['startup_timeout']} s: " + "; ".join(missing)
                 )
                 self.exit_code = 1
                 self.finished = True
-            elif missing[-1].startswith("no answer to the handshake") and len(missing) == 1:
-                if now - self.t_handshake >= 0.1:
-                    self._publish_handshake()
             return
         if self.t_matched is None:
             self.t_matched = now
