@@ -21,9 +21,12 @@ source "$_pq_ws/install/setup.bash"
 # DDS discovery stays on loopback (mandatory on these machines; see README).
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 unset ROS_LOCALHOST_ONLY
-# Without a real ROS 2 CLI, a stand-in `ros2 run` with the same lookup goes on PATH.
-if ! command -v ros2 >/dev/null 2>&1 || [[ "$(command -v ros2)" == "$_pq_ws/bin/ros2" ]]; then
-    case ":$PATH:" in *":$_pq_ws/bin:"*) ;; *) export PATH="$_pq_ws/bin:$PATH" ;; esac
+# Without a real ROS 2 CLI, this workspace's stand-in `ros2 run` (same lookup) goes first on
+# PATH, also ahead of another checkout's stand-in sourced earlier in this shell.
+_pq_ros2="$(command -v ros2 2>/dev/null || true)"
+if [[ "$_pq_ros2" != "$_pq_ws/bin/ros2" ]] && { [[ -z "$_pq_ros2" ]] || grep -q "Stand-in for the ros2 CLI" "$_pq_ros2" 2>/dev/null; }; then
+    export PATH="$_pq_ws/bin:$PATH"
 fi
+unset _pq_ros2
 [[ $_pq_nounset == 1 ]] && set -u
 unset _pq_ws _pq_venv _pq_nounset
