@@ -31,6 +31,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RotorCommand.msg"
   "msg/EpisodeInfo.msg"
   "msg/SuppressorStatus.msg"
+  "msg/FleetState.msg"
+  "msg/FleetCommand.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -14,7 +14,8 @@ std_msgs/Header header
 string scenario
 # Run seed; initial conditions and noise streams derive from (seed, episode).
 uint32 seed
-# Episode index (0-based) and the number of episodes in the run.
+# Episode index (0-based) and the number of episodes in the run (in fleet mode:
+# rollouts over all the run's seeds, so (seed, episode) pairs).
 uint32 episode
 uint32 n_episodes
 # Steps per episode (commands per episode) and control period [s].

@@ -44,11 +44,19 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, inf]"),
     ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
     ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
+    ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers >= 0"),
 ])
 def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
     out = run_refused(graph, "quad_sim", "sim", "-p", arg)
     assert out.returncode == 2, out
     assert expected in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_fleet_mode_refuses_realtime_naming_both(graph):
+    out = run_refused(graph, "quad_sim", "sim", "-p", "fleet_size:=4", "-p", "timing_mode:=realtime")
+    assert out.returncode == 2, out
+    assert "parameter fleet_size=4 refused: fleet mode needs timing_mode lockstep, got 'realtime'" in out.stderr
     assert "Traceback" not in out.stderr
 
 

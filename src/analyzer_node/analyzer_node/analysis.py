@@ -24,11 +24,14 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from analyzer_node import metrics
 from analyzer_node.bag_io import BagError, RawScan, read_config, read_metadata, scan_raw
-from analyzer_node.cdr import decode_command_tuple, decode_state_tuple
+from analyzer_node.cdr import decode_command_tuple, decode_fleet_command, decode_fleet_state, decode_state_tuple
 from analyzer_node.records import HANDSHAKE_EPISODE
 from analyzer_node.structure import lyapunov_covariance, peak_gain, spectral_radius
 
 STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC = "/quad/state", "/quad/cmd", "/quad/cmd_raw", "/quad/episode"
+FLEET_STATE, FLEET_APPLIED, FLEET_RAW = "/quad/fleet/state", "/quad/fleet/cmd", "/quad/fleet/cmd_raw"
+FLEET_TOPICS = (FLEET_STATE, FLEET_APPLIED, FLEET_RAW)
+HANDSHAKE_BATCH = 2**32 - 1
 METRICS = ("trace_sigma_x", "peak_state_norm", "action_var", "perturbation_var")
 RUN_FIELDS = ("scenario", "noise_kind", "noise_level", "beta", "suppressor_mode", "condition", "policy", "seed")
 
@@ -78,7 +81,7 @@ def _condition(info: Any) -> str:
 def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
     """``(topic, raw, episode_info_or_None)``: rosbags when the bag is whole, else the MCAP
     stream up to the damage (marked ``recovered``)."""
-    wanted = {STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC}
+    wanted = {STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC, *FLEET_TOPICS}
     if (bag / "metadata.yaml").exists():
         try:
             reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_KILTED))
@@ -116,8 +119,15 @@ def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
         scan.error = (scan.error + "; " if scan.error else "") + raw_scan.error
 
 
+def _run_dict(info: Any, policy: str, path: Path) -> dict[str, Any]:
+    return {"scenario": info.scenario, "noise_kind": info.noise_kind, "noise_level": float(info.noise_level),
+            "beta": float(info.beta), "suppressor_mode": info.suppressor_mode, "condition": _condition(info),
+            "policy": policy, "seed": int(info.seed), "horizon": int(info.horizon), "bag": str(path)}
+
+
 def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Episode]:
-    """Complete episodes of one bag in order, streamed (at most a few episodes in memory)."""
+    """Complete episodes of one bag in order, streamed (at most a few episodes, or a few fleet
+    batches, in memory). Single-vehicle and fleet recordings are both read."""
     path = Path(bag)
     scan = scan if scan is not None else BagScan(str(path))
     if not path.exists():
@@ -130,6 +140,8 @@ def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Epis
             scan.error = f"metadata unreadable: {exc}"
     policy = ((config.get("spec") or {}).get("policy_params") or {}).get("policy", "lqr")
     buf: dict[int, dict[str, Any]] = defaultdict(lambda: {"x": {}, "app": {}, "pi": {}, "end": None, "start": None})
+    infos: dict[tuple[int, int], Any] = {}  # fleet: (seed, episode) -> ended EpisodeInfo
+    fbuf: dict[int, dict[str, Any]] = {}  # fleet: batch -> {"slots", "x", "app", "pi"}
 
     def finish(e: int) -> Episode | None:
         b = buf.pop(e)
@@ -141,36 +153,78 @@ def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Epis
         if any(k not in b["x"] for k in range(n + 1)) or any(k not in b["app"] for k in range(n)):
             scan.incomplete_episodes.append(e)
             return None
-        run = {"scenario": info.scenario, "noise_kind": info.noise_kind, "noise_level": float(info.noise_level),
-               "beta": float(info.beta), "suppressor_mode": info.suppressor_mode, "condition": _condition(info),
-               "policy": policy, "seed": int(info.seed), "horizon": int(info.horizon), "bag": str(path)}
         u_pi = np.array([b["pi"][k] for k in range(n)]).reshape(n, 2) if len(b["pi"]) >= n and n else None
-        return Episode(run, e, "completed" if info.status == 1 else "aborted",
+        return Episode(_run_dict(info, policy, path), e, "completed" if info.status == 1 else "aborted",
                        np.array([b["x"][k] for k in range(n + 1)]),
                        np.array([b["app"][k] for k in range(n)]).reshape(n, 2), u_pi)
 
+    def finish_batch(batch: int) -> Iterator[Episode]:
+        b = fbuf.pop(batch)
+        xs, app, pi = b["x"], b["app"], b["pi"]
+        for i, (seed, e) in enumerate(b["slots"]):
+            info = infos.pop((seed, e), None)
+            n = int(info.steps_completed) if info is not None else -1
+            if n < 0 or any(k not in xs for k in range(n + 1)) or any(k not in app for k in range(n)):
+                scan.incomplete_episodes.append(e)
+                continue
+            u_pi = np.array([pi[k][i] for k in range(n)]).reshape(n, 2) if all(k in pi for k in range(n)) and n else None
+            yield Episode(_run_dict(info, policy, path), e, "completed" if info.status == 1 else "aborted",
+                          np.array([xs[k][i] for k in range(n + 1)]),
+                          np.array([app[k][i] for k in range(n)]).reshape(n, 2), u_pi)
+
+    def fleet_put(batch: int, step: int, seed: np.ndarray, episode: np.ndarray, key: str, values: np.ndarray):
+        slots = list(zip(seed.tolist(), episode.tolist(), strict=True))
+        if batch not in fbuf:
+            for old in [o for o in fbuf if o < batch - 1]:  # two batches back are complete
+                yield from finish_batch(old)
+            fbuf[batch] = {"slots": slots, "x": {}, "app": {}, "pi": {}}
+        b = fbuf[batch]
+        if slots != b["slots"]:
+            scan.error = f"batch {batch} step {step} on {key} lists other rollouts than the batch's first message"
+            return
+        b[key].setdefault(step, values)  # first wins: what the simulator applied (later repeats are watchdog traffic)
+
     newest = -1
+    fleet_seen = False
     for topic, raw, info in _raw_messages(path, scan):
         if topic == EPISODE_TOPIC:
             e = int(info.episode)
             buf[e]["start" if info.status == 0 else "end"] = info
-        elif topic == STATE_TOPIC:
+            if info.status != 0:
+                infos[(int(info.seed), e)] = info
+            continue
+        if topic in FLEET_TOPICS:
+            fleet_seen = True
+            if topic == FLEET_STATE:
+                batch, k, _, seed, episode, _, x = decode_fleet_state(raw)
+                key, vals = "x", x
+            else:
+                batch, k, seed, episode, vals = decode_fleet_command(raw)
+                key = "app" if topic == FLEET_APPLIED else "pi"
+            if batch != HANDSHAKE_BATCH:
+                yield from fleet_put(batch, k, seed, episode, key, vals)
+            continue
+        if topic == STATE_TOPIC:
             e, k, _, x = decode_state_tuple(raw)
             if e == HANDSHAKE_EPISODE:
                 continue
-            buf[e]["x"][k] = x
+            buf[e]["x"].setdefault(k, x)
         else:
             e, k, u = decode_command_tuple(raw)
             if e == HANDSHAKE_EPISODE:
                 continue
-            buf[e]["app" if topic == APPLIED_TOPIC else "pi"][k] = u
+            buf[e]["app" if topic == APPLIED_TOPIC else "pi"].setdefault(k, u)  # first wins, as the plant
         if e > newest:
             newest = e
             for old in [o for o in buf if o < newest - 1]:  # two episodes back are complete
                 ep = finish(old)
                 if ep is not None:
                     yield ep
+    for batch in sorted(fbuf):
+        yield from finish_batch(batch)
     for old in sorted(buf):
+        if fleet_seen and not (buf[old]["x"] or buf[old]["app"]):
+            continue  # the episode info of a fleet rollout: read above
         ep = finish(old)
         if ep is not None:
             yield ep

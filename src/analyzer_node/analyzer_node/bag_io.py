@@ -26,6 +26,9 @@ GRAPH_TOPICS: dict[str, str] = {
     "/quad/suppressor/status": "planar_quad_msgs/msg/SuppressorStatus",
     "/quad/episode": "planar_quad_msgs/msg/EpisodeInfo",
     "/clock": "rosgraph_msgs/msg/Clock",
+    "/quad/fleet/state": "planar_quad_msgs/msg/FleetState",
+    "/quad/fleet/cmd_raw": "planar_quad_msgs/msg/FleetCommand",
+    "/quad/fleet/cmd": "planar_quad_msgs/msg/FleetCommand",
 }
 #: Key of the run configuration (JSON) in the bag's metadata custom_data.
 CONFIG_KEY = "planar_quad.config"

@@ -56,3 +56,42 @@ def decode_command(raw: bytes) -> tuple[int, int, np.ndarray]:
     """``(episode, step, u[2])`` of a serialized RotorCommand."""
     e, k, u = decode_command_tuple(raw)
     return e, k, np.array(u)
+
+
+def _align(off: int, n: int) -> int:
+    return off + (-(off - 4) % n)
+
+
+def _seq(raw: bytes, off: int, dtype: str, size: int) -> tuple[np.ndarray, int]:
+    """A CDR sequence of ``dtype`` (element ``size`` bytes) at ``off``: (array, next offset)."""
+    off = _align(off, 4)
+    n = _U32.unpack_from(raw, off)[0]
+    off = _align(off + 4, size)
+    return np.frombuffer(raw, dtype=dtype, count=n, offset=off), off + n * size
+
+
+def decode_fleet_state(raw: bytes) -> tuple[int, int, bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(batch, step, terminal, seed[n], episode[n], active[n], state[n, 6])`` of a FleetState."""
+    off = _after_header(raw)
+    batch, step, terminal = _STATE_TAIL.unpack_from(raw, off)
+    seed, off = _seq(raw, off + 9, "<u4", 4)
+    episode, off = _seq(raw, off, "<u4", 4)
+    active, off = _seq(raw, off, "?", 1)
+    state, off = _seq(raw, off, "<f8", 8)
+    if state.size != 6 * seed.size or episode.size != seed.size or active.size != seed.size:
+        raise ValueError(f"FleetState with {seed.size} seeds, {episode.size} episodes, {active.size} flags and "
+                         f"{state.size} state values; expected one of each and 6 values per slot")
+    return batch, step, terminal, seed, episode, active, state.reshape(-1, 6)
+
+
+def decode_fleet_command(raw: bytes) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+    """``(batch, step, seed[n], episode[n], u[n, 2])`` of a serialized FleetCommand."""
+    off = _after_header(raw)
+    batch, step = _II.unpack_from(raw, off)
+    seed, off = _seq(raw, off + 8, "<u4", 4)
+    episode, off = _seq(raw, off, "<u4", 4)
+    u, off = _seq(raw, off, "<f8", 8)
+    if u.size != 2 * seed.size or episode.size != seed.size:
+        raise ValueError(f"FleetCommand with {seed.size} seeds, {episode.size} episodes and {u.size} values; "
+                         "expected one episode and 2 values per slot")
+    return batch, step, seed, episode, u.reshape(-1, 2)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from analyzer_node.launcher import Graph, domain_lease, wait_all
+from analyzer_node.launcher import Graph, domain_lease, stop_all, wait_all
 from analyzer_node.records import RunRecord, load_run
 
 
@@ -34,6 +34,14 @@ class GraphRunSpec:
     #: Suppressor node parameters; None runs the policy straight into the plant.
     suppressor: dict[str, Any] | None = None
     condition: str = ""
+    #: Fleet mode: rollouts per message (0 = one vehicle per message) and the run's seeds
+    #: (every (seed, episode) is a rollout; None = [seed]).
+    fleet_size: int = 0
+    seeds: list[int] | None = None
+
+    def rollouts(self) -> list[tuple[int, int]]:
+        """Every (seed, episode) the run records."""
+        return [(s, e) for s in (self.seeds or [self.seed]) for e in range(self.n_episodes)]
 
     def labels(self) -> dict[str, Any]:
         """EpisodeInfo labels the simulator records for this run."""
@@ -68,35 +76,39 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> Grap
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / "bag"
+    fleet = spec.fleet_size > 0
+    pre = "/quad/fleet" if fleet else "/quad"
     with domain_lease() as domain, Graph(domain, out_dir / "logs") as graph:
         chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
         config = {"spec": asdict(spec), "domain": domain, "graph": chain}
-        topics = ["/quad/state", "/quad/cmd", "/quad/episode", "/clock"]
+        topics = [f"{pre}/state", f"{pre}/cmd", "/quad/episode", "/clock"]
         if spec.suppressor is not None:
-            topics += ["/quad/cmd_raw", "/quad/suppressor/status"]
+            topics += [f"{pre}/cmd_raw"] + ([] if fleet else ["/quad/suppressor/status"])
         t0 = time.monotonic()
         recorder = graph.start("analyzer_node", "recorder", "recorder", params={
             "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config), "topics": topics,
             "expected_publishers": [f"{t}=1" for t in topics],
         })
+        rel = pre.lstrip("/")
         policy = graph.start("policy_node", "policy", "policy",
-                             params={"scenario": spec.scenario, **spec.policy_params},
-                             remaps=None if spec.suppressor is not None else {"quad/cmd_raw": "quad/cmd"})
+                             params={"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
+                             remaps=None if spec.suppressor is not None else {f"{rel}/cmd_raw": f"{rel}/cmd"})
         others = []
         if spec.suppressor is not None:
-            others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=spec.suppressor))
+            sup = {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
+            others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=sup))
+        fleet_params = {"fleet_size": spec.fleet_size, "seeds": list(spec.seeds or [spec.seed])} if fleet else {}
         sim = graph.start("quad_sim", "sim", "quad_sim", params={
             "scenario": spec.scenario, "seed": spec.seed, "n_episodes": spec.n_episodes,
             "horizon": spec.horizon, "timing_mode": spec.timing_mode, "cmd_timeout": spec.cmd_timeout,
-            "wait_for_subscribers": 2, "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None),
+            "wait_for_subscribers": 2,
+            "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, pre),
             "wait_for_ready": ["recorder/ready"],
-            **spec.labels(), **spec.sim_params,
+            **fleet_params, **spec.labels(), **spec.sim_params,
         })
         codes = wait_all([sim], timeout)
         codes.update(wait_all([recorder], 15.0))
-        codes["policy"] = policy.stop()
-        for node in others:
-            codes[node.name] = node.stop()
+        codes.update(stop_all([policy, *others]))
         if codes["quad_sim"] is None:
             sim.stop()
         if codes["recorder"] is None:
@@ -106,9 +118,9 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> Grap
     return GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs)
 
 
-def _expected_subscriptions(recorded: list[str], suppressed: bool) -> list[str]:
+def _expected_subscriptions(recorded: list[str], suppressed: bool, pre: str = "/quad") -> list[str]:
     """'topic=N' for the simulator's start-up check: the chain's own subscriber plus the recorder."""
-    regular = {"/quad/state": 1, "/quad/cmd": 1, "/quad/cmd_raw": 1 if suppressed else 0,
+    regular = {f"{pre}/state": 1, f"{pre}/cmd": 1, f"{pre}/cmd_raw": 1 if suppressed else 0,
                "/quad/suppressor/status": 0, "/quad/episode": 1 if suppressed else 0, "/clock": 0}
     return [f"{t}={regular.get(t, 0) + 1}" for t in recorded]
 

@@ -150,15 +150,24 @@ class Graph:
         return node
 
     def stop_all(self) -> None:
-        """Stop every process this graph started, last started first."""
-        for node in reversed(self.nodes):
-            node.stop()
+        """Stop every process this graph started (see :func:`stop_all`)."""
+        stop_all(list(reversed(self.nodes)))
 
     def __enter__(self) -> Graph:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop_all()
+
+
+def stop_all(nodes: list[NodeProcess], grace: float = 5.0) -> dict[str, int]:
+    """SIGINT to every node at once, then wait; SIGKILL whatever is left after ``grace`` s.
+    Stopping them together rather than one by one saves a shutdown time per node."""
+    for n in nodes:
+        if n.proc.poll() is None:
+            _signal_group(n.pid, signal.SIGINT)
+    codes = wait_all(nodes, grace)
+    return {n.name: (codes[n.name] if codes[n.name] is not None else n.stop(grace)) for n in nodes}
 
 
 def wait_all(nodes: list[NodeProcess], timeout: float) -> dict[str, int | None]:

@@ -111,10 +111,13 @@ class RecorderNode(ManagedNode):
             durability=DurabilityPolicy.VOLATILE,
         )
         self.t_last = time.monotonic()
-        self.ended: set[int] = set()
+        self.ended: set[tuple[int, int]] = set()
         self.subs = []
         for topic, ty in topics.items():
-            qos = LATCHED_QOS if ty.endswith("/EpisodeInfo") else stream_qos
+            # Episode info is latched; a fleet publishes one per rollout in a burst, so keep them all.
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["queue_depth"],
+                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL) \
+                if ty.endswith("/EpisodeInfo") else stream_qos
             self.subs.append(
                 self.create_subscription(_msg_class(ty), topic, self._callback(topic, ty), qos, raw=True)
             )
@@ -148,7 +151,7 @@ class RecorderNode(ManagedNode):
             if is_info and self.p["stop_on_run_end"]:
                 info = deserialize_message(raw, EpisodeInfo)
                 if info.status != EpisodeInfo.STATUS_STARTED:
-                    self.ended.add(info.episode)
+                    self.ended.add((info.seed, info.episode))
                     if len(self.ended) >= info.n_episodes:
                         self.finished = True
 

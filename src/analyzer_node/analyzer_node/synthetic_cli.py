@@ -53,11 +53,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| ours | {key} | {w['action_var']:.4g} -> {f['action_var']:.4g} ({r['action_var_reduction_pct']:.1f}%) | "
               f"{w['trace_sigma_x']:.4g} -> {f['trace_sigma_x']:.4g} ({r['trace_sigma_x_reduction_pct']:.1f}%) | "
               f"{w['j_peak']:.4g} -> {f['j_peak']:.4g} | {w['g_peak']:.3f} -> {f['g_peak']:.3f} |")
-    _figures(ci1, ci2, args.out)
+    figures(ci1, ci2, args.out)
     return 0
 
 
-def _figures(ci1, ci2: dict, out: Path) -> None:
+def figures(ci1, ci2: dict, out: Path) -> None:
+    """ci1.png (paper Fig. 2) and ci2.png (Fig. 3) into ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")

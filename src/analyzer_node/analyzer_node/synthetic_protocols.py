@@ -19,7 +19,13 @@ import numpy as np
 
 from analyzer_node import metrics
 from analyzer_node.analysis import bootstrap_ci
-from analyzer_node.structure import eigvec_condition, peak_gain, spectral_radius
+from analyzer_node.structure import (
+    eigvec_condition,
+    filtered_noise_system,
+    lyapunov_covariance,
+    peak_gain,
+    spectral_radius,
+)
 
 LAMBDA = np.array([0.93, 0.80, 0.60])
 G = np.array([0.0, 0.0, 1.0])
@@ -110,10 +116,22 @@ def run_ci2(beta: float, seed: int = 0, alpha: float = CI2_ALPHA, rollouts: int 
         av = u[0].var(axis=1)
         out[name] = {"action_var": float(av.mean()), "trace_sigma_x": float(tr.mean()),
                      "trace_sigma_x_ci95": bootstrap_ci(tr, n_boot, seed), "j_peak": float(pk.mean()),
-                     "j_peak_ci95": bootstrap_ci(pk, n_boot, seed), "g_peak": peak_gain(a).value}
+                     "j_peak_ci95": bootstrap_ci(pk, n_boot, seed), "g_peak": peak_gain(a).value,
+                     "lyapunov_trace_sigma_x": _lyapunov_trace(a, beta if name == "filtered" else 1.0)}
     for m in ("action_var", "trace_sigma_x", "j_peak"):
         out[f"{m}_reduction_pct"] = float(metrics.reduction_pct(out["white"][m], out["filtered"][m]))
     return out
+
+
+def _lyapunov_trace(a: np.ndarray, beta: float) -> float:
+    """Stationary tr(Sigma_x) of the family driven through G by white (beta = 1) or
+    beta-filtered noise of std SIGMA; the measured value starts at x_0 = 0 and lasts T steps,
+    so it lies below this."""
+    g = G[:, None]
+    if beta == 1.0:
+        return float(np.trace(lyapunov_covariance(a, g, SIGMA**2 * np.eye(1))))
+    a_aug, g_aug = filtered_noise_system(a, g, beta)
+    return float(np.trace(lyapunov_covariance(a_aug, g_aug, SIGMA**2 * np.eye(1))[: len(a), : len(a)]))
 
 
 def beta_for_variance_ratio(ratio: float) -> float:

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
-from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R
+from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
 from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node, scenario_name
 from quad_sim.scenarios import get_scenario
 
@@ -33,6 +33,8 @@ PARAMS = [
               scenario_name, True),
     ParamSpec("lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True),
     ParamSpec("lqr_r", list(DEFAULT_LQR_R), "LQR input weights [u_left, u_right] (> 0).", _weights(2), True),
+    ParamSpec("fleet", False, "Fleet mode: answer FleetState on quad/fleet/state with one batched evaluation, "
+              "publishing FleetCommand on quad/fleet/cmd_raw (instead of quad/state -> quad/cmd_raw).", None, True),
 ]
 
 
@@ -45,9 +47,28 @@ class PolicyNode(ManagedNode):
         scenario = get_scenario(self.p["scenario"])
         self.policy = load_policy(self.p["policy"], scenario, self.p["policy_file"] or None,
                                   self.p["lqr_q"], self.p["lqr_r"])
-        self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
-        self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS)
-        self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key}")
+        if self.p["fleet"]:
+            self.pub = self.create_publisher(FleetCommand, "quad/fleet/cmd_raw", STREAM_QOS)
+            self.sub = self.create_subscription(FleetState, "quad/fleet/state", self._on_fleet_state, STREAM_QOS)
+        else:
+            self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
+            self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS)
+        self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}")
+
+    def _on_fleet_state(self, msg: FleetState) -> None:
+        if msg.terminal:
+            return
+        n = len(msg.seed)
+        out = FleetCommand()
+        out.header = msg.header
+        out.batch, out.step, out.seed, out.episode = msg.batch, msg.step, msg.seed, msg.episode
+        xs = np.asarray(msg.state, dtype=float)
+        if xs.size != 6 * n:
+            self.get_logger().error(f"fleet state batch {msg.batch} step {msg.step} has {xs.size} values for {n} "
+                                    f"slots (expected {6 * n}); not answered")
+            return
+        out.u = policy_batch(self.policy, xs.reshape(n, 6)).ravel().tolist()
+        self.pub.publish(out)
 
     def _on_state(self, msg: PlanarQuadState) -> None:
         if msg.terminal:

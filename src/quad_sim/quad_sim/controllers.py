@@ -27,6 +27,16 @@ class Policy(Protocol):
     def __call__(self, x: np.ndarray) -> np.ndarray: ...
 
 
+def policy_batch(policy: Policy, xs: np.ndarray) -> np.ndarray:
+    """Commands ``(N, 2)`` for states ``(N, 6)``: the policy's own ``batch`` when it has one
+    (one evaluation for a fleet), else one call per row."""
+    xs = np.asarray(xs, dtype=float)
+    batch = getattr(policy, "batch", None)
+    if batch is not None:
+        return np.asarray(batch(xs), dtype=float).reshape(len(xs), -1)
+    return np.stack([np.asarray(policy(x), dtype=float) for x in xs])
+
+
 @dataclass(frozen=True)
 class LinearFeedbackPolicy:
     """``u = u_op - K (x - x_op)``; the plant saturates, the policy does not clip."""
@@ -37,6 +47,10 @@ class LinearFeedbackPolicy:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.u_op - self.gain @ (np.asarray(x, dtype=float) - self.x_op)
+
+    def batch(self, xs: np.ndarray) -> np.ndarray:
+        """Commands for a batch of states ``(N, 6)`` -> ``(N, 2)``."""
+        return self.u_op - (np.asarray(xs, dtype=float) - self.x_op) @ self.gain.T
 
     def jacobian(self, x: np.ndarray | None = None) -> np.ndarray:
         """du/dx, the same everywhere: ``-K``."""

@@ -15,9 +15,9 @@ from typing import Protocol
 
 import numpy as np
 
-from quad_sim.controllers import Policy, lqr_policy
+from quad_sim.controllers import Policy, lqr_policy, policy_batch
 from quad_sim.scenarios import SCENARIO_KEYS, Scenario, get_scenario
-from quad_sim.sim_core import EpisodeSimulator
+from quad_sim.sim_core import EpisodeSimulator, FleetSimulator
 
 
 class InputPath(Protocol):
@@ -26,6 +26,14 @@ class InputPath(Protocol):
     def reset(self, episode: int) -> None: ...
 
     def __call__(self, u_pi: np.ndarray, episode: int, step: int) -> np.ndarray: ...
+
+
+class FleetInputPath(Protocol):
+    """The fleet form of :class:`InputPath`: all slots of a batch at once."""
+
+    def reset(self, slots: list[tuple[int, int]]) -> None: ...
+
+    def __call__(self, u_pi: np.ndarray, step: int) -> np.ndarray: ...
 
 
 @dataclass
@@ -101,6 +109,38 @@ def run_reference(
         rollout(scenario, seed, e, horizon, policy, input_path, state_limit)
         for e in range(first_episode, first_episode + n_episodes)
     ]
+
+
+def rollout_fleet(
+    scenario: Scenario,
+    slots: list[tuple[int, int]],
+    horizon: int,
+    policy: Policy,
+    input_path: FleetInputPath | None = None,
+    state_limit: float = 100.0,
+) -> list[Rollout]:
+    """One batch of rollouts ``[(seed, episode), ...]`` in process, exactly as the graph's fleet
+    mode runs them (one batched policy evaluation and one RK4 step for all slots per step)."""
+    sim = FleetSimulator(scenario, horizon, state_limit)
+    states = [sim.reset(slots)]
+    if input_path is not None:
+        input_path.reset(sim.slots)
+    u_pis, u_apps = [], []
+    while not sim.done:
+        u_pi = policy_batch(policy, sim.states)
+        u_app = u_pi if input_path is None else np.asarray(input_path(u_pi, sim.step), dtype=float)
+        u_pis.append(u_pi)
+        u_apps.append(u_app)
+        states.append(sim.apply(u_app))
+    xs, up, ua = np.asarray(states), np.asarray(u_pis), np.asarray(u_apps)
+    out = []
+    for i, (seed, episode) in enumerate(sim.slots):
+        n = sim.steps_completed(i)
+        reason = sim.reasons.get(i, "")
+        out.append(Rollout(scenario=scenario.key, seed=seed, episode=episode, states=xs[: n + 1, i],
+                           u_pi=up[:n, i].reshape(n, 2), u_app=ua[:n, i].reshape(n, 2),
+                           status="aborted" if reason else "completed", reason=reason))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -77,3 +77,86 @@ def sim_time(episode: int, step: int, horizon: int, dt: float) -> float:
     """Simulation time [s] of state ``step`` of ``episode``: episodes follow each other, one
     period apart, so every (episode, step) has its own stamp."""
     return (episode * (horizon + 1) + step) * dt
+
+
+class FleetSimulator:
+    """Several rollouts ``(seed, episode)`` advanced together, one RK4 step for all per call.
+
+    Each slot is the same vehicle as :class:`EpisodeSimulator` (same initial state, same
+    integrator); a slot whose command is unusable or whose state leaves the bound ends early
+    (``active`` False, ``reasons`` says why) while the others go on.
+    """
+
+    def __init__(self, scenario: Scenario, horizon: int, state_limit: float = 100.0) -> None:
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1 step, got {horizon!r}")
+        if not state_limit >= 0:
+            raise ValueError(f"state_limit must be >= 0 (0 disables the check), got {state_limit!r}")
+        self.scenario = scenario
+        self.horizon = int(horizon)
+        self.state_limit = float(state_limit)
+        self.slots: list[tuple[int, int]] = []
+        self.step = 0
+        self.states = np.zeros((0, 6))
+        self.active = np.zeros(0, dtype=bool)
+        self.ended_at = np.zeros(0, dtype=int)
+        self.reasons: dict[int, str] = {}
+
+    def reset(self, slots: list[tuple[int, int]]) -> np.ndarray:
+        """Start the rollouts ``[(seed, episode), ...]`` from their seeded initial states."""
+        if not slots:
+            raise ValueError("a fleet needs at least one (seed, episode) slot")
+        self.slots = [(int(s), int(e)) for s, e in slots]
+        self.step = 0
+        self.states = np.stack([self.scenario.initial_state(s, e) for s, e in self.slots])
+        self.active = np.ones(len(self.slots), dtype=bool)
+        self.ended_at = np.full(len(self.slots), -1)
+        self.reasons = {}
+        return self.states.copy()
+
+    def apply(self, u: np.ndarray) -> np.ndarray:
+        """One control period for every active slot with ``u`` ``(n, 2)`` held; slots with a
+        non-finite command end (aborted) with their state frozen. Returns x_{k+1} ``(n, 6)``."""
+        if self.done:
+            raise RuntimeError(f"the fleet's rollouts are over (step {self.step} of {self.horizon})")
+        u = np.asarray(u, dtype=float)
+        n = len(self.slots)
+        if u.shape != (n, ACTION_DIM):
+            raise ValueError(f"fleet command has shape {u.shape}, expected ({n}, {ACTION_DIM})")
+        bad = self.active & ~np.all(np.isfinite(u), axis=1)
+        for i in np.flatnonzero(bad):
+            self._end(i, f"refused command for step {self.step}: command {u[i].tolist()} is not finite")
+        nxt = rk4_step(self.states, np.where(self.active[:, None], u, 0.0), self.scenario.plant, self.scenario.dt)
+        self.states = np.where(self.active[:, None], nxt, self.states)
+        self.step += 1
+        finite = np.all(np.isfinite(self.states), axis=1)
+        big = np.max(np.abs(np.where(finite[:, None], self.states, 0.0)), axis=1)
+        for i in np.flatnonzero(self.active & ~finite):
+            self._end(i, f"state became non-finite at step {self.step}: {self.states[i].tolist()}")
+        if self.state_limit > 0:
+            for i in np.flatnonzero(self.active & (big > self.state_limit)):
+                self._end(i, f"state left the bound |x_i| <= {self.state_limit:g} at step {self.step}: "
+                             f"{np.round(self.states[i], 4).tolist()}")
+        return self.states.copy()
+
+    def _end(self, i: int, reason: str) -> None:
+        self.active[i] = False
+        self.ended_at[i] = self.step
+        self.reasons[int(i)] = reason
+
+    def steps_completed(self, i: int) -> int:
+        """Commands applied to slot ``i`` (the horizon unless it ended early)."""
+        return int(self.ended_at[i]) if self.ended_at[i] >= 0 else self.step
+
+    @property
+    def done(self) -> bool:
+        """True once ``horizon`` steps were taken or no slot is active."""
+        return self.step >= self.horizon or not self.active.any()
+
+
+def fleet_slots(seeds: list[int], episodes: range, fleet_size: int) -> list[list[tuple[int, int]]]:
+    """The run's rollouts ``(seed, episode)``, seed-major, cut into batches of ``fleet_size``."""
+    if fleet_size < 1:
+        raise ValueError(f"fleet_size must be >= 1, got {fleet_size!r}")
+    slots = [(int(s), int(e)) for s in seeds for e in episodes]
+    return [slots[i:i + fleet_size] for i in range(0, len(slots), fleet_size)]

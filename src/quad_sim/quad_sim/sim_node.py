@@ -13,10 +13,11 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
-from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
+from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from quad_sim.ros_util import (
     CLOCK_QOS,
     LATCHED_QOS,
@@ -34,12 +35,18 @@ from quad_sim.ros_util import (
     topic_counts_check,
 )
 from quad_sim.scenarios import get_scenario
-from quad_sim.sim_core import EpisodeSimulator, sim_time
+from quad_sim.sim_core import EpisodeSimulator, FleetSimulator, fleet_slots, sim_time
 
 PARAMS = [
     ParamSpec("scenario", "nominal_hover", "Scenario key or abbreviation from the scenario table.", scenario_name, True),
     ParamSpec("seed", 0, "Run seed; initial states derive from (seed, episode).", int_at_least(0), True),
     ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run.", int_at_least(1), True),
+    ParamSpec("fleet_size", 0, "0: one vehicle per message (quad/state, quad/cmd). N > 0: fleet mode, N rollouts "
+              "per FleetState/FleetCommand message (quad/fleet/state, quad/fleet/cmd); lockstep only.",
+              int_at_least(0), True),
+    ParamSpec("seeds", Parameter.Type.INTEGER_ARRAY, "Fleet mode: run seeds; the rollouts are every (seed, episode), "
+              "seed-major, in batches of fleet_size (unset = [seed]).", lambda v: None if all(
+                  isinstance(x, int) and x >= 0 for x in v) else "expected a list of integers >= 0", True),
     ParamSpec("first_episode", 0, "Index of the first episode (to resume or split a run).", int_at_least(0), True),
     ParamSpec("horizon", 80, "Commands per episode (T).", int_at_least(1), True),
     ParamSpec("timing_mode", "lockstep", "lockstep (wait for each command) or realtime (timer, zero-order hold).",
@@ -88,11 +95,27 @@ class SimNode(ManagedNode):
         self.scenario = get_scenario(self.p["scenario"])
         self.sim = EpisodeSimulator(self.scenario, self.p["seed"], self.p["horizon"], self.p["state_limit"])
         self.lockstep = self.p["timing_mode"] == "lockstep"
-        self.pub_state = self.create_publisher(PlanarQuadState, "quad/state", STREAM_QOS)
-        self.pub_info = self.create_publisher(EpisodeInfo, "quad/episode", LATCHED_QOS)
-        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self.sub_cmd = self.create_subscription(RotorCommand, "quad/cmd", self._on_cmd, STREAM_QOS)
         self.episodes = range(self.p["first_episode"], self.p["first_episode"] + self.p["n_episodes"])
+        self.fleet_size = int(self.p["fleet_size"])
+        info_qos = LATCHED_QOS
+        if self.fleet_size:
+            if not self.lockstep:
+                raise ValueError(f"parameter fleet_size={self.fleet_size} refused: fleet mode needs "
+                                 f"timing_mode lockstep, got {self.p['timing_mode']!r}")
+            seeds = list(self.p["seeds"] or [self.p["seed"]])
+            self.batches = fleet_slots(seeds, self.episodes, self.fleet_size)
+            self.fleet = FleetSimulator(self.scenario, self.p["horizon"], self.p["state_limit"])
+            self.batch = -1
+            # Every slot's EpisodeInfo goes out in one burst at batch start and end: keep them all.
+            info_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(10, 2 * self.fleet_size),
+                                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.pub_state = self.create_publisher(FleetState, "quad/fleet/state", STREAM_QOS)
+            self.sub_cmd = self.create_subscription(FleetCommand, "quad/fleet/cmd", self._on_fleet_cmd, STREAM_QOS)
+        else:
+            self.pub_state = self.create_publisher(PlanarQuadState, "quad/state", STREAM_QOS)
+            self.sub_cmd = self.create_subscription(RotorCommand, "quad/cmd", self._on_cmd, STREAM_QOS)
+        self.pub_info = self.create_publisher(EpisodeInfo, "quad/episode", info_qos)
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.next_index = 0
         self.running = False  # an episode is in progress
         self.t_sent = 0.0  # wall time the pending state went out
@@ -124,6 +147,8 @@ class SimNode(ManagedNode):
         self.p.update(values)
         if "state_limit" in values:
             self.sim.state_limit = float(values["state_limit"])
+            if self.fleet_size:
+                self.fleet.state_limit = float(values["state_limit"])
 
     # --- start-up -------------------------------------------------------------------
     def _missing_peers(self) -> list[str]:
@@ -166,7 +191,10 @@ class SimNode(ManagedNode):
         if now - self.t_matched < self.p["startup_settle"]:
             return
         self.startup_timer.cancel()
-        if self.lockstep:
+        if self.fleet_size:
+            self.watch_timer = self.create_timer(min(0.02, self.p["cmd_timeout"] / 4), self._fleet_watchdog)
+            self._start_next_batch()
+        elif self.lockstep:
             self.watch_timer = self.create_timer(min(0.02, self.p["cmd_timeout"] / 4), self._watchdog)
             self._start_next_episode()
         else:
@@ -225,6 +253,13 @@ class SimNode(ManagedNode):
     # --- lockstep -------------------------------------------------------------------
     def _publish_handshake(self) -> None:
         self.t_handshake = time.monotonic()
+        if self.fleet_size:
+            fmsg = FleetState(batch=FleetState.HANDSHAKE_BATCH, step=0, terminal=False, seed=[0], episode=[0],
+                              active=[True])
+            fmsg.header.frame_id = self.scenario.key
+            fmsg.state = np.asarray(self.scenario.x_op, dtype=float).tolist()
+            self.pub_state.publish(fmsg)
+            return
         msg = PlanarQuadState(episode=PlanarQuadState.HANDSHAKE_EPISODE, step=0, terminal=False)
         msg.header.frame_id = self.scenario.key
         msg.state = np.asarray(self.scenario.x_op, dtype=float)
@@ -293,14 +328,17 @@ class SimNode(ManagedNode):
         self.t_sent = time.monotonic()
         self.pub_state.publish(msg)
 
-    def _publish_info(self, status: int, reason: str) -> None:
+    def _publish_info(self, status: int, reason: str, seed: int | None = None, episode: int | None = None,
+                      steps: int | None = None) -> None:
+        seed = self.p["seed"] if seed is None else seed
+        episode = self.sim.episode if episode is None else episode
         msg = EpisodeInfo()
-        msg.header.stamp = _stamp(sim_time(self.sim.episode, 0, self.sim.horizon, self.scenario.dt))
+        msg.header.stamp = _stamp(sim_time(episode, 0, self.p["horizon"], self.scenario.dt))
         msg.header.frame_id = self.scenario.key
         msg.scenario = self.scenario.key
-        msg.seed = self.p["seed"]
-        msg.episode = self.sim.episode
-        msg.n_episodes = self.p["n_episodes"]
+        msg.seed = seed
+        msg.episode = episode
+        msg.n_episodes = sum(len(b) for b in self.batches) if self.fleet_size else self.p["n_episodes"]
         msg.horizon = self.p["horizon"]
         msg.dt = self.scenario.dt
         msg.noise_level = float(self.p["noise_level"])
@@ -310,11 +348,90 @@ class SimNode(ManagedNode):
         msg.suppressor_mode = self.p["suppressor_mode"]
         msg.timing_mode = self.p["timing_mode"]
         msg.status = status
-        msg.steps_completed = self.sim.step
+        msg.steps_completed = self.sim.step if steps is None else steps
         msg.late_commands = self.late
         msg.reason = reason
-        msg.initial_state = self.scenario.initial_state(self.p["seed"], self.sim.episode)
+        msg.initial_state = self.scenario.initial_state(seed, episode)
         self.pub_info.publish(msg)
+
+    # --- fleet mode -----------------------------------------------------------------
+    def _start_next_batch(self) -> None:
+        self.batch += 1
+        if self.batch >= len(self.batches):
+            self._finish()
+            return
+        self.fleet.reset(self.batches[self.batch])
+        self.running = True
+        for seed, episode in self.fleet.slots:
+            self._publish_info(EpisodeInfo.STATUS_STARTED, "", seed, episode, 0)
+        self._publish_fleet_state()
+
+    def _end_slots(self, slots, reason_of) -> None:
+        for i in slots:
+            seed, episode = self.fleet.slots[i]
+            reason = reason_of(i)
+            status = EpisodeInfo.STATUS_ABORTED if reason else EpisodeInfo.STATUS_COMPLETED
+            self._publish_info(status, reason, seed, episode, self.fleet.steps_completed(i))
+            if reason:
+                self.aborted.append((episode, reason))
+                self.get_logger().warning(f"rollout (seed {seed}, episode {episode}) aborted: {reason}")
+            else:
+                self.completed += 1
+
+    def _on_fleet_cmd(self, msg: FleetCommand) -> None:
+        if msg.batch == FleetState.HANDSHAKE_BATCH:
+            if not self.handshake_done:
+                self.handshake_done = True
+                self.get_logger().info("handshake answered: the command chain is connected")
+            return
+        if not self.running or msg.batch != self.batch or msg.step != self.fleet.step:
+            self.stale += 1
+            return
+        n = len(self.fleet.slots)
+        if len(msg.u) != 2 * n:
+            self.stale += 1
+            self.get_logger().warning(f"fleet command for batch {msg.batch} step {msg.step} has {len(msg.u)} values, "
+                                      f"expected {2 * n} (2 per slot); ignored")
+            return
+        was_active = self.fleet.active.copy()
+        self.fleet.apply(np.asarray(msg.u, dtype=float).reshape(n, 2))
+        ended = np.flatnonzero(was_active & ~self.fleet.active)
+        self._end_slots(ended, lambda i: self.fleet.reasons[int(i)])
+        if self.fleet.done:
+            self.running = False
+            self._publish_fleet_state(terminal=True)
+            self._end_slots(np.flatnonzero(self.fleet.active), lambda i: "")
+            self._start_next_batch()
+        else:
+            self._publish_fleet_state()
+
+    def _fleet_watchdog(self) -> None:
+        if self.running and time.monotonic() - self.t_sent > self.p["cmd_timeout"]:
+            self.running = False
+            reason = (f"no fleet command for batch {self.batch} step {self.fleet.step} within "
+                      f"cmd_timeout={self.p['cmd_timeout']} s")
+            active = np.flatnonzero(self.fleet.active)
+            self.fleet.active[:] = False
+            self.fleet.ended_at[active] = self.fleet.step
+            self._end_slots(active, lambda i: reason)
+            self._start_next_batch()
+
+    def _publish_fleet_state(self, terminal: bool = False) -> None:
+        f = self.fleet
+        msg = FleetState()
+        msg.header.stamp = _stamp(sim_time(self.batch, f.step, f.horizon, self.scenario.dt))
+        msg.header.frame_id = self.scenario.key
+        msg.batch = self.batch
+        msg.step = f.step
+        msg.terminal = terminal
+        msg.seed = [s for s, _ in f.slots]
+        msg.episode = [e for _, e in f.slots]
+        msg.active = f.active.tolist()
+        msg.state = f.states.ravel().tolist()
+        if self.p["publish_clock"]:
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+        self.t_sent = time.monotonic()
+        self.pub_state.publish(msg)
 
     def _finish(self) -> None:
         for timer in (self.watch_timer, self.tick_timer):

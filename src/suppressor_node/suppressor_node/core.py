@@ -200,6 +200,62 @@ class Suppressor:
         return self.step(u_pi, step).u_app
 
 
+class FleetSuppressor:
+    """The suppressor for a fleet: slot i is rollout ``(seed_i, episode_i)`` with its own
+    filter state and its own noise stream ``(seed_i, episode_i)``, so slot i's output is
+    exactly what :class:`Suppressor` gives for that rollout alone. The config's ``seed`` is
+    not used: each slot's seed is the run seed it carries. Configuration changes apply from
+    the next :meth:`reset` (``beta``/``enabled`` from the next step, as for one vehicle)."""
+
+    def __init__(self, config: SuppressorConfig) -> None:
+        self.config = config
+        self._pending = config
+        self.slots: list[tuple[int, int]] = []
+        self.noise: list[NoiseSource] = []
+        self.smoother = BetaSmoother(config.beta)
+        self.next_step = 0
+
+    def reconfigure(self, **changes: object) -> None:
+        """Validate and stage changes (see class docstring for when each applies)."""
+        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
+        self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
+        self.smoother.beta = self.config.beta
+
+    def reset(self, slots: list[tuple[int, int]]) -> None:
+        """Start a batch: fresh filter states and each slot's noise stream."""
+        self.config = self._pending
+        self.slots = [(int(s), int(e)) for s, e in slots]
+        self.noise = []
+        for seed, episode in self.slots:
+            src = NoiseSource(self.config.noise, self.config.dim, seed)
+            src.reset(episode)
+            self.noise.append(src)
+        self.smoother = BetaSmoother(self.config.beta)
+        self.next_step = 0
+
+    def step(self, u_pi: np.ndarray, step: int | None = None) -> StepResult:
+        """Apply the suppressor to the fleet's policy commands ``(n, dim)`` of ``step``."""
+        u_pi = np.asarray(u_pi, dtype=float)
+        n, dim = len(self.slots), self.config.dim
+        if u_pi.shape != (n, dim):
+            raise ValueError(f"fleet command has shape {u_pi.shape}, expected ({n}, {dim})")
+        step = self.next_step if step is None else int(step)
+        eta = np.stack([src.sample(step) for src in self.noise]) if n else np.zeros((0, dim))
+        self.next_step = step + 1
+        u_raw = u_pi + eta
+        if not self.config.enabled:
+            u_app = u_pi.copy()
+        elif self.config.mode == "command":
+            u_app = self.smoother(u_raw)
+        else:
+            u_app = u_pi + self.smoother(eta)
+        return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
+
+    def __call__(self, u_pi: np.ndarray, step: int) -> np.ndarray:
+        """The fleet reference runner's input-path interface."""
+        return self.step(u_pi, step).u_app
+
+
 def config_from_params(params: dict, dim: int = 2) -> SuppressorConfig:
     """The :class:`SuppressorConfig` a suppressor node runs with these node parameters
     (missing ones take the node's defaults): the one mapping, used by the node and by

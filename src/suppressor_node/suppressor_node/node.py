@@ -17,7 +17,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, SuppressorStatus
+from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, PlanarQuadState, SuppressorStatus
 from quad_sim.ros_util import (
     LATCHED_QOS,
     ManagedNode,
@@ -29,7 +29,10 @@ from quad_sim.ros_util import (
     run_node,
 )
 from suppressor_node.adapters import ADAPTERS
-from suppressor_node.core import MODES, NOISE_KINDS, Suppressor, SuppressorConfig, config_from_params
+from suppressor_node.core import MODES, NOISE_KINDS, FleetSuppressor, Suppressor, SuppressorConfig, config_from_params
+
+#: message_type of fleet mode: FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd.
+FLEET = "fleet_command"
 
 
 def _floats(v: object) -> str | None:
@@ -58,8 +61,10 @@ PARAMS = [
               "(action_dim values; unset = zeros, e.g. hover thrust for rotor_command).", _floats),
     ParamSpec("safe_command_period", 0.02, "Seconds between safe commands while the watchdog is active.",
               number_in(0.0, None, lo_open=True), True),
-    ParamSpec("message_type", "rotor_command", "rotor_command, float64_multi_array or twist.",
-              one_of(*ADAPTERS), True),
+    ParamSpec("message_type", "rotor_command", "rotor_command, float64_multi_array, twist, or fleet_command "
+              "(FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd; each slot filtered with its own state and "
+              "its own noise stream (seed, episode) taken from the message; no status topic).",
+              one_of(*ADAPTERS, FLEET), True),
     ParamSpec("action_dim", 2, "Command length (fixed by rotor_command = 2 and twist = 6).",
               int_at_least(1), True),
     ParamSpec("qos_reliability", "reliable", "QoS reliability of the command topics (match your stack).",
@@ -76,6 +81,10 @@ class SuppressorNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("suppressor")
         self.p = declare_params(self, PARAMS, self._on_change)
+        if self.p["message_type"] == FLEET:
+            self._init_fleet()
+            return
+        self.fleet = None
         self.adapter = ADAPTERS[self.p["message_type"]]
         if self.adapter.fixed_dim is not None and self.p["action_dim"] != self.adapter.fixed_dim:
             if self.p["action_dim"] != 2:  # 2 is the default; anything else was asked for explicitly
@@ -112,6 +121,104 @@ class SuppressorNode(ManagedNode):
             f"type={self.adapter.name} dim={self.dim} mode={self.p['mode']} beta={self.p['beta']} "
             f"noise={self.p['noise_kind']}({self.p['noise_std']}, rho={self.p['noise_correlation']}) seed={self.p['seed']}"
         )
+
+    def _init_fleet(self) -> None:
+        self.dim = 2
+        if self.p["safe_command"] is None:
+            self.p["safe_command"] = [0.0] * self.dim
+        if len(self.p["safe_command"]) != self.dim:
+            raise ValueError(f"parameter safe_command={list(self.p['safe_command'])} refused: expected {self.dim} values")
+        self.add_on_set_parameters_callback(self._check_dims)
+        self.fleet = FleetSuppressor(self._config())
+        self.core = self.fleet
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"], durability=DurabilityPolicy.VOLATILE,
+            reliability=ReliabilityPolicy.RELIABLE if self.p["qos_reliability"] == "reliable"
+            else ReliabilityPolicy.BEST_EFFORT,
+        )
+        self.pub = self.create_publisher(FleetCommand, "quad/fleet/cmd", qos)
+        self.sub = self.create_subscription(FleetCommand, "quad/fleet/cmd_raw", self._on_fleet_raw, qos)
+        self.batch: int | None = None
+        self.last_step: int | None = None
+        self.last_fleet: FleetCommand | None = None
+        self.last_valid: np.ndarray | None = None
+        self.rejected = 0
+        self.duplicates = 0
+        self.t_last_raw: float | None = None
+        self.watchdog_active = False
+        self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._fleet_watchdog)
+        self.ended: set[tuple[int, int]] = set()
+        self.sub_info = self.create_subscription(EpisodeInfo, "quad/episode", self._on_fleet_episode, QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.get_logger().info(
+            f"type={FLEET} mode={self.p['mode']} beta={self.p['beta']} "
+            f"noise={self.p['noise_kind']}({self.p['noise_std']}, rho={self.p['noise_correlation']}); "
+            "noise seed per slot from the message"
+        )
+
+    def _on_fleet_episode(self, msg: EpisodeInfo) -> None:
+        """Once every rollout of the current batch has ended no command is due: the watchdog rests."""
+        if msg.status == EpisodeInfo.STATUS_STARTED:
+            return
+        self.ended.add((int(msg.seed), int(msg.episode)))
+        if self.fleet.slots and all(slot in self.ended for slot in self.fleet.slots):
+            self.t_last_raw = None
+
+    def _on_fleet_raw(self, msg: FleetCommand) -> None:
+        self.t_last_raw = time.monotonic()
+        if self.watchdog_active:
+            self.watchdog_active = False
+            self.get_logger().info("raw commands are back: watchdog released")
+        n = len(msg.seed)
+        slots = list(zip(msg.seed, msg.episode, strict=False))
+        u = np.asarray(msg.u, dtype=float)
+        if len(msg.episode) != n or u.size != 2 * n:
+            self.rejected += 1
+            self.get_logger().warning(f"refused fleet command (batch {msg.batch}, step {msg.step}): {n} seeds, "
+                                      f"{len(msg.episode)} episodes and {u.size} values (expected 2 per slot)")
+            return
+        if msg.batch != self.batch or slots != self.fleet.slots:
+            self.batch = msg.batch
+            self.fleet.reset(slots)
+            self.ended.difference_update(slots)
+            self.last_step = None
+            self.last_valid = None
+        if self.last_step is not None and msg.step <= self.last_step:
+            self.duplicates += 1
+            return
+        u = u.reshape(n, 2)
+        bad = ~np.all(np.isfinite(u), axis=1)
+        if bad.any():
+            # A slot whose rollout ended (or whose policy failed) is held; the others go on.
+            self.rejected += int(bad.sum())
+            held = self.last_valid if self.last_valid is not None else np.tile(self.p["safe_command"], (n, 1))
+            u = np.where(bad[:, None], held, u)
+        res = self.fleet.step(u, msg.step)
+        u_app = np.where(bad[:, None], u, res.u_app)
+        self.last_step = msg.step
+        self.last_valid = u_app
+        self._publish_fleet(msg, u_app)
+
+    def _publish_fleet(self, template: FleetCommand, u_app: np.ndarray) -> None:
+        out = FleetCommand()
+        out.header = template.header
+        out.batch, out.step, out.seed, out.episode = template.batch, template.step, template.seed, template.episode
+        out.u = np.asarray(u_app, dtype=float).ravel().tolist()
+        self.last_fleet = out
+        self.pub.publish(out)
+
+    def _fleet_watchdog(self) -> None:
+        timeout = self.p["watchdog_timeout"]
+        if timeout <= 0 or self.t_last_raw is None or self.last_fleet is None:
+            return
+        if time.monotonic() - self.t_last_raw <= timeout:
+            return
+        if not self.watchdog_active:
+            self.watchdog_active = True
+            self.get_logger().warning(f"no raw command for {timeout} s: publishing safe_command {self.p['safe_command']}")
+        n = len(self.last_fleet.seed)
+        self._publish_fleet(self.last_fleet, np.tile(np.asarray(self.p["safe_command"], dtype=float), (n, 1)))
 
     # --- parameters ------------------------------------------------------------------
     def _config(self) -> SuppressorConfig:

@@ -1,0 +1,63 @@
+"""Fleet recordings: fast CDR decoding and the analysis read exactly what was written."""
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from synthetic import MSG_DIR, write_fleet_run, write_run
+
+from analyzer_node.analysis import analyze, iter_episodes
+from analyzer_node.cdr import decode_fleet_command, decode_fleet_state
+from planar_quad_msgs.msg import FleetCommand, FleetState
+
+
+def test_fleet_decoders_match_rosbags_for_any_frame_and_fleet_size():
+    store = get_typestore(Stores.ROS2_KILTED)
+    for name in ("FleetState", "FleetCommand"):
+        store.register(get_types_from_msg((MSG_DIR / f"{name}.msg").read_text(), f"planar_quad_msgs/msg/{name}"))
+    rng = np.random.default_rng(0)
+    for frame in ("", "a", "abc", "payload_mismatch"):
+        for n in (1, 2, 3, 7):
+            s = FleetState(batch=4, step=9, terminal=bool(n % 2), seed=rng.integers(0, 9, n).tolist(),
+                           episode=rng.integers(0, 99, n).tolist(), active=(rng.random(n) > 0.5).tolist())
+            s.header.frame_id = frame
+            s.state = rng.normal(size=6 * n).tolist()
+            raw = serialize_message(s)
+            ref = store.deserialize_cdr(raw, "planar_quad_msgs/msg/FleetState")
+            b, k, term, seed, ep, act, x = decode_fleet_state(raw)
+            assert (b, k, term) == (ref.batch, ref.step, ref.terminal)
+            assert np.array_equal(seed, ref.seed) and np.array_equal(ep, ref.episode)
+            assert np.array_equal(act, ref.active) and np.array_equal(x, np.reshape(ref.state, (n, 6)))
+            c = FleetCommand(batch=4, step=9, seed=s.seed, episode=s.episode)
+            c.header.frame_id = frame
+            c.u = rng.normal(size=2 * n).tolist()
+            b, k, seed, ep, u = decode_fleet_command(serialize_message(c))
+            assert (b, k) == (4, 9) and np.array_equal(u, np.reshape(c.u, (n, 2))) and np.array_equal(ep, c.episode)
+
+
+def _arrays(r: int, horizon: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(r, horizon + 1, 6)), rng.normal(size=(r, horizon, 2)), rng.normal(size=(r, horizon, 2))
+
+
+def test_fleet_bag_gives_the_same_episodes_and_report_as_one_vehicle_bags(tmp_path):
+    slots = [(s, e) for s in (0, 1) for e in range(5)]
+    states, u_app, u_pi = _arrays(len(slots), 12)
+    write_fleet_run(tmp_path / "fleet", slots, states, u_app, u_pi, batch_size=4, aborted={6: 3})
+    eps = {(ep.run["seed"], ep.episode): ep for ep in iter_episodes(tmp_path / "fleet")}
+    assert sorted(eps) == sorted(slots)
+    for i, key in enumerate(slots):
+        n = 3 if i == 6 else 12
+        assert eps[key].status == ("aborted" if i == 6 else "completed")
+        assert np.array_equal(eps[key].states, states[i, : n + 1]) and np.array_equal(eps[key].u_app, u_app[i, :n])
+        assert np.array_equal(eps[key].u_pi, u_pi[i, :n])
+    for s in (0, 1):  # the same rollouts as one single-vehicle bag per seed
+        idx = [i for i, (sd, _) in enumerate(slots) if sd == s and i != 6]
+        write_run(tmp_path / f"single{s}", states[idx], u_app[idx], u_pi[idx], seed=s)
+    fleet_rep = analyze([tmp_path / "fleet"], n_boot=50)
+    single_rep = analyze([tmp_path / "single0", tmp_path / "single1"], n_boot=50)
+    for gf, gs in zip(fleet_rep["groups"], single_rep["groups"], strict=True):
+        assert gf["seed"] == gs["seed"]
+        assert gf["aborted_episodes"] == ([1] if gf["seed"] == 1 else [])
+        if gf["seed"] == 0:
+            for m in ("trace_sigma_x", "action_var", "perturbation_var", "peak_state_norm"):
+                assert gf["metrics"][m]["mean"] == gs["metrics"][m]["mean"]

@@ -1,0 +1,100 @@
+"""``run_suite --quick``: CI-1, CI-2 and CI-3 end to end, checked against what the bags hold."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from analyzer_node import metrics
+from analyzer_node.launcher import ros2_executable
+from analyzer_node.synthetic_protocols import LAMBDA
+
+pytestmark = pytest.mark.graph
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory):
+    out = tmp_path_factory.mktemp("suite") / "run"
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    proc = subprocess.run([ros2_executable(), "run", "analyzer_node", "run_suite", "--quick", "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=540)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, json.loads((out / "report.json").read_text()), proc
+
+
+def test_report_has_every_protocol_and_the_paper_beside_it(suite):
+    out, rep, proc = suite
+    assert {"ci1", "ci2", "ci3"} <= set(rep)
+    for name in ("report.md", "ci1.png", "ci2.png", "ci3_fig4.png"):
+        assert (out / name).stat().st_size > 0
+    md = (out / "report.md").read_text()
+    assert "0.97 [0.958, 0.985]" in md and "87.67" in md and "89.77 ± 0.34" in md
+    assert "CI-3 graph runs" in proc.stderr  # the progress bar
+    c1 = rep["ci1"]
+    assert len(c1["alphas"]) == 21 and len(c1["kappa_v"]) == len(c1["trace_sigma"]) == len(c1["g_peak"]) == 21
+    assert -1 <= c1["corr_trace"] <= 1 and len(c1["corr_trace_ci"]) == 2
+    for s in rep["ci3"]["structure"].values():
+        assert len(s["a_cl"]) == 6 and s["rho"] < 1 and s["g_peak"] >= 1 and s["kappa_v"] >= 1
+    for r in rep["ci3"]["rows"]:
+        assert {"action_var_reduction_pct", "cov_reduction_pct", "scenario", "noise_level", "seed"} <= set(r)
+    assert all(Path(r["bag"]).joinpath("metadata.yaml").exists() for r in rep["ci3"]["runs"])
+
+
+def test_ci1_holds_eigenvalues_and_rho_fixed_across_the_sweep(suite):
+    c1 = suite[1]["ci1"]
+    ev = np.asarray(c1["eigenvalues"])
+    assert np.max(np.abs(ev - np.sort(LAMBDA))) <= 1e-12
+    assert np.ptp(c1["rho"]) <= 1e-12 and abs(c1["rho"][0] - 0.93) <= 1e-12
+    assert np.all(np.diff(c1["g_peak"]) >= -1e-9)  # more shear, more transient gain
+
+
+def test_ci2_leaves_the_structural_gain_unchanged(suite):
+    for tag in ("at_beta_0.85", "at_implied_beta"):
+        r = suite[1]["ci2"][tag]
+        assert r["white"]["g_peak"] == r["filtered"]["g_peak"]
+        assert r["action_var_reduction_pct"] > 0
+
+
+def test_ci3_graph_runs_match_the_reference_and_noise_0_reduces_nothing(suite):
+    c3 = suite[1]["ci3"]
+    assert all(r["ok"] for r in c3["runs"]) and all(r["max_abs_diff_vs_reference"] == 0 for r in c3["runs"])
+    assert len({r["domain"] for r in c3["runs"]}) >= 2  # each run leased its own domain (reused once free)
+    zero = [r for r in c3["rows"] if r["noise_level"] == 0 and r["mode"] == "injection"]
+    assert zero and all(r["action_var_reduction_pct"] == 0 and r["cov_reduction_pct"] == 0 for r in zero)
+    noisy = [r for r in c3["rows"] if r["noise_level"] > 0 and r["mode"] == "injection"]
+    assert all(r["perturbation_var_reduction_pct"] > 0 for r in noisy)
+    agg = [a for a in c3["aggregate"] if a["noise_level"] == 0 and a["mode"] == "injection"]
+    assert all(a["action_var_reduction_pct"]["mean"] == 0 for a in agg)
+
+
+def test_a_bags_statistics_recomputed_independently_equal_the_report(suite):
+    c3 = suite[1]["ci3"]
+    run = next(r for r in c3["runs"] if r["noise_level"] > 0 and r["beta_tag"] == "paper" and r["mode"] == "injection")
+    store = get_typestore(Stores.ROS2_KILTED)
+    states, u_app, ends = {}, {}, {}
+    with AnyReader([Path(run["bag"])], default_typestore=store) as reader:  # generic deserialisation, not analyzer_node.cdr
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/quad/fleet/state" and msg.batch != 2**32 - 1:
+                for i, (s, e) in enumerate(zip(msg.seed, msg.episode, strict=True)):
+                    states.setdefault((s, e), {})[msg.step] = msg.state[6 * i: 6 * i + 6]
+            elif conn.topic == "/quad/fleet/cmd" and msg.batch != 2**32 - 1:
+                for i, (s, e) in enumerate(zip(msg.seed, msg.episode, strict=True)):
+                    u_app.setdefault((s, e), {}).setdefault(msg.step, msg.u[2 * i: 2 * i + 2])
+            elif conn.topic == "/quad/episode" and msg.status != 0:
+                ends[(msg.seed, msg.episode)] = msg
+    groups = [g for g in c3["groups"] if run["bag"] in g["bags"]]
+    assert groups
+    for g in groups:
+        keys = sorted(k for k in ends if k[0] == g["seed"])
+        x = np.stack([[states[k][t] for t in range(g["horizon"] + 1)] for k in keys])
+        u = np.stack([[u_app[k][t] for t in range(g["horizon"])] for k in keys])
+        assert g["n_episodes"] == len(keys)
+        assert g["metrics"]["trace_sigma_x"]["mean"] == pytest.approx(metrics.trace_state_covariance(x).mean(), rel=1e-12)
+        assert g["metrics"]["action_var"]["mean"] == pytest.approx(metrics.action_variance(u).mean(), rel=1e-12)
+        assert g["metrics"]["peak_state_norm"]["mean"] == pytest.approx(metrics.peak_state_norm(x).mean(), rel=1e-12)
