@@ -45,6 +45,10 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
     ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
     ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers >= 0"),
+    ("horizon:=abc", "parameter horizon='abc' refused: expected an integer, got a string"),
+    ("cmd_timeout:=1", "parameter cmd_timeout=1 refused: expected a floating-point number (write 1.0, not 1), got an "
+     "integer"),
+    ("handshake:=3", "parameter handshake=3 refused: expected a boolean (true/false), got an integer"),
 ])
 def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
     out = run_refused(graph, "quad_sim", "sim", "-p", arg)
@@ -87,6 +91,9 @@ def test_runtime_parameter_changes_are_validated(graph):
         assert not bad.successful and "cmd_timeout=-2.0 refused" in bad.reason
         ro = set_param("scenario", "agile_pitch")
         assert not ro.successful and "read-only" in ro.reason
+        wrong_type = set_param("cmd_timeout", "fast")
+        assert not wrong_type.successful, wrong_type.reason
+        assert "parameter cmd_timeout='fast' refused: expected a floating-point number" in wrong_type.reason
         ok = set_param("cmd_timeout", 0.5)
         assert ok.successful
     finally:

@@ -143,6 +143,8 @@ def test_twist_drop_in_between_remapped_topics(graph, probe):
     ("mode:=both", "parameter mode='both' refused: expected one of 'command', 'injection'"),
     ("noise_correlation:=1.0", "parameter noise_correlation=1.0 refused: expected a value in [0.0, 1.0)"),
     ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
+    ("beta:=high", "parameter beta='high' refused: expected a floating-point number (write 1.0, not 1), got a string"),
+    ("message_type:=fleet", "parameter message_type='fleet' refused: expected one of 'rotor_command'"),
 ])
 def test_bad_startup_parameters_exit_2(graph, arg, expected):
     out = run_refused(graph, "suppressor_node", "suppressor", "-p", arg)
@@ -161,6 +163,8 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
     assert not bad_len.successful and "expected 2 values" in bad_len.reason
     ro = probe.set_params("suppressor", {"message_type": "twist"})[0]
     assert not ro.successful
+    wrong_type = probe.set_params("suppressor", {"beta": "high"})[0]
+    assert not wrong_type.successful and "parameter beta='high' refused: expected a floating" in wrong_type.reason
     pub.publish(_cmd(0, 0, [1.0, 1.0]))
     assert probe.spin_until(lambda: len(out) == 1, 5)
     assert probe.set_params("suppressor", {"beta": 0.25})[0].successful

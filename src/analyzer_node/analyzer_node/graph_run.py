@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,10 @@ class GraphRunSpec:
     #: (every (seed, episode) is a rollout; None = [seed]).
     fleet_size: int = 0
     seeds: list[int] | None = None
+    #: How many times a chain node (policy, suppressor) that dies mid-run is started again,
+    #: so the run carries on with the next episode (0: it is not; the simulator then aborts
+    #: the remaining episodes on its command timeout).
+    respawn: int = 0
 
     def rollouts(self) -> list[tuple[int, int]]:
         """Every (seed, episode) the run records."""
@@ -62,17 +67,23 @@ class GraphRunResult:
     wall_s: float
     domain: int
     logs: dict[str, str]
+    #: What went wrong, in words: a node that died (and whether it was restarted), a run that
+    #: did not end, aborted episodes. Empty for a clean run.
+    problems: list[str] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return all(code == 0 for code in self.exit_codes.values())
+        return all(code == 0 for code in self.exit_codes.values()) and not self.events
 
     def record(self) -> RunRecord:
         return load_run(self.bag)
 
 
-def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> GraphRunResult:
-    """Run the graph for ``spec`` and record it into ``out_dir/bag``."""
+def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
+              on_started: Callable[[dict[str, Any], int], None] | None = None) -> GraphRunResult:
+    """Run the graph for ``spec`` and record it into ``out_dir/bag``. ``on_started(nodes,
+    domain)`` is called once every process is started (fault-injection tests use it)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / "bag"
@@ -106,16 +117,103 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0) -> Grap
             "wait_for_ready": ["recorder/ready"],
             **fleet_params, **spec.labels(), **spec.sim_params,
         })
-        codes = wait_all([sim], timeout)
-        codes.update(wait_all([recorder], 15.0))
-        codes.update(stop_all([policy, *others]))
+        if on_started is not None:
+            on_started({n.name: n for n in graph.nodes}, domain)
+        chain_nodes, events = _supervise(graph, sim, recorder, [policy, *others], spec.respawn, timeout, t0)
+        codes = {"quad_sim": sim.proc.poll()}
         if codes["quad_sim"] is None:
-            sim.stop()
+            events.append({"node": "quad_sim", "event": "timeout", "t": round(time.monotonic() - t0, 3)})
+            codes["quad_sim"] = sim.stop()
+        # A simulator that finished normally ends the recording itself; otherwise SIGINT it now.
+        codes.update(wait_all([recorder], 15.0 if codes["quad_sim"] == 0 else 0.0))
+        codes.update(stop_all(chain_nodes))
         if codes["recorder"] is None:
             codes["recorder"] = recorder.stop()  # SIGINT: it drains and closes the bag
         wall = time.monotonic() - t0
         logs = {n.name: n.log() for n in graph.nodes}
-    return GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs)
+    result = GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events)
+    result.problems = _problems(result, codes)
+    return result
+
+
+def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: float,
+               t0: float) -> tuple[list, list[dict[str, Any]]]:
+    """Wait for the simulator to end; restart chain nodes that die on the way (up to
+    ``respawn`` times in all) and note every death. Returns the chain and the events."""
+    events: list[dict[str, Any]] = []
+    dead: set[str] = set()
+    restarts = 0
+    deadline = time.monotonic() + timeout
+    while sim.proc.poll() is None and time.monotonic() < deadline:
+        for i, node in enumerate(chain):
+            code = node.proc.poll()
+            if code is None or node.name in dead:
+                continue
+            ev = {"node": node.name, "event": "exited", "exit_code": code, "t": round(time.monotonic() - t0, 3),
+                  "restarted": restarts < respawn}
+            if ev["restarted"]:
+                chain[i] = graph.restart(node)
+                restarts += 1
+            else:
+                dead.add(node.name)
+            events.append(ev)
+        if recorder.proc.poll() not in (None, 0) and "recorder" not in dead:  # 0: it saw the run end
+            dead.add("recorder")
+            events.append({"node": "recorder", "event": "exited", "exit_code": recorder.proc.returncode,
+                           "t": round(time.monotonic() - t0, 3), "restarted": False})
+        time.sleep(0.05)
+    return chain, events
+
+
+def _describe_exit(code: int | None) -> str:
+    import signal
+
+    if code is None:
+        return "did not exit"
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+def _problems(result: GraphRunResult, codes: dict[str, int | None]) -> list[str]:
+    out = []
+    for ev in result.events:
+        if ev["event"] == "timeout":
+            out.append(f"the run did not end within its timeout; quad_sim was stopped at t = {ev['t']} s")
+        elif ev["node"] != "quad_sim":
+            what = "restarted, the run carried on" if ev.get("restarted") else "not restarted"
+            out.append(f"{ev['node']} {_describe_exit(ev['exit_code'])} at t = {ev['t']} s mid-run ({what})")
+    if codes.get("quad_sim") not in (0, None) and not any(e["event"] == "timeout" for e in result.events):
+        out.append(f"quad_sim {_describe_exit(codes['quad_sim'])} before the run ended; the bag holds what was "
+                   "recorded up to then")
+    bad = {n: c for n, c in codes.items() if c not in (0, None) and n != "quad_sim"}
+    for n, c in bad.items():
+        if not any(ev["node"] == n for ev in result.events):
+            out.append(f"{n} {_describe_exit(c)} on stop")
+    if result.bag.joinpath("metadata.yaml").exists():
+        try:
+            from analyzer_node.analysis import BagScan, iter_episodes
+
+            scan = BagScan(str(result.bag))
+            aborted = [(ep.run["seed"], ep.episode) for ep in iter_episodes(result.bag, scan)
+                       if ep.status != "completed"]
+        except Exception as exc:  # a damaged bag is a problem of its own, said as such
+            out.append(f"the bag could not be read: {exc}")
+        else:
+            if aborted:
+                out.append(f"{len(aborted)} episode(s) aborted: (seed, episode) {aborted[:10]}"
+                           + (" ..." if len(aborted) > 10 else ""))
+            if scan.incomplete_episodes:
+                out.append(f"episode(s) {scan.incomplete_episodes[:10]} incomplete in the bag: a message of theirs "
+                           "never reached the recorder (e.g. sent by a node killed before delivering it)")
+            if scan.error:
+                out.append(f"bag: {scan.error}")
+    else:
+        out.append(f"no bag was written at {result.bag}")
+    return out
 
 
 def _expected_subscriptions(recorded: list[str], suppressed: bool, pre: str = "/quad") -> list[str]:

@@ -149,6 +149,20 @@ class Graph:
         self.nodes.append(node)
         return node
 
+    def restart(self, node: NodeProcess) -> NodeProcess:
+        """Start an exited node again with the same command line (log appended); the new
+        process takes the old one's place in :attr:`nodes`."""
+        if node.proc.poll() is None:
+            raise RuntimeError(f"node {node.name!r} (pid {node.pid}) is still running; stop it before a restart")
+        with open(node.log_path, "a") as log:
+            log.write(f"\n--- restarted after exit code {node.proc.returncode} ---\n")
+            log.flush()
+            proc = subprocess.Popen(node.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                    env=self.env(), start_new_session=True)
+        new = NodeProcess(node.name, node.argv, proc, node.log_path)
+        self.nodes[self.nodes.index(node)] = new
+        return new
+
     def stop_all(self) -> None:
         """Stop every process this graph started (see :func:`stop_all`)."""
         stop_all(list(reversed(self.nodes)))

@@ -143,8 +143,15 @@ def declare_params(
     def validate(params: list[Parameter]) -> SetParametersResult:
         for p in params:
             spec = table.get(p.name)
-            if spec is None or spec.check is None or p.value is None:
+            if spec is None or p.value is None:
                 continue  # None: a typed parameter left unset (its default is derived by the node)
+            want = _param_type(spec.default)
+            if p.type_ != want:
+                return SetParametersResult(successful=False, reason=(
+                    f"parameter {p.name}={p.value!r} refused: expected {_TYPE_WORDS.get(want, want.name)}, "
+                    f"got {_TYPE_WORDS.get(p.type_, p.type_.name)}"))
+            if spec.check is None:
+                continue
             reason = spec.check(p.value)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=f"parameter {p.name}={p.value!r} refused: {reason}")
@@ -152,16 +159,33 @@ def declare_params(
 
     node.add_on_set_parameters_callback(validate)
     for s in specs:
+        # Types are checked in ``validate`` (dynamic typing on), so a value of the wrong type is
+        # refused naming the parameter, the value and the type expected, like any bad value.
+        typed_unset = isinstance(s.default, Parameter.Type)
         node.declare_parameter(
             s.name,
             s.default,
-            ParameterDescriptor(description=s.description, read_only=s.read_only, additional_constraints=s.constraints),
+            ParameterDescriptor(description=s.description, read_only=s.read_only, additional_constraints=s.constraints,
+                                dynamic_typing=not typed_unset),
         )
     if on_change is not None:
         node.add_post_set_parameters_callback(
             lambda params: on_change({p.name: p.value for p in params if p.name in table})
         )
     return {s.name: _value_or_none(node, s.name) for s in specs}
+
+
+_TYPE_WORDS = {
+    Parameter.Type.BOOL: "a boolean (true/false)", Parameter.Type.INTEGER: "an integer",
+    Parameter.Type.DOUBLE: "a floating-point number (write 1.0, not 1)", Parameter.Type.STRING: "a string",
+    Parameter.Type.INTEGER_ARRAY: "a list of integers", Parameter.Type.DOUBLE_ARRAY: "a list of floating-point numbers",
+    Parameter.Type.STRING_ARRAY: "a list of strings", Parameter.Type.BOOL_ARRAY: "a list of booleans",
+}
+
+
+def _param_type(default: Any) -> Parameter.Type:
+    """The parameter type a spec's default fixes (a Type for parameters without a default)."""
+    return default if isinstance(default, Parameter.Type) else Parameter.Type.from_parameter_value(default)
 
 
 def _value_or_none(node: Node, name: str) -> Any:
@@ -200,7 +224,11 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
         try:
             node = factory()
         except (ParameterException, ValueError) as exc:
-            print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+            text = str(exc)
+            # rclpy wraps a refusal of ours as "Invalid parameter value (...) for parameter. Reason: <ours>: <name>"
+            if "Reason: parameter " in text:
+                text = text.split("Reason: ", 1)[1].rsplit(": ", 1)[0]
+            print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)

@@ -17,7 +17,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, PlanarQuadState, SuppressorStatus
+from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, FleetState, PlanarQuadState, SuppressorStatus
 from quad_sim.ros_util import (
     LATCHED_QOS,
     ManagedNode,
@@ -199,6 +199,8 @@ class SuppressorNode(ManagedNode):
         self.last_step = msg.step
         self.last_valid = u_app
         self._publish_fleet(msg, u_app)
+        if msg.batch == FleetState.HANDSHAKE_BATCH:
+            self.t_last_raw = None  # a start-up probe: no further command is due, the watchdog rests
 
     def _publish_fleet(self, template: FleetCommand, u_app: np.ndarray) -> None:
         out = FleetCommand()
@@ -297,6 +299,8 @@ class SuppressorNode(ManagedNode):
         self.last_step = step
         self.last_valid = res.u_app
         self._publish(res.u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
+        if counters[0] == PlanarQuadState.HANDSHAKE_EPISODE:
+            self.t_last_raw = None  # a start-up probe: no further command is due, the watchdog rests
 
     def _publish(self, u_app, template, counters, u_pi, eta, u_raw, watchdog: bool = False) -> None:
         self.last_counters = counters

@@ -1,0 +1,103 @@
+"""Faults mid-run: a killed node ends in a clear report and the harness never hangs."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+from conftest import Probe
+
+from analyzer_node.analysis import iter_episodes
+from analyzer_node.graph_run import GraphRunSpec, run_graph
+from planar_quad_msgs.msg import PlanarQuadState, SuppressorStatus
+
+pytestmark = pytest.mark.graph
+
+SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.05,
+              "watchdog_timeout": 0.2, "safe_command_period": 0.05}
+
+
+class Killer:
+    """Watches the graph from a probe; at (episode, step) it SIGKILLs one node's process group."""
+
+    def __init__(self, victim: str, episode: int, step: int) -> None:
+        self.victim, self.at = victim, (episode, step)
+        self.t_kill: float | None = None
+        self.status: list[tuple[float, SuppressorStatus]] = []
+        self.thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    def __call__(self, nodes: dict, domain: int) -> None:
+        self.thread = threading.Thread(target=self._run, args=(nodes, domain), daemon=True)
+        self.thread.start()
+
+    def _run(self, nodes: dict, domain: int) -> None:
+        try:
+            probe = Probe(domain)
+            try:
+                states: list = []
+                probe.node.create_subscription(PlanarQuadState, "/quad/state", states.append, 1000)
+                probe.node.create_subscription(SuppressorStatus, "/quad/suppressor/status",
+                                               lambda m: self.status.append((time.monotonic(), m)), 10_000)
+                assert probe.spin_until(lambda: any((s.episode, s.step) >= self.at and s.episode != 2**32 - 1
+                                                    for s in states), 60), "the run never reached the kill point"
+                os.killpg(nodes[self.victim].pid, signal.SIGKILL)
+                self.t_kill = time.monotonic()
+                probe.spin_for(2.0)
+            finally:
+                probe.close()
+        except BaseException as exc:  # reported by the test, not lost in the thread
+            self.error = exc
+
+
+def _run(tmp_path, killer: Killer, **spec_kw) -> tuple:
+    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=8, horizon=80, cmd_timeout=1.0,
+                        suppressor=dict(SUPPRESSOR), **spec_kw)
+    t0 = time.monotonic()
+    result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
+    killer.thread.join(10)
+    assert killer.error is None, killer.error
+    return result, time.monotonic() - t0
+
+
+def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
+    killer = Killer("policy", episode=2, step=20)
+    result, wall = _run(tmp_path, killer, respawn=1)
+    # The suppressor's first safe command follows the last raw command within the watchdog
+    # timeout plus two safe-command periods.
+    raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
+    safe = [(t, m) for t, m in killer.status if m.watchdog_active]
+    assert all(t > killer.t_kill for t, _ in safe), "watchdog fired before the kill"
+    assert raw and safe, "no watchdog status seen"
+    delay = safe[0][0] - raw[-1]
+    assert delay <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], delay
+    assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == 2
+    eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
+    assert eps[2].status == "aborted" and eps[0].status == eps[1].status == "completed"
+    assert eps[7].status == "completed", "the harness did not carry on after restarting the policy"
+    text = "\n".join(result.problems)
+    assert "policy was killed by SIGKILL" in text and "restarted, the run carried on" in text
+    assert "episode(s) aborted" in text and "(0, 2)" in text
+    assert not result.ok and result.exit_codes["quad_sim"] == 0
+
+
+@pytest.mark.parametrize("victim", ["suppressor", "quad_sim"])
+def test_killed_suppressor_or_simulator_ends_in_a_clear_report(tmp_path, victim):
+    killer = Killer(victim, episode=1, step=40)
+    result, wall = _run(tmp_path, killer)
+    text = "\n".join(result.problems)
+    assert f"{victim} was killed by SIGKILL" in text, text
+    assert result.bag.joinpath("metadata.yaml").exists(), "the recorder did not close the bag"
+    eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
+    assert eps[0].status == "completed"  # what was recorded before the kill is kept
+    if victim == "suppressor":  # the simulator aborts the rest on its command timeout and ends the run
+        assert result.exit_codes["quad_sim"] == 0
+        assert all(eps[e].status == "aborted" for e in range(2, 8))
+        # Episode 1 was cut at the kill: aborted, or incomplete when the dying suppressor's last
+        # command reached the simulator but not the recorder. Either way the report says so.
+        assert (1 in eps and eps[1].status == "aborted") or "episode(s) [1] incomplete in the bag" in text, text
+        assert "episode(s) aborted" in text
+    else:
+        assert "before the run ended; the bag holds what was recorded up to then" in text
+    assert wall < 60  # bounded: the harness never waits for a dead node

@@ -1,0 +1,65 @@
+"""Two harness runs at once, each in its own domain: no mixing, and no DDS packet off loopback."""
+
+import threading
+
+import numpy as np
+import pytest
+from netwatch import RtpsCounter, external_interfaces
+
+from analyzer_node.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from quad_sim.controllers import lqr_policy
+from quad_sim.reference import run_reference
+from quad_sim.scenarios import get_scenario
+from suppressor_node.core import Suppressor, config_from_params
+
+pytestmark = pytest.mark.graph
+
+
+def _counter(interfaces):
+    try:
+        return RtpsCounter(interfaces)
+    except PermissionError:
+        pytest.skip("counting packets needs CAP_NET_RAW (a raw packet socket)")
+
+
+def test_two_concurrent_runs_never_see_each_other_and_stay_on_loopback(tmp_path):
+    specs = {
+        "a": GraphRunSpec(scenario="nominal_hover", seed=11, n_episodes=12, horizon=60,
+                          suppressor={"mode": "injection", "beta": 0.5, "noise_kind": "white", "noise_std": 0.1,
+                                      "seed": 11}),
+        "b": GraphRunSpec(scenario="payload_mismatch", seed=12, n_episodes=12, horizon=60,
+                          suppressor={"mode": "command", "beta": 0.7, "noise_kind": "white", "noise_std": 0.2,
+                                      "seed": 12}),
+    }
+    results = {}
+
+    def go(key):
+        results[key] = run_graph(specs[key], tmp_path / key, timeout=120)
+
+    threads = [threading.Thread(target=go, args=(k,)) for k in specs]
+    outside, inside = _counter(external_interfaces()), _counter(["lo"])
+    with outside, inside:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(180)
+    assert results["a"].domain != results["b"].domain
+    for key, spec in specs.items():
+        res = results[key]
+        assert res.ok, (res.problems, res.logs)
+        rec = res.record()
+        episodes = list(range(spec.n_episodes))
+        assert all(not v for v in rec.missing_steps(episodes, spec.horizon).values())
+        assert not rec.duplicates, rec.duplicates
+        assert {info["scenario"] for info in rec.episodes.values()} == {spec.scenario}
+        assert {info["seed"] for info in rec.episodes.values()} == {spec.seed}
+        assert sorted(rec.states) == [(e, k) for e in episodes for k in range(spec.horizon + 1)]  # none foreign
+        s = get_scenario(spec.scenario)
+        ref = run_reference(s, spec.seed, spec.n_episodes, spec.horizon, lqr_policy(s),
+                            Suppressor(config_from_params(spec.suppressor)))
+        check = compare_with_reference(rec, ref)
+        assert check["max_abs_state_diff"] <= 1e-12 and not check["missing"]
+        for r in ref:
+            assert np.max(np.abs(rec.episode_commands("/quad/cmd", r.episode) - r.u_app)) <= 1e-12
+    assert sum(inside.counts.values()) > 0, "the packet counter saw no RTPS on loopback: it is not working"
+    assert outside.counts == {name: 0 for name in outside.counts}, outside.counts

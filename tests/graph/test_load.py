@@ -1,0 +1,62 @@
+"""A 10 kHz command flood into the suppressor: bounded memory, responsive afterwards."""
+
+import time
+from pathlib import Path
+
+import pytest
+
+from planar_quad_msgs.msg import RotorCommand, SuppressorStatus
+
+pytestmark = pytest.mark.graph
+
+
+def _rss_kib(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise AssertionError(f"no VmRSS for pid {pid}")
+
+
+def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph, probe):
+    sup = graph.start("suppressor_node", "suppressor", "suppressor",
+                      params={"mode": "command", "beta": 0.5, "noise_kind": "white", "noise_std": 0.1,
+                              "watchdog_timeout": 0.0})
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), sup.log()
+    rss, sent = [], 0
+    t0 = time.monotonic()
+    next_sample = t0
+    while (now := time.monotonic()) - t0 < 10.0:
+        due = int((now - t0) * 10_000)
+        while sent < due:
+            msg = RotorCommand(episode=0, step=sent)
+            msg.u = [0.1, -0.1]
+            pub.publish(msg)
+            sent += 1
+        if now >= next_sample:
+            rss.append((now - t0, _rss_kib(sup.pid)))
+            next_sample += 0.5
+        probe.executor.spin_once(timeout_sec=0)
+    rate = sent / (time.monotonic() - t0)
+    print(f"flood: {sent} commands at {rate:.0f} msg/s; suppressor VmRSS kiB over time: {rss}")
+    assert rate >= 9_000, f"the flood reached only {rate:.0f} msg/s"
+    assert sup.proc.poll() is None, sup.log()
+    first = max(k for t, k in rss if t < 5.0)
+    last = max(k for t, k in rss if t >= 5.0)
+    assert last <= first * 1.1 + 4096, rss  # no growth in the second half beyond noise
+    # Afterwards: a new listener gets answers to fresh commands promptly.
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    k = 0
+
+    def answered() -> bool:
+        nonlocal k
+        fresh = RotorCommand(episode=1, step=k)
+        fresh.u = [0.2, 0.2]
+        pub.publish(fresh)
+        k += 1
+        probe.spin_for(0.1)
+        return any(m.episode == 1 for m in out)
+
+    assert probe.spin_until(answered, 15), "no answer after the flood: " + sup.log()[-2000:]
+    assert status and sup.proc.poll() is None
