@@ -98,3 +98,29 @@ def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_comman
     assert not recorded.duplicates, recorded.duplicates
     for key, u in recorded.commands["/quad/cmd"].items():
         assert np.array_equal(replayed[key], u), key
+
+
+def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(graph, probe, tmp_path):
+    rec = graph.start("analyzer_node", "recorder", "recorder", params={
+        "output": str(tmp_path / "bag"), "topics": ["/quad/cmd"], "expected_publishers": ["/quad/cmd=1"]})
+    from std_msgs.msg import Bool
+
+    from quad_sim.ros_util import LATCHED_QOS
+
+    ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
+    pub = probe.publisher(RotorCommand, "/quad/cmd")
+    assert probe.spin_until(lambda: any(m.data for m in ready), 30), rec.log()
+    for k in range(3000):
+        msg = RotorCommand(episode=0, step=k)
+        msg.u = [float(k), -float(k)]
+        pub.publish(msg)
+        if k % 100 == 0:
+            probe.spin_for(0.01)
+    probe.spin_for(0.5)  # reliable delivery of the last samples
+    os.killpg(rec.pid, signal.SIGINT)
+    assert rec.proc.wait(timeout=30) == 0, rec.log()
+    meta = read_metadata(tmp_path / "bag")
+    assert meta["message_count"] == 3000
+    msgs = [m for _, _, m in read_messages(tmp_path / "bag")]
+    assert sorted(int(m.step) for m in msgs) == list(range(3000))
+    assert all(m.u[0] == m.step for m in msgs)

@@ -2,6 +2,7 @@
 
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from conftest import run_refused
@@ -132,3 +133,37 @@ def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_pa
     run, _ = _realtime_run(graph, tmp_path, factor=200.0, horizon=200)
     late = sum(run.episodes[e]["late_commands"] for e in (0, 1))
     assert late > 100, late  # yet both episodes completed (checked in _realtime_run)
+
+
+def test_nan_command_aborts_the_episode_and_thrust_beyond_limits_saturates(graph, probe):
+    from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
+    from quad_sim.model import rk4_step
+    from quad_sim.ros_util import LATCHED_QOS
+    from quad_sim.scenarios import get_scenario
+
+    states = probe.collect(PlanarQuadState, "/quad/state")
+    infos = probe.collect(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+    pub = probe.publisher(RotorCommand, "/quad/cmd")
+    sim = graph.start("quad_sim", "sim", "sim", params={**FAST, "n_episodes": 2, "horizon": 3, "cmd_timeout": 5.0})
+    answers = {(0, 0): [5.0, -7.0], (0, 1): [np.nan, 0.0], (1, 0): [np.inf, 0.0]}
+    answered = set()
+
+    def reply() -> bool:
+        for s in states:
+            key = (s.episode, s.step)
+            if key in answers and key not in answered:
+                answered.add(key)
+                pub.publish(RotorCommand(episode=s.episode, step=s.step, u=answers[key]))
+        return sim.proc.poll() is not None
+
+    assert probe.spin_until(reply, 60), sim.log()
+    assert sim.proc.returncode == 0, sim.log()
+    probe.spin_for(0.3)
+    ends = {i.episode: i for i in infos if i.status != EpisodeInfo.STATUS_STARTED}
+    assert ends[0].status == EpisodeInfo.STATUS_ABORTED and ends[0].steps_completed == 1
+    assert "refused command for step 1: command [nan, 0.0] is not finite" in ends[0].reason
+    assert ends[1].status == EpisodeInfo.STATUS_ABORTED and "[inf, 0.0] is not finite" in ends[1].reason
+    s = get_scenario("nominal_hover")
+    x0 = next(m for m in states if (m.episode, m.step) == (0, 0)).state
+    x1 = next(m for m in states if (m.episode, m.step) == (0, 1)).state
+    assert np.array_equal(x1, rk4_step(np.asarray(x0), np.array([1.0, -1.0]), s.plant, s.dt))  # clipped to the limits
