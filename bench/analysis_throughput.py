@@ -5,6 +5,11 @@ Bags are written with the real BagWriter in the shape of CI-3 runs (48 episodes 
 state + raw command + applied command + episode info), so no ROS graph is needed.
 
     source ros2_ws/env.sh && python bench/analysis_throughput.py [--bags 4]
+    source ros2_ws/env.sh && python bench/analysis_throughput.py --suite runs/<suite-dir>
+
+With ``--suite`` it measures the real CI-3 bags of a ``run_suite`` output folder instead (fleet
+recordings): throughput of ``analyze`` over the whole set against rosbags' raw iteration of the
+same bags, and the peak RSS of that analysis.
 """
 
 from __future__ import annotations
@@ -69,7 +74,23 @@ def peak_rss_mb(bags: list[Path]) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bags", type=int, default=4, help="bags in the 1x set (the 4x set has four times as many)")
+    ap.add_argument("--suite", type=Path, default=None, help="a run_suite output folder: use its CI-3 bags")
     args = ap.parse_args()
+    if args.suite is not None:
+        bags = sorted(p.parent for p in args.suite.glob("ci3/*/bag/metadata.yaml"))
+        if not bags:
+            raise SystemExit(f"no CI-3 bags under {args.suite}/ci3/*/bag")
+        print(f"# analysis throughput on CI-3 bags, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}")
+        rosbags_raw(bags[:1])
+        analysis_time(bags[:1])
+        n, t_raw = rosbags_raw(bags)
+        t_an = analysis_time(bags)
+        size = sum(f.stat().st_size for b in bags for f in b.glob("*.mcap")) / 1e6
+        print(f"{len(bags)} bags, {n} messages, {size:.0f} MB of MCAP")
+        print(f"rosbags raw iteration: {n / t_raw:9.0f} msg/s ({t_raw:.2f} s)")
+        print(f"analysis: {n / t_an:9.0f} msg/s ({t_an:.2f} s) = {t_raw / t_an:.2f}x rosbags raw iteration")
+        print(f"peak RSS of the analysis of all {len(bags)} bags: {peak_rss_mb(bags):.0f} MB")
+        return
     print(f"# analysis throughput, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}")
     with tempfile.TemporaryDirectory() as tmp:
         bags = make_bags(Path(tmp), 4 * args.bags)

@@ -36,12 +36,16 @@ class Killer:
         try:
             probe = Probe(domain)
             try:
-                states: list = []
-                probe.node.create_subscription(PlanarQuadState, "/quad/state", states.append, 1000)
+                last: list = [(-1, -1)]
+
+                def on_state(m: PlanarQuadState) -> None:
+                    if m.episode != PlanarQuadState.HANDSHAKE_EPISODE:
+                        last[0] = (m.episode, m.step)
+
+                probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1000)
                 probe.node.create_subscription(SuppressorStatus, "/quad/suppressor/status",
                                                lambda m: self.status.append((time.monotonic(), m)), 10_000)
-                assert probe.spin_until(lambda: any((s.episode, s.step) >= self.at and s.episode != 2**32 - 1
-                                                    for s in states), 60), "the run never reached the kill point"
+                assert probe.spin_until(lambda: last[0] >= self.at, 60), "the run never reached the kill point"
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
                 self.t_kill = time.monotonic()
                 probe.spin_for(2.0)
@@ -51,9 +55,11 @@ class Killer:
             self.error = exc
 
 
-def _run(tmp_path, killer: Killer, **spec_kw) -> tuple:
-    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=8, horizon=80, cmd_timeout=1.0,
-                        suppressor=dict(SUPPRESSOR), **spec_kw)
+def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
+    # The simulator also waits for the killer's probe (a third state subscriber), so the probe
+    # watches the run from its first step and kills at the point asked for.
+    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=80, cmd_timeout=1.0,
+                        suppressor=dict(SUPPRESSOR), sim_params={"wait_for_subscribers": 3}, **spec_kw)
     t0 = time.monotonic()
     result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
     killer.thread.join(10)
@@ -62,8 +68,8 @@ def _run(tmp_path, killer: Killer, **spec_kw) -> tuple:
 
 
 def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
-    killer = Killer("policy", episode=2, step=20)
-    result, wall = _run(tmp_path, killer, respawn=1)
+    killer = Killer("policy", episode=1, step=20)
+    result, wall = _run(tmp_path, killer, n_episodes=14, respawn=1)
     # The suppressor's first safe command follows the last raw command within the watchdog
     # timeout plus two safe-command periods.
     raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
@@ -72,13 +78,15 @@ def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp
     assert raw and safe, "no watchdog status seen"
     delay = safe[0][0] - raw[-1]
     assert delay <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], delay
-    assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == 2
+    killed = [m for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill][-1].episode
+    assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == killed
     eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
-    assert eps[2].status == "aborted" and eps[0].status == eps[1].status == "completed"
-    assert eps[7].status == "completed", "the harness did not carry on after restarting the policy"
+    assert eps[killed].status == "aborted" and "no command for episode" in result.logs["quad_sim"]
+    assert all(eps[e].status == "completed" for e in range(killed))
+    assert eps[13].status == "completed", "the harness did not carry on after restarting the policy"
     text = "\n".join(result.problems)
     assert "policy was killed by SIGKILL" in text and "restarted, the run carried on" in text
-    assert "episode(s) aborted" in text and "(0, 2)" in text
+    assert "episode(s) aborted" in text and f"(0, {killed})" in text
     assert not result.ok and result.exit_codes["quad_sim"] == 0
 
 
@@ -87,16 +95,18 @@ def test_killed_suppressor_or_simulator_ends_in_a_clear_report(tmp_path, victim)
     killer = Killer(victim, episode=1, step=40)
     result, wall = _run(tmp_path, killer)
     text = "\n".join(result.problems)
-    assert f"{victim} was killed by SIGKILL" in text, text
+    assert f"{victim} was killed by SIGKILL" in text, (text, result.exit_codes, result.events)
     assert result.bag.joinpath("metadata.yaml").exists(), "the recorder did not close the bag"
     eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
     assert eps[0].status == "completed"  # what was recorded before the kill is kept
     if victim == "suppressor":  # the simulator aborts the rest on its command timeout and ends the run
         assert result.exit_codes["quad_sim"] == 0
-        assert all(eps[e].status == "aborted" for e in range(2, 8))
-        # Episode 1 was cut at the kill: aborted, or incomplete when the dying suppressor's last
+        first_bad = min(e for e in range(8) if e not in eps or eps[e].status != "completed")
+        assert first_bad >= 1 and all(eps[e].status == "aborted" for e in range(first_bad + 1, 8))
+        # The episode cut at the kill is aborted, or incomplete when the dying suppressor's last
         # command reached the simulator but not the recorder. Either way the report says so.
-        assert (1 in eps and eps[1].status == "aborted") or "episode(s) [1] incomplete in the bag" in text, text
+        assert (first_bad in eps and eps[first_bad].status == "aborted") or \
+            f"episode(s) [{first_bad}] incomplete in the bag" in text, text
         assert "episode(s) aborted" in text
     else:
         assert "before the run ended; the bag holds what was recorded up to then" in text

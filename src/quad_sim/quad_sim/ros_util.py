@@ -206,6 +206,27 @@ class ManagedNode(Node):
         """Called once after the spin loop ends, before the node is destroyed."""
 
 
+#: Executors a node can spin with (``PLANAR_QUAD_EXECUTOR``); see bench/graph_cycle_rate.py.
+EXECUTORS = ("single", "events")
+DEFAULT_EXECUTOR = "single"
+
+
+def make_executor(kind: str | None = None, context=None):
+    """``single``: rclpy's SingleThreadedExecutor; ``events``: rclpy.experimental.EventsExecutor
+    (driven by ``spin_once`` loops: its ``spin()`` was seen to busy-loop). ``None`` reads
+    ``PLANAR_QUAD_EXECUTOR`` (default :data:`DEFAULT_EXECUTOR`)."""
+    import os
+
+    kind = kind or os.environ.get("PLANAR_QUAD_EXECUTOR", DEFAULT_EXECUTOR)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    raise ValueError(f"executor {kind!r} unknown; expected one of {', '.join(EXECUTORS)} (PLANAR_QUAD_EXECUTOR)")
+
+
 def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, prog: str = "node") -> int:
     """Create the node, spin until it finishes or SIGINT/SIGTERM, then stop it cleanly.
 
@@ -222,6 +243,7 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
     node: ManagedNode | None = None
     try:
         try:
+            executor = make_executor()
             node = factory()
         except (ParameterException, ValueError) as exc:
             text = str(exc)
@@ -230,7 +252,6 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
                 text = text.split("Reason: ", 1)[1].rsplit(": ", 1)[0]
             print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
             return 2
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
             while rclpy.ok() and not node.finished and not stop["requested"]:

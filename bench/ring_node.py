@@ -1,0 +1,74 @@
+"""One node of the bare rclpy ring A -> B -> C -> A used as the baseline by graph_cycle_rate.py.
+
+Same message types and sizes as the graph's lockstep chain (A publishes PlanarQuadState, B and
+C answer with RotorCommand), the graph's STREAM_QOS, and the executor named on the command
+line; no work besides copying the counters. A measures cycles/s over ``--cycles``.
+
+    python bench/ring_node.py --role A|B|C [--executor single|events] [--cycles 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import rclpy
+
+from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+from quad_sim.ros_util import STREAM_QOS, make_executor
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--role", choices=["A", "B", "C"], required=True)
+    ap.add_argument("--executor", default="single")
+    ap.add_argument("--cycles", type=int, default=2000)
+    ap.add_argument("--warmup", type=int, default=200)
+    args = ap.parse_args()
+    rclpy.init()
+    node = rclpy.create_node(f"ring_{args.role.lower()}")
+    ex = make_executor(args.executor)
+    ex.add_node(node)
+    if args.role == "B":
+        pub = node.create_publisher(RotorCommand, "ring/b", STREAM_QOS)
+        node.create_subscription(PlanarQuadState, "ring/a", lambda m: pub.publish(
+            RotorCommand(header=m.header, episode=m.episode, step=m.step, u=m.state[:2])), STREAM_QOS)
+    elif args.role == "C":
+        pub = node.create_publisher(RotorCommand, "ring/c", STREAM_QOS)
+        node.create_subscription(RotorCommand, "ring/b", lambda m: pub.publish(
+            RotorCommand(header=m.header, episode=m.episode, step=m.step, u=m.u)), STREAM_QOS)
+    if args.role != "A":
+        try:
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+            pass
+        return
+    pub = node.create_publisher(PlanarQuadState, "ring/a", STREAM_QOS)
+    got: list[int] = []
+    node.create_subscription(RotorCommand, "ring/c", lambda m: got.append(m.step), STREAM_QOS)
+    msg = PlanarQuadState()
+    # the handshake: repeat step 0 until it comes back through B and C
+    deadline = time.monotonic() + 60
+    while not got:
+        pub.publish(msg)
+        t = time.monotonic() + 0.1
+        while time.monotonic() < t and not got:
+            ex.spin_once(timeout_sec=0.01)
+        if time.monotonic() > deadline:
+            raise SystemExit("ring not connected within 60 s")
+    t0 = None
+    for k in range(1, args.warmup + args.cycles + 1):
+        if k == args.warmup + 1:
+            t0 = time.perf_counter()
+        msg.step = k
+        pub.publish(msg)
+        while got[-1] != k:
+            ex.spin_once(timeout_sec=1.0)
+    dt = time.perf_counter() - t0
+    print(json.dumps({"cycles": args.cycles, "seconds": dt, "cycles_per_s": args.cycles / dt}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
