@@ -58,8 +58,8 @@ def ring(executor: str, cycles: int) -> float:
 
 def episode_rate(bag: Path, topic: str, per_message: int) -> float:
     """Cycles (or vehicle-steps) per second between the first and last recorded state."""
-    times = [t for _, t, m in read_messages(bag, [topic])
-             if getattr(m, "episode", 0) != 2**32 - 1 and getattr(m, "batch", 0) != 2**32 - 1]
+    hs = 2**32 - 1
+    times = [t for _, t, m in read_messages(bag, [topic]) if (m.batch if hasattr(m, "batch") else m.episode) != hs]
     return (len(times) - 1) * per_message / ((times[-1] - times[0]) * 1e-9)
 
 

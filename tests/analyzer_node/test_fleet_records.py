@@ -61,3 +61,34 @@ def test_fleet_bag_gives_the_same_episodes_and_report_as_one_vehicle_bags(tmp_pa
         if gf["seed"] == 0:
             for m in ("trace_sigma_x", "action_var", "perturbation_var", "peak_state_norm"):
                 assert gf["metrics"][m]["mean"] == gs["metrics"][m]["mean"]
+
+
+def test_episode_info_decoder_matches_rosbags_field_by_field():
+    from analyzer_node.cdr import EpisodeInfoRecord, decode_episode_info
+    from planar_quad_msgs.msg import EpisodeInfo
+
+    store = get_typestore(Stores.ROS2_KILTED)
+    store.register(get_types_from_msg((MSG_DIR / "EpisodeInfo.msg").read_text(), "planar_quad_msgs/msg/EpisodeInfo"))
+    rng = np.random.default_rng(3)
+    for frame, text in (("", ""), ("a", "x"), ("nominal_hover", "no command for episode 2 ü"), ("abc", "y" * 33)):
+        m = EpisodeInfo(scenario=frame or "nh", seed=int(rng.integers(2**32)), episode=7, n_episodes=144, horizon=80,
+                        dt=0.02, noise_level=float(rng.random()), noise_kind="white", beta=float(rng.random()),
+                        condition=text[:3], suppressor_mode="injection", timing_mode="lockstep", status=2,
+                        steps_completed=13, late_commands=4, reason=text)
+        m.header.frame_id = frame
+        m.initial_state = rng.normal(size=6)
+        raw = serialize_message(m)
+        ref, got = store.deserialize_cdr(raw, "planar_quad_msgs/msg/EpisodeInfo"), decode_episode_info(raw)
+        for name in EpisodeInfoRecord.__slots__:
+            want = ref.header.frame_id if name == "frame_id" else getattr(ref, name)
+            assert np.array_equal(np.asarray(getattr(got, name)), np.asarray(want)), name
+
+
+def test_shared_bootstrap_equals_one_call_per_metric():
+    from analyzer_node.analysis import bootstrap_ci, bootstrap_cis
+
+    rng = np.random.default_rng(5)
+    rows = {"a": rng.normal(size=30), "b": rng.normal(size=30) * 4, "c": np.r_[rng.normal(size=29), np.nan],
+            "d": np.ones(1)}
+    got = bootstrap_cis(rows, n_boot=300, seed=2)
+    assert got == {k: bootstrap_ci(v, 300, 2) for k, v in rows.items()}

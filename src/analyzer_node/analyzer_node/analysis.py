@@ -19,12 +19,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.rosbag2 import Reader
 
 from analyzer_node import metrics
 from analyzer_node.bag_io import BagError, RawScan, read_config, read_metadata, scan_raw
-from analyzer_node.cdr import decode_command_tuple, decode_fleet_command, decode_fleet_state, decode_state_tuple
+from analyzer_node.cdr import (
+    decode_command_tuple,
+    decode_episode_info,
+    decode_fleet_command,
+    decode_fleet_state,
+    decode_state_tuple,
+)
 from analyzer_node.records import HANDSHAKE_EPISODE
 from analyzer_node.structure import lyapunov_covariance, peak_gain, spectral_radius
 
@@ -34,6 +39,20 @@ FLEET_TOPICS = (FLEET_STATE, FLEET_APPLIED, FLEET_RAW)
 HANDSHAKE_BATCH = 2**32 - 1
 METRICS = ("trace_sigma_x", "peak_state_norm", "action_var", "perturbation_var")
 RUN_FIELDS = ("scenario", "noise_kind", "noise_level", "beta", "suppressor_mode", "condition", "policy", "seed")
+
+
+def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The paper's per-rollout metrics (``analyzer_node.metrics``) for ``E`` rollouts of equal
+    length at once: states ``(E, n+1, 6)``, commands ``(E, n, 2)``; each value is ``(E,)``."""
+    out = {
+        "trace_sigma_x": metrics.trace_state_covariance(states),
+        "peak_state_norm": metrics.peak_state_norm(states),
+        "action_var": metrics.action_variance(u_app),
+        "perturbation_var": np.full(len(states), np.nan),
+    }
+    if u_pi is not None and u_pi.shape == u_app.shape:
+        out["perturbation_var"] = metrics.action_variance(u_app - u_pi)
+    return out
 
 
 @dataclass
@@ -49,16 +68,26 @@ class Episode:
 
     def metrics(self) -> dict[str, float]:
         """The paper's per-rollout metrics (``analyzer_node.metrics``)."""
-        s = self.states[None]
-        out = {
-            "trace_sigma_x": float(metrics.trace_state_covariance(s)[0]),
-            "peak_state_norm": float(metrics.peak_state_norm(s)[0]),
-            "action_var": float(metrics.action_variance(self.u_app[None])[0]),
-            "perturbation_var": float("nan"),
-        }
-        if self.u_pi is not None and self.u_pi.shape == self.u_app.shape:
-            out["perturbation_var"] = float(metrics.action_variance((self.u_app - self.u_pi)[None])[0])
-        return out
+        m = block_metrics(self.states[None], self.u_app[None], None if self.u_pi is None else self.u_pi[None])
+        return {k: float(v[0]) for k, v in m.items()}
+
+
+@dataclass
+class Block:
+    """Episodes of one run condition with equal length, as stacked arrays (a fleet batch's
+    rollouts of one seed, or one single-vehicle episode)."""
+
+    run: dict[str, Any]
+    episodes: list[int]
+    status: list[str]
+    states: np.ndarray  # (E, n+1, 6)
+    u_app: np.ndarray  # (E, n, 2)
+    u_pi: np.ndarray | None  # (E, n, 2)
+
+    def split(self) -> Iterator[Episode]:
+        for i, e in enumerate(self.episodes):
+            yield Episode(self.run, e, self.status[i], self.states[i], self.u_app[i],
+                          None if self.u_pi is None else self.u_pi[i])
 
 
 @dataclass
@@ -79,12 +108,13 @@ def _condition(info: Any) -> str:
 
 
 def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
-    """``(topic, raw, episode_info_or_None)``: rosbags when the bag is whole, else the MCAP
-    stream up to the damage (marked ``recovered``)."""
+    """``(topic, raw, episode_info_or_None)``: rosbags' raw reader when the bag is whole, else
+    the MCAP stream up to the damage (marked ``recovered``). No type store: the graph's
+    messages are decoded by :mod:`analyzer_node.cdr`."""
     wanted = {STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC, *FLEET_TOPICS}
     if (bag / "metadata.yaml").exists():
         try:
-            reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_KILTED))
+            reader = Reader(bag)
             reader.open()
         except Exception as exc:  # damaged bag: fall back to the raw stream below
             scan.error = f"rosbags could not open the bag ({exc}); read the MCAP stream instead"
@@ -93,8 +123,7 @@ def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
                 conns = [c for c in reader.connections if c.topic in wanted]
                 for conn, _, raw in reader.messages(connections=conns):
                     scan.messages += 1
-                    info = reader.deserialize(raw, conn.msgtype) if conn.topic == EPISODE_TOPIC else None
-                    yield conn.topic, raw, info
+                    yield conn.topic, raw, decode_episode_info(raw) if conn.topic == EPISODE_TOPIC else None
                 return
             except Exception as exc:
                 scan.error = f"reading stopped after {scan.messages} messages: {exc}"
@@ -103,18 +132,12 @@ def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
             finally:
                 reader.close()
     scan.recovered = True
-    store = get_typestore(Stores.ROS2_KILTED)
     raw_scan = RawScan()
-    for topic, msgtype, msgdef, _, raw in scan_raw(bag, raw_scan):
+    for topic, _msgtype, _msgdef, _, raw in scan_raw(bag, raw_scan):
         if topic not in wanted:
             continue
         scan.messages += 1
-        info = None
-        if topic == EPISODE_TOPIC:
-            if msgtype not in store.types:
-                store.register(get_types_from_msg(msgdef, msgtype))
-            info = store.deserialize_cdr(raw, msgtype)
-        yield topic, raw, info
+        yield topic, raw, decode_episode_info(raw) if topic == EPISODE_TOPIC else None
     if not raw_scan.complete:
         scan.error = (scan.error + "; " if scan.error else "") + raw_scan.error
 
@@ -125,9 +148,17 @@ def _run_dict(info: Any, policy: str, path: Path) -> dict[str, Any]:
             "policy": policy, "seed": int(info.seed), "horizon": int(info.horizon), "bag": str(path)}
 
 
-def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Episode]:
-    """Complete episodes of one bag in order, streamed (at most a few episodes, or a few fleet
-    batches, in memory). Single-vehicle and fleet recordings are both read."""
+def _prefix(table: dict[int, Any]) -> int:
+    """Length of the run of steps 0, 1, 2, ... present in ``table``."""
+    k = 0
+    while k in table:
+        k += 1
+    return k
+
+
+def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]:
+    """Complete episodes of one bag in order as :class:`Block` s, streamed: at most a few
+    episodes, or a few fleet batches, are held. Single-vehicle and fleet recordings are read."""
     path = Path(bag)
     scan = scan if scan is not None else BagScan(str(path))
     if not path.exists():
@@ -143,43 +174,55 @@ def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Epis
     infos: dict[tuple[int, int], Any] = {}  # fleet: (seed, episode) -> ended EpisodeInfo
     fbuf: dict[int, dict[str, Any]] = {}  # fleet: batch -> {"slots", "x", "app", "pi"}
 
-    def finish(e: int) -> Episode | None:
+    def finish(e: int) -> Block | None:
         b = buf.pop(e)
         info = b["end"] or b["start"]
         if info is None or b["end"] is None:
             scan.incomplete_episodes.append(e)
             return None
         n = int(b["end"].steps_completed)
-        if any(k not in b["x"] for k in range(n + 1)) or any(k not in b["app"] for k in range(n)):
+        if _prefix(b["x"]) < n + 1 or _prefix(b["app"]) < n:
             scan.incomplete_episodes.append(e)
             return None
-        u_pi = np.array([b["pi"][k] for k in range(n)]).reshape(n, 2) if len(b["pi"]) >= n and n else None
-        return Episode(_run_dict(info, policy, path), e, "completed" if info.status == 1 else "aborted",
-                       np.array([b["x"][k] for k in range(n + 1)]),
-                       np.array([b["app"][k] for k in range(n)]).reshape(n, 2), u_pi)
+        u_pi = np.array([b["pi"][k] for k in range(n)]).reshape(1, n, 2) if _prefix(b["pi"]) >= n and n else None
+        return Block(_run_dict(info, policy, path), [e], ["completed" if info.status == 1 else "aborted"],
+                     np.array([b["x"][k] for k in range(n + 1)])[None],
+                     np.array([b["app"][k] for k in range(n)]).reshape(1, n, 2), u_pi)
 
-    def finish_batch(batch: int) -> Iterator[Episode]:
+    def finish_batch(batch: int) -> Iterator[Block]:
         b = fbuf.pop(batch)
         xs, app, pi = b["x"], b["app"], b["pi"]
+        px, pa, pp = _prefix(xs), _prefix(app), _prefix(pi)
+        n_slots = len(b["slots"])
+        big_x = np.stack([xs[k] for k in range(px)], axis=1) if px else np.zeros((n_slots, 0, 6))
+        big_a = np.stack([app[k] for k in range(pa)], axis=1) if pa else np.zeros((n_slots, 0, 2))
+        big_p = np.stack([pi[k] for k in range(pp)], axis=1) if pp else None
+        groups: dict[tuple, list[int]] = defaultdict(list)
+        runs: dict[tuple, dict[str, Any]] = {}
         for i, (seed, e) in enumerate(b["slots"]):
             info = infos.pop((seed, e), None)
             n = int(info.steps_completed) if info is not None else -1
-            if n < 0 or any(k not in xs for k in range(n + 1)) or any(k not in app for k in range(n)):
+            if n < 0 or px < n + 1 or pa < n:
                 scan.incomplete_episodes.append(e)
                 continue
-            u_pi = np.array([pi[k][i] for k in range(n)]).reshape(n, 2) if all(k in pi for k in range(n)) and n else None
-            yield Episode(_run_dict(info, policy, path), e, "completed" if info.status == 1 else "aborted",
-                          np.array([xs[k][i] for k in range(n + 1)]),
-                          np.array([app[k][i] for k in range(n)]).reshape(n, 2), u_pi)
+            run = _run_dict(info, policy, path)
+            key = (*(run[f] for f in RUN_FIELDS), n, int(info.status), big_p is not None and pp >= n and n > 0)
+            runs[key] = run
+            groups[key].append(i)
+        for key, idx in groups.items():
+            n, status, has_pi = key[-3], key[-2], key[-1]
+            eps = [b["slots"][i][1] for i in idx]
+            yield Block(runs[key], eps, ["completed" if status == 1 else "aborted"] * len(idx),
+                        big_x[idx, : n + 1], big_a[idx, :n], big_p[idx, :n] if has_pi else None)
 
     def fleet_put(batch: int, step: int, seed: np.ndarray, episode: np.ndarray, key: str, values: np.ndarray):
-        slots = list(zip(seed.tolist(), episode.tolist(), strict=True))
         if batch not in fbuf:
             for old in [o for o in fbuf if o < batch - 1]:  # two batches back are complete
                 yield from finish_batch(old)
-            fbuf[batch] = {"slots": slots, "x": {}, "app": {}, "pi": {}}
+            fbuf[batch] = {"slots": list(zip(seed.tolist(), episode.tolist(), strict=True)), "x": {}, "app": {},
+                           "pi": {}, "seed": seed, "episode": episode}
         b = fbuf[batch]
-        if slots != b["slots"]:
+        if not (np.array_equal(seed, b["seed"]) and np.array_equal(episode, b["episode"])):
             scan.error = f"batch {batch} step {step} on {key} lists other rollouts than the batch's first message"
             return
         b[key].setdefault(step, values)  # first wins: what the simulator applied (later repeats are watchdog traffic)
@@ -217,17 +260,23 @@ def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Epis
         if e > newest:
             newest = e
             for old in [o for o in buf if o < newest - 1]:  # two episodes back are complete
-                ep = finish(old)
-                if ep is not None:
-                    yield ep
+                blk = finish(old)
+                if blk is not None:
+                    yield blk
     for batch in sorted(fbuf):
         yield from finish_batch(batch)
     for old in sorted(buf):
         if fleet_seen and not (buf[old]["x"] or buf[old]["app"]):
             continue  # the episode info of a fleet rollout: read above
-        ep = finish(old)
-        if ep is not None:
-            yield ep
+        blk = finish(old)
+        if blk is not None:
+            yield blk
+
+
+def iter_episodes(bag: str | Path, scan: BagScan | None = None) -> Iterator[Episode]:
+    """Complete episodes of one bag in order, one :class:`Episode` each (see :func:`iter_blocks`)."""
+    for block in iter_blocks(bag, scan):
+        yield from block.split()
 
 
 def bootstrap_ci(values: np.ndarray, n_boot: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float]:
@@ -244,6 +293,28 @@ def bootstrap_ci(values: np.ndarray, n_boot: int = 2000, seed: int = 0, level: f
     return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
 
 
+def bootstrap_cis(rows: dict[str, np.ndarray], n_boot: int = 2000, seed: int = 0,
+                  level: float = 0.95) -> dict[str, tuple[float, float]]:
+    """:func:`bootstrap_ci` of several metrics over the same episodes: rows without NaN share
+    one resampling (the same indices the single call draws, so the same result), the others
+    are done one by one."""
+    out: dict[str, tuple[float, float]] = {}
+    full = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+    same = [k for k, v in full.items() if v.size > 1 and np.all(np.isfinite(v))]
+    if same:
+        n = full[same[0]].size
+        same = [k for k in same if full[k].size == n]
+        idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+        a = (1 - level) / 2
+        for k in same:
+            means = full[k][idx].mean(axis=1)
+            out[k] = (float(np.quantile(means, a)), float(np.quantile(means, 1 - a)))
+    for k, v in full.items():
+        if k not in out:
+            out[k] = bootstrap_ci(v, n_boot, seed, level)
+    return out
+
+
 class KoopmanAccumulator:
     """Streaming least squares for the linear surrogate ``x_{t+1} = K x_t + r_t`` (DMD with the
     state as observables): accumulates ``sum x x'``, ``sum y x'``, ``sum y y'``."""
@@ -255,7 +326,13 @@ class KoopmanAccumulator:
         self.count = 0
 
     def add(self, states: np.ndarray) -> None:
-        x, y = states[:-1], states[1:]
+        """One rollout's transitions, states ``(n+1, 6)``."""
+        self.add_many(states[None])
+
+    def add_many(self, states: np.ndarray) -> None:
+        """The transitions of ``E`` rollouts of equal length, states ``(E, n+1, 6)``."""
+        d = states.shape[-1]
+        x, y = states[:, :-1].reshape(-1, d), states[:, 1:].reshape(-1, d)
         self.sxx += x.T @ x
         self.syx += y.T @ x
         self.syy += y.T @ y
@@ -293,17 +370,20 @@ def analyze(bags: Iterable[str | Path], n_boot: int = 2000, seed: int = 0) -> di
         scan = BagScan(str(bag))
         n_ep = 0
         try:
-            for ep in iter_episodes(bag, scan):
-                n_ep += 1
-                g = per_group.setdefault(_run_key(ep.run), {"run": {f: ep.run[f] for f in RUN_FIELDS},
-                                                            "episodes": {}, "aborted": [], "bags": set(),
-                                                            "koopman": KoopmanAccumulator(), "horizon": ep.run["horizon"]})
+            for blk in iter_blocks(bag, scan):
+                n_ep += len(blk.episodes)
+                g = per_group.setdefault(_run_key(blk.run), {"run": {f: blk.run[f] for f in RUN_FIELDS},
+                                                             "episodes": {}, "aborted": [], "bags": set(),
+                                                             "koopman": KoopmanAccumulator(),
+                                                             "horizon": blk.run["horizon"]})
                 g["bags"].add(str(bag))
-                if ep.status != "completed":
-                    g["aborted"].append(ep.episode)
+                if blk.status[0] != "completed":
+                    g["aborted"].extend(blk.episodes)
                     continue
-                g["episodes"][ep.episode] = ep.metrics()
-                g["koopman"].add(ep.states)
+                m = block_metrics(blk.states, blk.u_app, blk.u_pi)
+                for i, e in enumerate(blk.episodes):
+                    g["episodes"][e] = {k: float(v[i]) for k, v in m.items()}
+                g["koopman"].add_many(blk.states)
         except BagError as exc:
             scan.error = str(exc)
         scans.append({"bag": scan.path, "episodes": n_ep, "messages": scan.messages, "recovered": scan.recovered,
@@ -313,9 +393,9 @@ def analyze(bags: Iterable[str | Path], n_boot: int = 2000, seed: int = 0) -> di
         eps = g["episodes"]
         vals = {m: np.array([eps[e][m] for e in sorted(eps)]) for m in METRICS}
         stats = {}
+        cis = bootstrap_cis(vals, n_boot, seed)
         for m, v in vals.items():
-            lo, hi = bootstrap_ci(v, n_boot, seed)
-            stats[m] = {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"), "ci95": [lo, hi]}
+            stats[m] = {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"), "ci95": list(cis[m])}
         groups.append({**g["run"], "n_episodes": len(eps), "aborted_episodes": sorted(g["aborted"]),
                        "horizon": g["horizon"], "bags": sorted(g["bags"]), "metrics": stats,
                        "koopman": g["koopman"].fit(), "_per_episode": eps})
@@ -342,6 +422,7 @@ def reductions(groups: list[dict[str, Any]], n_boot: int = 2000, seed: int = 0) 
         row = {"scenario": f["scenario"], "noise_kind": f["noise_kind"], "noise_level": f["noise_level"],
                "seed": f["seed"], "policy": f["policy"], "beta": f["beta"], "suppressor_mode": f["suppressor_mode"],
                "paired_episodes": len(common), "metrics": {}}
+        pers = {}
         for m in METRICS:
             wv = np.array([w["_per_episode"][e][m] for e in common])
             fv = np.array([f["_per_episode"][e][m] for e in common])
@@ -350,9 +431,11 @@ def reductions(groups: list[dict[str, Any]], n_boot: int = 2000, seed: int = 0) 
             pooled = float(metrics.reduction_pct(wv.mean(), fv.mean())) if wv.mean() != 0 else 0.0
             with np.errstate(divide="ignore", invalid="ignore"):
                 per = np.where(wv != 0, metrics.reduction_pct(wv, fv), 0.0)
-            lo, hi = bootstrap_ci(per, n_boot, seed)
+            pers[m] = per
             row["metrics"][m] = {"white_mean": float(wv.mean()), "filtered_mean": float(fv.mean()),
-                                 "pooled_pct": pooled, "per_episode_pct": float(per.mean()), "per_episode_ci95": [lo, hi]}
+                                 "pooled_pct": pooled, "per_episode_pct": float(per.mean())}
+        for m, ci in bootstrap_cis(pers, n_boot, seed).items():
+            row["metrics"][m]["per_episode_ci95"] = list(ci)
         out.append(row)
     return out
 

@@ -126,7 +126,8 @@ def read_metadata(bag: str | Path) -> dict:
     if not path.exists():
         raise BagError(f"{str(Path(bag))!r} is not a rosbag2 directory: metadata.yaml is missing")
     try:
-        return yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: ~10x faster
+        return yaml.load(path.read_text(), Loader=loader)["rosbag2_bagfile_information"]
     except (yaml.YAMLError, KeyError, TypeError) as exc:
         raise BagError(f"{str(path)!r} is not valid rosbag2 metadata: {exc}") from exc
 

@@ -95,3 +95,52 @@ def decode_fleet_command(raw: bytes) -> tuple[int, int, np.ndarray, np.ndarray, 
         raise ValueError(f"FleetCommand with {seed.size} seeds, {episode.size} episodes and {u.size} values; "
                          "expected one episode and 2 values per slot")
     return batch, step, seed, episode, u.reshape(-1, 2)
+
+
+_F64 = struct.Struct("<d")
+_4U = struct.Struct("<4I")
+_2D = struct.Struct("<2d")
+
+
+def _string(raw: bytes, off: int) -> tuple[str, int]:
+    """The CDR string at ``off`` (aligned to 4 first) and the offset after it."""
+    off += -(off - 4) % 4
+    n = _U32.unpack_from(raw, off)[0]
+    return raw[off + 4: off + 3 + n].decode(), off + 4 + n
+
+
+class EpisodeInfoRecord:
+    """The fields of a serialized EpisodeInfo, by the message's own names."""
+
+    __slots__ = ("frame_id", "scenario", "seed", "episode", "n_episodes", "horizon", "dt", "noise_level",
+                 "noise_kind", "beta", "condition", "suppressor_mode", "timing_mode", "status", "steps_completed",
+                 "late_commands", "reason", "initial_state")
+
+
+def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
+    """Decode an EpisodeInfo without a type store (several times faster than generic
+    deserialisation; checked field by field against rosbags in the tests)."""
+    if raw[1] != 1:
+        raise ValueError(f"unsupported CDR encapsulation {raw[:2].hex()}; expected little-endian CDR (0001)")
+    r = EpisodeInfoRecord()
+    r.frame_id, off = _string(raw, 12)  # after the encapsulation and the stamp
+    r.scenario, off = _string(raw, off)
+    off += -(off - 4) % 4
+    r.seed, r.episode, r.n_episodes, r.horizon = _4U.unpack_from(raw, off)
+    off += 16
+    off += -(off - 4) % 8
+    r.dt, r.noise_level = _2D.unpack_from(raw, off)
+    r.noise_kind, off = _string(raw, off + 16)
+    off += -(off - 4) % 8
+    r.beta = _F64.unpack_from(raw, off)[0]
+    r.condition, off = _string(raw, off + 8)
+    r.suppressor_mode, off = _string(raw, off)
+    r.timing_mode, off = _string(raw, off)
+    r.status = raw[off]
+    off += 1
+    off += -(off - 4) % 4
+    r.steps_completed, r.late_commands = _II.unpack_from(raw, off)
+    r.reason, off = _string(raw, off + 8)
+    off += -(off - 4) % 8
+    r.initial_state = _F6.unpack_from(raw, off)
+    return r

@@ -43,6 +43,10 @@ class GraphRunSpec:
     #: so the run carries on with the next episode (0: it is not; the simulator then aborts
     #: the remaining episodes on its command timeout).
     respawn: int = 0
+    #: Record ``/clock`` and the suppressor's status too (the analysis needs neither: stamps are
+    #: in the states, u_pi and u_app are on the command topics). Off, the recorder takes 3
+    #: messages per lockstep cycle instead of 5.
+    record_all: bool = True
 
     def rollouts(self) -> list[tuple[int, int]]:
         """Every (seed, episode) the run records."""
@@ -92,9 +96,9 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
     with domain_lease() as domain, Graph(domain, out_dir / "logs") as graph:
         chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
         config = {"spec": asdict(spec), "domain": domain, "graph": chain}
-        topics = [f"{pre}/state", f"{pre}/cmd", "/quad/episode", "/clock"]
+        topics = [f"{pre}/state", f"{pre}/cmd", "/quad/episode"] + (["/clock"] if spec.record_all else [])
         if spec.suppressor is not None:
-            topics += [f"{pre}/cmd_raw"] + ([] if fleet else ["/quad/suppressor/status"])
+            topics += [f"{pre}/cmd_raw"] + ([] if fleet or not spec.record_all else ["/quad/suppressor/status"])
         t0 = time.monotonic()
         recorder = graph.start("analyzer_node", "recorder", "recorder", params={
             "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config), "topics": topics,

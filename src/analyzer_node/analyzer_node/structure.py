@@ -49,13 +49,19 @@ def peak_gain(a: np.ndarray, max_steps: int = 1_000_000) -> PeakGain:
     c = float(np.sqrt(eig[-1] / eig[0]))
     best, k_best = 1.0, 0  # ||A^0|| = 1
     power = np.eye(a.shape[0])
-    for k in range(1, max_steps + 1):
-        power = a @ power
-        g = float(np.linalg.norm(power, 2))
-        if g > best:
-            best, k_best = g, k
-        if c * r**k <= best:
-            return PeakGain(best, k_best, k, c, r)
+    chunk = 32  # norms of 32 powers per batched SVD: the same values, far fewer calls
+    for k0 in range(1, max_steps + 1, chunk):
+        powers = []
+        for _ in range(min(chunk, max_steps + 1 - k0)):
+            power = a @ power
+            powers.append(power)
+        norms = np.linalg.svd(np.stack(powers), compute_uv=False)[:, 0]
+        for j, g in enumerate(norms.tolist()):
+            k = k0 + j
+            if g > best:
+                best, k_best = g, k
+            if c * r**k <= best:
+                return PeakGain(best, k_best, k, c, r)
     raise RuntimeError(f"G_peak not certified within {max_steps} powers (bound {c:.3g} * {r:.6f}^k)")
 
 

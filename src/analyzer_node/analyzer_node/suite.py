@@ -222,6 +222,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="graph runs at a time (default 2, one per core)")
     ap.add_argument("--seed", type=int, default=0, help="synthetic Monte Carlo seed")
     ap.add_argument("--no-reference-check", action="store_true", help="skip the fleet reference comparison")
+    ap.add_argument("--modes", nargs="+", choices=["injection", "command"], default=None,
+                    help="CI-3 suppressor modes (default both)")
+    ap.add_argument("--betas", nargs="+", choices=["paper", "implied"], default=None,
+                    help="CI-3 filtered conditions: beta 0.85 (paper) and/or the implied beta (default both)")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         print(f"run_suite: error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
@@ -248,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     status = 0
     if "ci3" in args.only:
         plan = ci3.CI3Plan(**QUICK_PLAN, jobs=args.jobs) if args.quick else ci3.CI3Plan(jobs=args.jobs)
+        if args.modes:
+            plan.modes = list(args.modes)
+        if args.betas:
+            plan.betas = list(args.betas)
         runs = plan.runs()
         bar = tqdm(total=len(runs), desc="CI-3 graph runs", unit="run")
 

@@ -7,6 +7,7 @@ one-line error and exit code 2, and SIGINT/SIGTERM into a clean stop.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -208,7 +209,7 @@ class ManagedNode(Node):
 
 #: Executors a node can spin with (``PLANAR_QUAD_EXECUTOR``); see bench/graph_cycle_rate.py.
 EXECUTORS = ("single", "events")
-DEFAULT_EXECUTOR = "single"
+DEFAULT_EXECUTOR = "events"  # 1.5x the lockstep cycle rate of "single" (bench/graph_cycle_rate.py)
 
 
 def make_executor(kind: str | None = None, context=None):
@@ -253,11 +254,21 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
             print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
             return 2
         executor.add_node(node)
+        profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
+        profiler = None
+        if profile_dir:
+            import cProfile
+
+            profiler = cProfile.Profile()
+            profiler.enable()
         try:
             while rclpy.ok() and not node.finished and not stop["requested"]:
                 executor.spin_once(timeout_sec=0.05)
         except ExternalShutdownException:
             pass
+        if profiler is not None:
+            profiler.disable()
+            profiler.dump_stats(os.path.join(profile_dir, f"{prog}-{os.getpid()}.prof"))
         node.on_stop(executor)
         return node.exit_code
     finally:

@@ -323,10 +323,10 @@ class SimNode(ManagedNode):
         msg.step = self.sim.step
         msg.terminal = terminal
         msg.state = self.sim.state
+        self.t_sent = time.monotonic()
+        self.pub_state.publish(msg)  # first: the state is on the lockstep's critical path, /clock is not
         if self.p["publish_clock"]:
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
-        self.t_sent = time.monotonic()
-        self.pub_state.publish(msg)
 
     def _publish_info(self, status: int, reason: str, seed: int | None = None, episode: int | None = None,
                       steps: int | None = None) -> None:
@@ -428,10 +428,10 @@ class SimNode(ManagedNode):
         msg.episode = [e for _, e in f.slots]
         msg.active = f.active.tolist()
         msg.state = f.states.ravel().tolist()
-        if self.p["publish_clock"]:
-            self.pub_clock.publish(Clock(clock=msg.header.stamp))
         self.t_sent = time.monotonic()
         self.pub_state.publish(msg)
+        if self.p["publish_clock"]:
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
 
     def _finish(self) -> None:
         for timer in (self.watch_timer, self.tick_timer):
