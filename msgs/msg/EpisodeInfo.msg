@@ -44,3 +44,7 @@ uint32 late_commands
 string reason
 # Initial state x_0, order as PlanarQuadState.state.
 float64[6] initial_state
+# Realtime mode: wall-clock control periods of this episode's ticks [s], as the simulator
+# took them: 99th percentile of |period - nominal period| and the longest period (0 in lockstep).
+float64 period_jitter_p99
+float64 period_max

@@ -77,6 +77,7 @@ def test_episode_info_decoder_matches_rosbags_field_by_field():
                         steps_completed=13, late_commands=4, reason=text)
         m.header.frame_id = frame
         m.initial_state = rng.normal(size=6)
+        m.period_jitter_p99, m.period_max = float(rng.random()), float(rng.random())
         raw = serialize_message(m)
         ref, got = store.deserialize_cdr(raw, "planar_quad_msgs/msg/EpisodeInfo"), decode_episode_info(raw)
         for name in EpisodeInfoRecord.__slots__:

@@ -114,7 +114,7 @@ class EpisodeInfoRecord:
 
     __slots__ = ("frame_id", "scenario", "seed", "episode", "n_episodes", "horizon", "dt", "noise_level",
                  "noise_kind", "beta", "condition", "suppressor_mode", "timing_mode", "status", "steps_completed",
-                 "late_commands", "reason", "initial_state")
+                 "late_commands", "reason", "initial_state", "period_jitter_p99", "period_max")
 
 
 def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
@@ -143,4 +143,7 @@ def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
     r.reason, off = _string(raw, off + 8)
     off += -(off - 4) % 8
     r.initial_state = _F6.unpack_from(raw, off)
+    off += 48
+    # Bags recorded before these fields existed end here.
+    r.period_jitter_p99, r.period_max = _2D.unpack_from(raw, off) if len(raw) >= off + 16 else (0.0, 0.0)
     return r

@@ -75,6 +75,8 @@ class GraphRunResult:
     #: did not end, aborted episodes. Empty for a clean run.
     problems: list[str] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
+    #: Peak resident memory (VmHWM, MB) of each node, last seen while it ran.
+    peak_rss_mb: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -123,7 +125,8 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
         })
         if on_started is not None:
             on_started({n.name: n for n in graph.nodes}, domain)
-        chain_nodes, events = _supervise(graph, sim, recorder, [policy, *others], spec.respawn, timeout, t0)
+        peaks: dict[str, float] = {}
+        chain_nodes, events = _supervise(graph, sim, recorder, [policy, *others], spec.respawn, timeout, t0, peaks)
         codes = {"quad_sim": sim.proc.poll()}
         if codes["quad_sim"] is None:
             events.append({"node": "quad_sim", "event": "timeout", "t": round(time.monotonic() - t0, 3)})
@@ -135,15 +138,27 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
             codes["recorder"] = recorder.stop()  # SIGINT: it drains and closes the bag
         wall = time.monotonic() - t0
         logs = {n.name: n.log() for n in graph.nodes}
-    result = GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events)
+    result = GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events,
+                            peak_rss_mb=peaks)
     result.problems = _problems(result, codes)
     return result
 
 
+def _peak_rss_mb(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
 def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: float,
-               t0: float) -> tuple[list, list[dict[str, Any]]]:
+               t0: float, peaks: dict[str, float]) -> tuple[list, list[dict[str, Any]]]:
     """Wait for the simulator to end; restart chain nodes that die on the way (up to
-    ``respawn`` times in all) and note every death. Returns the chain and the events."""
+    ``respawn`` times in all) and note every death; keep each node's peak RSS in ``peaks``.
+    Returns the chain and the events."""
     events: list[dict[str, Any]] = []
     dead: set[str] = set()
     restarts = 0
@@ -161,6 +176,9 @@ def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: 
             else:
                 dead.add(node.name)
             events.append(ev)
+        for node in (sim, recorder, *chain):
+            if node.proc.poll() is None and (mb := _peak_rss_mb(node.pid)) is not None:
+                peaks[node.name] = max(peaks.get(node.name, 0.0), mb)
         if recorder.proc.poll() not in (None, 0) and "recorder" not in dead:  # 0: it saw the run end
             dead.add("recorder")
             events.append({"node": "recorder", "event": "exited", "exit_code": recorder.proc.returncode,

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -202,6 +203,13 @@ class ManagedNode(Node):
 
     finished: bool = False
     exit_code: int = 0
+    #: Monotonic time at which :meth:`on_deadline` is due (None: none). The spin loop waits
+    #: for it itself, so a periodic task keeps an absolute schedule with the loop's own wake-up
+    #: precision instead of an rclpy timer's (bench/realtime_rate.py).
+    deadline: float | None = None
+
+    def on_deadline(self) -> None:
+        """Called by the spin loop once ``deadline`` has passed; set the next one here."""
 
     def on_stop(self, executor: SingleThreadedExecutor) -> None:
         """Called once after the spin loop ends, before the node is destroyed."""
@@ -263,7 +271,14 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
             profiler.enable()
         try:
             while rclpy.ok() and not node.finished and not stop["requested"]:
-                executor.spin_once(timeout_sec=0.05)
+                if node.deadline is None:
+                    executor.spin_once(timeout_sec=0.05)
+                    continue
+                wait = node.deadline - time.monotonic()
+                if wait > 0:
+                    executor.spin_once(timeout_sec=min(wait, 0.05))
+                else:
+                    node.on_deadline()
         except ExternalShutdownException:
             pass
         if profiler is not None:

@@ -7,6 +7,7 @@ timer at the control rate applies the latest command (zero-order hold) and count
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -71,6 +72,10 @@ PARAMS = [
     ParamSpec("realtime_factor", 1.0, "Realtime mode: wall-clock speed-up of the control timer (1 = real time).",
               number_in(0.0, None, lo_open=True), True),
     ParamSpec("publish_clock", True, "Publish /clock with the simulation time."),
+    ParamSpec("sched_priority", 0, "Realtime mode: run the simulator under SCHED_FIFO with this priority (1-99; "
+              "needs CAP_SYS_NICE, else a warning and normal scheduling). 0 = normal scheduling.",
+              lambda v: None if isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 99
+              else "expected an integer in [0, 99]", True),
     # Labels copied into EpisodeInfo so that a recorded bag describes its own run.
     ParamSpec("condition", "", "Run condition label recorded in EpisodeInfo (e.g. white, filtered)."),
     ParamSpec("noise_level", 0.0, "Label: source-noise std in normalised units.", number_in(0.0, None)),
@@ -123,6 +128,8 @@ class SimNode(ManagedNode):
         self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
         self.latest_cmd: RotorCommand | None = None
         self.late = 0
+        self.periods: list[float] = []  # realtime: wall-clock periods of this episode's ticks
+        self.t_tick: float | None = None
         self.stale = 0
         self.completed = 0
         self.aborted: list[tuple[int, str]] = []
@@ -198,9 +205,16 @@ class SimNode(ManagedNode):
             self.watch_timer = self.create_timer(min(0.02, self.p["cmd_timeout"] / 4), self._watchdog)
             self._start_next_episode()
         else:
-            period = self.scenario.dt / self.p["realtime_factor"]
+            self.period = self.scenario.dt / self.p["realtime_factor"]
+            if self.p["sched_priority"]:
+                try:
+                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.p["sched_priority"]))
+                    self.get_logger().info(f"SCHED_FIFO priority {self.p['sched_priority']}")
+                except (PermissionError, OSError) as exc:
+                    self.get_logger().warning(f"sched_priority={self.p['sched_priority']} not applied ({exc}); "
+                                              "running with normal scheduling")
             self._start_next_episode()
-            self.tick_timer = self.create_timer(period, self._tick)
+            self.deadline = time.monotonic() + self.period  # ticks on an absolute schedule
 
     # --- episodes -------------------------------------------------------------------
     def _start_next_episode(self) -> None:
@@ -211,6 +225,8 @@ class SimNode(ManagedNode):
         self.next_index += 1
         self.sim.reset(episode)
         self.late = 0
+        self.periods = []
+        self.t_tick = None
         self.latest_cmd = None
         self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
         self.t_last_cmd = time.monotonic()
@@ -293,6 +309,15 @@ class SimNode(ManagedNode):
             )
 
     # --- realtime -------------------------------------------------------------------
+    def on_deadline(self) -> None:
+        """Realtime tick: due every ``period`` on an absolute schedule (a late tick does not
+        shift the later ones; ticks missed entirely are skipped, not bunched)."""
+        self.deadline += self.period
+        now = time.monotonic()
+        if self.deadline < now:
+            self.deadline += self.period * np.ceil((now - self.deadline) / self.period)
+        self._tick()
+
     def _tick(self) -> None:
         """Integrate the pending state with the command that answers it, or hold the last one."""
         if not self.running:
@@ -306,6 +331,10 @@ class SimNode(ManagedNode):
                 False,
             )
             return
+        now = time.monotonic()
+        if self.t_tick is not None:
+            self.periods.append(now - self.t_tick)
+        self.t_tick = now
         cmd = self.latest_cmd
         if cmd is not None and cmd.step == self.sim.step:
             self.u_hold = np.asarray(cmd.u, dtype=float)
@@ -350,6 +379,11 @@ class SimNode(ManagedNode):
         msg.status = status
         msg.steps_completed = self.sim.step if steps is None else steps
         msg.late_commands = self.late
+        if not self.lockstep and status != EpisodeInfo.STATUS_STARTED and self.periods:
+            nominal = self.scenario.dt / self.p["realtime_factor"]
+            dev = np.abs(np.asarray(self.periods) - nominal)
+            msg.period_jitter_p99 = float(np.quantile(dev, 0.99))
+            msg.period_max = float(max(self.periods))
         msg.reason = reason
         msg.initial_state = self.scenario.initial_state(seed, episode)
         self.pub_info.publish(msg)
@@ -434,6 +468,7 @@ class SimNode(ManagedNode):
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
 
     def _finish(self) -> None:
+        self.deadline = None
         for timer in (self.watch_timer, self.tick_timer):
             if timer is not None:
                 timer.cancel()

@@ -1,0 +1,85 @@
+"""Benchmark: the highest control rate the graph holds in realtime mode for ``--seconds`` (60):
+p99 period jitter under 10% of the period and no missed (late) command, no aborted episode.
+
+Full graph (simulator in realtime mode, PPO policy, suppressor, recorder) via the harness, at
+50 Hz x ``realtime_factor``. The period is measured from the recorder's receive times of
+consecutive states of an episode (transport and recorder included) and, the figure judged, by
+the simulator itself (EpisodeInfo.period_jitter_p99: the ticks the plant really took, worst
+episode); late commands are the simulator's own count.
+
+    source ros2_ws/env.sh && python bench/realtime_rate.py [--seconds 60] [--factors 1 2 4 8 16]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from analyzer_node.bag_io import read_messages
+from analyzer_node.graph_run import GraphRunSpec, run_graph
+
+SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
+
+
+def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
+    dt = 0.02 / factor
+    horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
+    episodes = max(1, math.ceil(seconds / dt / (horizon + 1)))
+    spec = GraphRunSpec(n_episodes=episodes, horizon=horizon, timing_mode="realtime", cmd_timeout=1.0,
+                        policy_params={"policy": "torchscript"}, suppressor=SUPPRESSOR,
+                        sim_params={"realtime_factor": float(factor), "sched_priority": priority}, record_all=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = run_graph(spec, Path(tmp), timeout=seconds * 3 + 120)
+        last: dict[int, int] = {}
+        periods = []
+        late, aborted, sim_p99, sim_max = 0, 0, 0.0, 0.0
+        for topic, t, m in read_messages(res.bag, ["/quad/state", "/quad/episode"]):
+            if topic == "/quad/episode":
+                if m.status != 0:
+                    late += int(m.late_commands)
+                    aborted += int(m.status == 2)
+                    sim_p99, sim_max = max(sim_p99, m.period_jitter_p99), max(sim_max, m.period_max)
+                continue
+            if m.episode == 2**32 - 1:
+                continue
+            if m.episode in last:
+                periods.append((t - last[m.episode]) * 1e-9)
+            last[m.episode] = t
+    p = np.asarray(periods)
+    jitter = np.abs(p - dt)
+    return {"rate_hz": 1 / dt, "steps": len(p), "rec_p99_jitter_pct": 100 * float(np.quantile(jitter, 0.99)) / dt,
+            "p99_jitter_pct": 100 * sim_p99 / dt, "max_period_ms": 1e3 * sim_max,
+            "median_period_ms": 1e3 * float(np.median(p)), "late": late, "aborted": aborted, "ok": res.ok}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--factors", type=float, nargs="+", default=[1, 2, 4, 8, 16])
+    ap.add_argument("--priority", type=int, default=0, help="simulator SCHED_FIFO priority (0 = normal)")
+    args = ap.parse_args()
+    print(f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
+          f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}")
+    best = None
+    for f in args.factors:
+        r = one_rate(f, args.seconds, args.priority)
+        held = r["ok"] and r["p99_jitter_pct"] < 10 and r["late"] == 0 and r["aborted"] == 0
+        print(f"{r['rate_hz']:6.0f} Hz: {r['steps']} periods, median {r['median_period_ms']:.3f} ms, p99 jitter "
+              f"{r['p99_jitter_pct']:.1f}% of the period at the simulator (worst episode; longest period "
+              f"{r['max_period_ms']:.2f} ms), {r['rec_p99_jitter_pct']:.1f}% as received by the recorder, "
+              f"{r['late']} late commands, {r['aborted']} aborted"
+              f" -> {'held' if held else 'NOT held'}")
+        if not held:
+            break
+        best = r["rate_hz"]
+    print(f"highest control rate held for {args.seconds:.0f} s: {best} Hz")
+
+
+if __name__ == "__main__":
+    main()
