@@ -5,7 +5,9 @@ STREAM_QOS, no work). Graph: simulator, LQR policy, suppressor (injection, white
 0.85) and recorder, started by the harness (``run_graph``) in lockstep; cycles/s is counted
 from the recorder's receive times of the simulator's states in the episode phase. Each
 executor (``PLANAR_QUAD_EXECUTOR``) is measured for both, ring before and after the graph.
-Also prints fleet mode (144 rollouts per message) in vehicle-steps/s.
+The graph is measured recording every topic (state, cmd_raw, cmd, status, clock, episode) and
+recording the set the analysis reads (``GraphRunSpec.record_all = False``). Also prints fleet
+mode (144 rollouts per message) in vehicle-steps/s.
 
     source ros2_ws/env.sh && python bench/graph_cycle_rate.py [--episodes 25] [--executors single events]
 """
@@ -63,14 +65,15 @@ def episode_rate(bag: Path, topic: str, per_message: int) -> float:
     return (len(times) - 1) * per_message / ((times[-1] - times[0]) * 1e-9)
 
 
-def graph(executor: str, episodes: int, fleet: bool = False) -> float:
+def graph(executor: str, episodes: int, fleet: bool = False, record_all: bool = True) -> float:
     os.environ["PLANAR_QUAD_EXECUTOR"] = executor
     with tempfile.TemporaryDirectory() as tmp:
         if fleet:
             spec = GraphRunSpec(scenario="nominal_hover", seeds=[0, 1, 2], n_episodes=48, horizon=80, fleet_size=144,
                                 suppressor=SUPPRESSOR, policy_params={"policy": "torchscript"})
         else:
-            spec = GraphRunSpec(scenario="nominal_hover", n_episodes=episodes, horizon=80, suppressor=SUPPRESSOR)
+            spec = GraphRunSpec(scenario="nominal_hover", n_episodes=episodes, horizon=80, suppressor=SUPPRESSOR,
+                                record_all=record_all)
         res = run_graph(spec, Path(tmp), timeout=600)
         if not res.ok:
             raise RuntimeError(f"graph run failed: {res.problems} {res.exit_codes}")
@@ -89,9 +92,12 @@ def main() -> int:
     for ex in args.executors:
         r1 = ring(ex, args.cycles)
         g = graph(ex, args.episodes)
+        g2 = graph(ex, args.episodes, record_all=False)
         r2 = ring(ex, args.cycles)
         base = float(np.mean([r1, r2]))
-        print(f"{ex:>7}: ring {r1:7.0f} / {r2:7.0f} cycles/s, graph {g:7.0f} cycles/s = {g / base:.2f}x the ring")
+        print(f"{ex:>7}: ring {r1:7.0f} / {r2:7.0f} cycles/s; graph recording every topic {g:7.0f} cycles/s = "
+              f"{g / base:.2f}x the ring; recording the analysis set (state, cmd_raw, cmd, episode) {g2:7.0f} "
+              f"cycles/s = {g2 / base:.2f}x")
     for ex in args.executors:
         f = graph(ex, 0, fleet=True)
         print(f"{ex:>7}: fleet mode (144 rollouts per message, PPO policy) {f:9.0f} vehicle-steps/s")

@@ -13,7 +13,7 @@ suppressor:
     watchdog_timeout: 0.5          # s without a raw command before safe_command (0 = off)
     # safe_command: [0.0, 0.0]     # action_dim values; unset = zeros
     safe_command_period: 0.02      # (R) s between safe commands while the watchdog is active
-    message_type: rotor_command    # (R) rotor_command | float64_multi_array | twist
+    message_type: rotor_command    # (R) rotor_command | float64_multi_array | twist | fleet_command
     action_dim: 2                  # (R) command length (rotor_command 2, twist 6)
     qos_reliability: reliable      # (R) reliable | best_effort (match your stack's publisher)
     qos_depth: 10                  # (R)

@@ -30,7 +30,7 @@ def test_fleet_simulator_equals_one_vehicle_per_slot(scenario):
         u = rng.uniform(-0.3, 0.3, size=(len(slots), 2))
         xs = fleet.apply(u)
         for i, sim in enumerate(singles):
-            np.testing.assert_allclose(sim.apply(u[i]), xs[i], rtol=0, atol=1e-13)
+            assert np.array_equal(sim.apply(u[i]), xs[i])  # bit for bit
     assert fleet.active.all() and [fleet.steps_completed(i) for i in range(4)] == [30] * 4
 
 

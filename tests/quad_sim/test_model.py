@@ -100,6 +100,17 @@ def test_vectorised_fleet_matches_single_vehicle_bitwise():
         assert np.array_equal(batch[i], rk4_step(xs[i], us[i], p, 0.02))
 
 
+def test_single_vehicle_fast_path_is_bitwise_rk4_step():
+    from quad_sim.model import rk4_step_single
+
+    rng = np.random.default_rng(1)
+    for sc in SCENARIOS.values():
+        for _ in range(2000):
+            x = rng.normal(size=6) * rng.choice([1e-3, 1.0, 30.0])
+            u = rng.uniform(-1.5, 1.5, size=2)  # saturation included
+            assert np.array_equal(rk4_step_single(x, u, sc.plant, sc.dt), rk4_step(x, u, sc.plant, sc.dt))
+
+
 def _fd(fun, z, eps=1e-6):
     cols = []
     for i in range(z.size):

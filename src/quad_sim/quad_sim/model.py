@@ -107,6 +107,40 @@ def rk4_step_thrust(x: np.ndarray, thrust: np.ndarray, p: QuadParams, dt: float)
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def rk4_step_single(x: np.ndarray, u: np.ndarray, p: QuadParams, dt: float) -> np.ndarray:
+    """:func:`rk4_step` for one vehicle, in Python floats: the same operations in the same
+    order (bit-identical, tested), several times faster than numpy on a 6-vector, which is
+    what the single-vehicle simulator and reference runner do once per step."""
+    x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
+    hover, gain = p.hover_thrust, p.thrust_gain
+    t0 = hover + min(max(float(u[0]), -1.0), 1.0) * gain
+    t1 = hover + min(max(float(u[1]), -1.0), 1.0) * gain
+    total, m, weight = t0 + t1, p.mass, p.weight
+    alpha = p.arm_length * (t1 - t0) / p.inertia
+
+    def accel(theta: float) -> tuple[float, float]:
+        s, c = float(np.sin(theta)), float(np.cos(theta))  # numpy's sin/cos, as in dynamics_thrust
+        return -(total * s) / m, (total * c - weight) / m
+
+    h = 0.5 * dt
+    a1x, a1z = accel(x2)  # k1 = (x3, x4, x5, a1x, a1z, alpha)
+    y2, y3, y4, y5 = x2 + h * x5, x3 + h * a1x, x4 + h * a1z, x5 + h * alpha
+    a2x, a2z = accel(y2)  # k2 = (y3, y4, y5, a2x, a2z, alpha)
+    z2, z3, z4, z5 = x2 + h * y5, x3 + h * a2x, x4 + h * a2z, x5 + h * alpha
+    a3x, a3z = accel(z2)  # k3 = (z3, z4, z5, a3x, a3z, alpha)
+    w2, w3, w4, w5 = x2 + dt * z5, x3 + dt * a3x, x4 + dt * a3z, x5 + dt * alpha
+    a4x, a4z = accel(w2)  # k4 = (w3, w4, w5, a4x, a4z, alpha)
+    g = dt / 6.0
+    return np.array([
+        x0 + g * (x3 + 2.0 * y3 + 2.0 * z3 + w3),
+        x1 + g * (x4 + 2.0 * y4 + 2.0 * z4 + w4),
+        x2 + g * (x5 + 2.0 * y5 + 2.0 * z5 + w5),
+        x3 + g * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
+        x4 + g * (a1z + 2.0 * a2z + 2.0 * a3z + a4z),
+        x5 + g * (alpha + 2.0 * alpha + 2.0 * alpha + alpha),
+    ])
+
+
 def _thrust_slope(u: np.ndarray, p: QuadParams) -> np.ndarray:
     """dT_i/du_i: the thrust gain inside the limits, 0 where the command saturates."""
     u = np.asarray(u, dtype=float)

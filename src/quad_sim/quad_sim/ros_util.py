@@ -7,6 +7,7 @@ one-line error and exit code 2, and SIGINT/SIGTERM into a clean stop.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -262,6 +263,11 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
             print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
             return 2
         executor.add_node(node)
+        # Everything allocated during start-up (modules, type support, the node) is long-lived:
+        # freezing it keeps the collector's full passes, a pause of several ms otherwise, off
+        # the control loop (bench/realtime_rate.py).
+        gc.collect()
+        gc.freeze()
         profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
         profiler = None
         if profile_dir:

@@ -6,9 +6,11 @@ command per step (RK4 over the control period), and say when the episode is over
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from quad_sim.model import ACTION_DIM, rk4_step
+from quad_sim.model import ACTION_DIM, rk4_step, rk4_step_single
 from quad_sim.scenarios import Scenario
 
 
@@ -41,8 +43,9 @@ class EpisodeSimulator:
         u = np.asarray(u, dtype=float)
         if u.shape != (ACTION_DIM,):
             return f"command has shape {u.shape}, expected ({ACTION_DIM},)"
-        if not np.all(np.isfinite(u)):
-            return f"command {u.tolist()} is not finite"
+        vals = u.tolist()
+        if not all(map(math.isfinite, vals)):
+            return f"command {vals} is not finite"
         return None
 
     def apply(self, u: np.ndarray) -> np.ndarray:
@@ -52,7 +55,7 @@ class EpisodeSimulator:
         reason = self.check_command(u)
         if reason is not None:
             raise ValueError(reason)
-        self.state = rk4_step(self.state, np.asarray(u, dtype=float), self.scenario.plant, self.scenario.dt)
+        self.state = rk4_step_single(self.state, u, self.scenario.plant, self.scenario.dt)
         self.step += 1
         return self.state.copy()
 
@@ -63,9 +66,10 @@ class EpisodeSimulator:
 
     def out_of_bounds(self) -> str | None:
         """Reason the state is unusable (non-finite, or beyond ``state_limit``), or None."""
-        if not np.all(np.isfinite(self.state)):
-            return f"state became non-finite at step {self.step}: {self.state.tolist()}"
-        if self.state_limit > 0 and np.max(np.abs(self.state)) > self.state_limit:
+        vals = self.state.tolist()
+        if not all(map(math.isfinite, vals)):
+            return f"state became non-finite at step {self.step}: {vals}"
+        if self.state_limit > 0 and max(map(abs, vals)) > self.state_limit:
             return (
                 f"state left the bound |x_i| <= {self.state_limit:g} at step {self.step}: "
                 f"{np.round(self.state, 4).tolist()}"

@@ -10,6 +10,7 @@ its status.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -278,7 +279,7 @@ class SuppressorNode(ManagedNode):
         reason = None
         if vec.shape != (self.dim,):
             reason = f"length {vec.size}, expected {self.dim}"
-        elif not np.all(np.isfinite(vec)):
+        elif not all(map(math.isfinite, vec.tolist())):
             reason = f"non-finite values {vec.tolist()}"
         if reason is not None:
             self.rejected += 1
