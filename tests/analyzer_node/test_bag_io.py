@@ -68,3 +68,28 @@ def test_unknown_type_and_missing_metadata_give_clear_errors(tmp_path):
         list(read_messages(tmp_path / "empty"))
     with pytest.raises(BagError, match="does not exist"):
         list(read_messages(tmp_path / "absent"))
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+def test_raw_scan_reads_what_the_mcap_library_reads(tmp_path, compression):
+    """The project's MCAP record reader against the mcap library's own, on a file the mcap
+    library wrote (chunked, each compression), message for message."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    from analyzer_node.bag_io import RawScan, scan_raw
+
+    path = tmp_path / "x.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=500, compression=getattr(CompressionType, compression.upper()))
+        w.start()
+        sid = w.register_schema("planar_quad_msgs/msg/RotorCommand", "ros2msg", b"uint32 episode")
+        cids = [w.register_channel(t, "cdr", sid) for t in ("/a", "/b")]
+        for k in range(300):
+            w.add_message(cids[k % 2], log_time=k, publish_time=k, data=bytes([k % 256]) * (k % 17 + 1), sequence=k)
+        w.finish()
+    with open(path, "rb") as fh:
+        want = [(ch.topic, sc.name, m.log_time, m.data) for sc, ch, m in make_reader(fh).iter_messages(log_time_order=False)]
+    scan = RawScan()
+    got = [(t, ty, lt, data) for t, ty, _, lt, data in scan_raw(path, scan)]
+    assert scan.complete and got == want and len(got) == 300

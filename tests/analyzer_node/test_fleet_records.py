@@ -64,7 +64,7 @@ def test_fleet_bag_gives_the_same_episodes_and_report_as_one_vehicle_bags(tmp_pa
 
 
 def test_episode_info_decoder_matches_rosbags_field_by_field():
-    from analyzer_node.cdr import EpisodeInfoRecord, decode_episode_info
+    from analyzer_node.cdr import EpisodeInfoRecord, decode_episode_ids, decode_episode_info, episode_info_status
     from planar_quad_msgs.msg import EpisodeInfo
 
     store = get_typestore(Stores.ROS2_KILTED)
@@ -80,6 +80,7 @@ def test_episode_info_decoder_matches_rosbags_field_by_field():
         m.period_jitter_p99, m.period_max = float(rng.random()), float(rng.random())
         raw = serialize_message(m)
         ref, got = store.deserialize_cdr(raw, "planar_quad_msgs/msg/EpisodeInfo"), decode_episode_info(raw)
+        assert episode_info_status(raw) == ref.status and decode_episode_ids(raw) == (ref.seed, ref.episode)
         for name in EpisodeInfoRecord.__slots__:
             want = ref.header.frame_id if name == "frame_id" else getattr(ref, name)
             assert np.array_equal(np.asarray(getattr(got, name)), np.asarray(want)), name

@@ -14,6 +14,12 @@ def test_covariance_excludes_x0_and_uses_1_over_t():
     assert np.allclose(metrics.trace_state_covariance(states), [1.0])
 
 
+def test_trace_equals_the_trace_of_the_covariance_matrix():
+    states = np.random.default_rng(0).normal(size=(7, 41, 6)) * [1, 10, 0.1, 3, 3, 30]
+    want = np.trace(metrics.empirical_state_covariance(states), axis1=1, axis2=2)
+    np.testing.assert_allclose(metrics.trace_state_covariance(states), want, rtol=1e-13, atol=0)
+
+
 def test_peak_norm_and_action_variance():
     states = np.zeros((2, 3, 2))
     states[0, 2] = [3.0, 4.0]

@@ -8,6 +8,7 @@ registered from their installed ``.msg`` text; a reader registers them from the 
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -170,34 +171,105 @@ class RawScan:
     messages: int = 0
 
 
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END, _OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
+_REC = struct.Struct("<BQ")
+_U16, _U32L, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_MSG_HEAD = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
+
+
+def _mcap_string(buf: bytes, off: int) -> tuple[str, int]:
+    n = _U32L.unpack_from(buf, off)[0]
+    end = off + 4 + n
+    if end > len(buf):
+        raise ValueError(f"string of {n} bytes runs past its record")
+    return buf[off + 4:end].decode(), end
+
+
+def _decompress(kind: str, data: bytes, size: int) -> bytes:
+    if kind == "":
+        return data
+    if kind == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if kind == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression {kind!r}; expected none, zstd or lz4")
+
+
+def _mcap_records(buf: bytes, start: int, end: int, in_chunk: bool) -> Iterator[tuple[int, int, int]]:
+    """``(opcode, content_start, content_end)`` of the records in ``buf[start:end]``."""
+    off = start
+    while off < end:
+        if off + 9 > end:
+            raise EOFError(f"record header cut at byte {off}")
+        op, n = _REC.unpack_from(buf, off)
+        body = off + 9
+        if body + n > end:
+            raise EOFError(f"{'chunk record' if in_chunk else 'record'} of {n} bytes at byte {off} runs past the end")
+        yield op, body, body + n
+        off = body + n
+
+
 def scan_raw(bag: str | Path, scan: RawScan | None = None) -> Iterator[tuple[str, str, str, int, bytes]]:
     """Yield ``(topic, msgtype, msgdef, log_time_ns, cdr_bytes)`` record by record from the
-    MCAP stream, without metadata.yaml and up to the first damaged or missing byte: what a
-    crashed recorder left. ``scan.complete`` says whether the file ended cleanly."""
-    from mcap import records as mr
-    from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
+    MCAP stream, in file order, without metadata.yaml and up to the first damaged or missing
+    byte: what a crashed recorder left. ``scan.complete`` says whether the file ended cleanly.
 
+    A small reader of the MCAP records this project needs (schema, channel, message, chunk;
+    none/zstd/lz4 chunk compression; everything else skipped as the format allows), several
+    times faster than the general readers on the graph's bags (bench/analysis_throughput.py)."""
     scan = scan if scan is not None else RawScan()
     schemas: dict[int, tuple[str, str]] = {}
     channels: dict[int, tuple[str, str, str]] = {}
+
+    def records(buf: bytes, start: int, end: int, in_chunk: bool) -> Iterator[tuple[str, str, str, int, bytes]]:
+        for op, lo, hi in _mcap_records(buf, start, end, in_chunk):
+            if op == _OP_MESSAGE:
+                cid, _seq, log_time, _pub = _MSG_HEAD.unpack_from(buf, lo)
+                ch = channels.get(cid)
+                if ch is not None:
+                    scan.messages += 1
+                    yield ch[0], ch[1], ch[2], log_time, buf[lo + 22:hi]
+            elif op == _OP_CHUNK:
+                size = _U64.unpack_from(buf, lo + 16)[0]
+                kind, off = _mcap_string(buf, lo + 28)
+                n = _U64.unpack_from(buf, off)[0]
+                if off + 8 + n > hi:
+                    raise ValueError(f"chunk at byte {lo} claims {n} bytes of records, more than it holds")
+                data = _decompress(kind, buf[off + 8:off + 8 + n], size)
+                yield from records(data, 0, len(data), True)
+            elif op == _OP_SCHEMA:
+                sid = _U16.unpack_from(buf, lo)[0]
+                name, off = _mcap_string(buf, lo + 2)
+                _enc, off = _mcap_string(buf, off)
+                n = _U32L.unpack_from(buf, off)[0]
+                schemas[sid] = (name, buf[off + 4:off + 4 + n].decode())
+            elif op == _OP_CHANNEL:
+                cid, sid = struct.unpack_from("<HH", buf, lo)
+                topic, _off = _mcap_string(buf, lo + 4)
+                name, text = schemas.get(sid, ("", ""))
+                channels[cid] = (topic, name, text)
+            elif op in (_OP_DATA_END, _OP_FOOTER) and not in_chunk:
+                ended[0] = True
+                return
+
     for f in mcap_files(bag):
-        with open(f, "rb") as fh:
-            try:
-                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
-                    if isinstance(rec, mr.Schema):
-                        schemas[rec.id] = (rec.name, rec.data.decode())
-                    elif isinstance(rec, mr.Channel):
-                        name, text = schemas.get(rec.schema_id, ("", ""))
-                        channels[rec.id] = (rec.topic, name, text)
-                    elif isinstance(rec, mr.Message) and rec.channel_id in channels:
-                        topic, name, text = channels[rec.channel_id]
-                        scan.messages += 1
-                        yield topic, name, text, rec.log_time, rec.data
-            except (McapError, EOFError, ValueError, OSError) as exc:
-                scan.complete = False
-                detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-                scan.error = f"{f.name}: stream ends early after {scan.messages} messages ({detail})"
+        ended = [False]
+        try:
+            buf = f.read_bytes()
+            if buf[:8] != _MCAP_MAGIC:
+                raise ValueError(f"not an MCAP file (starts with {buf[:8]!r})")
+            yield from records(buf, 8, len(buf), False)
+            if not ended[0]:
+                raise EOFError("the file ends without its data-end record (a recorder that did not close it)")
+        except (ValueError, EOFError, OSError, struct.error, UnicodeDecodeError) as exc:
+            scan.complete = False
+            detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            scan.error = f"{f.name}: stream ends early after {scan.messages} messages ({detail})"
 
 
 def recover_bag(bag: str | Path, out: str | Path) -> dict[str, Any]:

@@ -117,6 +117,31 @@ class EpisodeInfoRecord:
                  "late_commands", "reason", "initial_state", "period_jitter_p99", "period_max")
 
 
+def _skip_string(raw: bytes, off: int) -> int:
+    off += -(off - 4) % 4
+    return off + 4 + _U32.unpack_from(raw, off)[0]
+
+
+def episode_info_status(raw: bytes) -> int:
+    """Only the ``status`` of a serialized EpisodeInfo (walks the string lengths, decodes nothing
+    else): lets a reader skip the full decode of the STARTED half of the records."""
+    off = _skip_string(raw, _skip_string(raw, 12))  # frame_id, scenario
+    off += -(off - 4) % 4
+    off += 16
+    off += -(off - 4) % 8
+    off = _skip_string(raw, off + 16)  # noise_kind
+    off += -(off - 4) % 8
+    off = _skip_string(raw, off + 8)  # condition
+    off = _skip_string(raw, _skip_string(raw, off))  # suppressor_mode, timing_mode
+    return raw[off]
+
+
+def decode_episode_ids(raw: bytes) -> tuple[int, int]:
+    """``(seed, episode)`` of a serialized EpisodeInfo, nothing else decoded."""
+    off = _skip_string(raw, _skip_string(raw, 12))  # frame_id, scenario
+    return _II.unpack_from(raw, off + (-(off - 4) % 4))
+
+
 def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
     """Decode an EpisodeInfo without a type store (several times faster than generic
     deserialisation; checked field by field against rosbags in the tests)."""

@@ -20,8 +20,12 @@ def empirical_state_covariance(states: np.ndarray) -> np.ndarray:
 
 
 def trace_state_covariance(states: np.ndarray) -> np.ndarray:
-    """``tr(Sigma_x)`` per rollout, ``(E,)``."""
-    return np.trace(empirical_state_covariance(states), axis1=1, axis2=2)
+    """``tr(Sigma_x)`` per rollout, ``(E,)``: the trace of :func:`empirical_state_covariance`,
+    summed directly as ``1/T sum_t ||x_t - xbar||^2`` (the same value, without the n x n
+    matrices; equal to rounding, tested)."""
+    x = np.asarray(states, dtype=float)[:, 1:, :]
+    d = x - x.mean(axis=1, keepdims=True)
+    return np.einsum("eti,eti->e", d, d) / x.shape[1]
 
 
 def peak_state_norm(states: np.ndarray) -> np.ndarray:

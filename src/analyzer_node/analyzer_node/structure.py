@@ -49,19 +49,28 @@ def peak_gain(a: np.ndarray, max_steps: int = 1_000_000) -> PeakGain:
     c = float(np.sqrt(eig[-1] / eig[0]))
     best, k_best = 1.0, 0  # ||A^0|| = 1
     power = np.eye(a.shape[0])
-    chunk = 32  # norms of 32 powers per batched SVD: the same values, far fewer calls
-    for k0 in range(1, max_steps + 1, chunk):
+    k0, chunk = 1, 8  # norms of a batch of powers per SVD call (the same values), batches 8, 16, ... 64
+    while k0 <= max_steps:
         powers = []
         for _ in range(min(chunk, max_steps + 1 - k0)):
             power = a @ power
             powers.append(power)
-        norms = np.linalg.svd(np.stack(powers), compute_uv=False)[:, 0]
-        for j, g in enumerate(norms.tolist()):
+        stack = np.stack(powers)
+        # ||M||_2 <= ||M||_F: a power whose Frobenius norm is below the best so far cannot be a
+        # new peak, so only the others need an SVD (the result is the same, found faster).
+        fro = np.sqrt(np.einsum("kij,kij->k", stack, stack))
+        cand = np.flatnonzero(fro > best)
+        norms = dict(zip(cand.tolist(), np.linalg.svd(stack[cand], compute_uv=False)[:, 0].tolist(), strict=True)) \
+            if cand.size else {}
+        for j in range(len(powers)):
             k = k0 + j
-            if g > best:
+            g = norms.get(j)
+            if g is not None and g > best:
                 best, k_best = g, k
             if c * r**k <= best:
                 return PeakGain(best, k_best, k, c, r)
+        k0 += len(powers)
+        chunk = min(2 * chunk, 64)
     raise RuntimeError(f"G_peak not certified within {max_steps} powers (bound {c:.3g} * {r:.6f}^k)")
 
 
