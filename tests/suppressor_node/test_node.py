@@ -187,3 +187,26 @@ def test_episode_info_out_of_order_with_counted_commands_does_not_reset_the_filt
     pub.publish(_cmd(2, 1, [0.0, 0.0]))
     assert probe.spin_until(lambda: len(out) == 2, 5), node.log()
     assert np.array_equal(out[1].u, [0.5, 0.5])  # the counters decide: the filter kept its state
+
+
+@pytest.mark.parametrize("fleet", [False, True], ids=["rotor_command", "fleet_command"])
+def test_every_repeat_of_the_start_up_handshake_is_answered(graph, probe, fleet):
+    """The simulator repeats its probe with the same counters until an answer gets through
+    discovery: the suppressor must answer each one, not drop the repeats as duplicates."""
+    from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState
+
+    if fleet:
+        node = _start(graph, probe, {"message_type": "fleet_command", "beta": 0.5})
+        out = probe.collect(FleetCommand, "/quad/fleet/cmd")
+        pub = probe.publisher(FleetCommand, "/quad/fleet/cmd_raw")
+        msg = FleetCommand(batch=FleetState.HANDSHAKE_BATCH, step=0, seed=[0], episode=[0], u=[0.0, 0.0])
+    else:
+        node = _start(graph, probe, {"beta": 0.5})
+        out = probe.collect(RotorCommand, "/quad/cmd")
+        pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+        msg = _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [0.0, 0.0])
+    _wait_matched(probe, pub)
+    for i in range(3):
+        pub.publish(msg)
+        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+    assert len(out) == 3

@@ -179,7 +179,7 @@ class SuppressorNode(ManagedNode):
             self.get_logger().warning(f"refused fleet command (batch {msg.batch}, step {msg.step}): {n} seeds, "
                                       f"{len(msg.episode)} episodes and {u.size} values (expected 2 per slot)")
             return
-        if msg.batch != self.batch or slots != self.fleet.slots:
+        if msg.batch != self.batch or slots != self.fleet.slots or msg.batch == FleetState.HANDSHAKE_BATCH:
             self.batch = msg.batch
             self.fleet.reset(slots)
             self.ended.difference_update(slots)
@@ -268,7 +268,9 @@ class SuppressorNode(ManagedNode):
         vec, counters = self.adapter.unpack(msg)
         if counters is not None:
             episode, step = counters
-            if episode != self.core.episode:
+            # The simulator repeats its start-up probe (same counters) until one answer gets
+            # through: every repeat is answered afresh, never dropped as a duplicate step.
+            if episode != self.core.episode or episode == PlanarQuadState.HANDSHAKE_EPISODE:
                 self._start_episode(episode)
             if self.last_step is not None and step <= self.last_step:
                 self.duplicates += 1  # a repeat or out-of-order step is not filtered twice
