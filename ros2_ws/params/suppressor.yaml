@@ -16,5 +16,5 @@ suppressor:
     message_type: rotor_command    # (R) rotor_command | float64_multi_array | twist | fleet_command
     action_dim: 2                  # (R) command length (rotor_command 2, twist 6)
     qos_reliability: reliable      # (R) reliable | best_effort (match your stack's publisher)
-    qos_depth: 10                  # (R)
+    qos_depth: 100                 # (R)
     publish_status: true

@@ -37,12 +37,16 @@ def test_two_concurrent_runs_never_see_each_other_and_stay_on_loopback(tmp_path)
         results[key] = run_graph(specs[key], tmp_path / key, timeout=120)
 
     threads = [threading.Thread(target=go, args=(k,)) for k in specs]
-    outside, inside = _counter(external_interfaces()), _counter(["lo"])
-    with outside, inside:
+    with _counter(external_interfaces()) as outside:
         for t in threads:
             t.start()
         for t in threads:
             t.join(180)
+    # Positive control, afterwards (counting every loopback packet in Python is heavy): the
+    # same counter on lo sees the RTPS traffic of a small run, so a zero above means something.
+    with _counter(["lo"]) as inside:
+        small = run_graph(GraphRunSpec(n_episodes=1, horizon=10), tmp_path / "control", timeout=60)
+    assert small.ok, small.problems
     assert results["a"].domain != results["b"].domain
     for key, spec in specs.items():
         res = results[key]

@@ -131,9 +131,11 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
         if codes["quad_sim"] is None:
             events.append({"node": "quad_sim", "event": "timeout", "t": round(time.monotonic() - t0, 3)})
             codes["quad_sim"] = sim.stop()
-        # A simulator that finished normally ends the recording itself; otherwise SIGINT it now.
-        codes.update(wait_all([recorder], 15.0 if codes["quad_sim"] == 0 else 0.0))
+        # The run is over: the chain has nothing left to answer (and a watchdog's safe commands
+        # would only keep the recorder busy). A simulator that finished normally ends the
+        # recording itself; otherwise the recorder gets SIGINT now.
         codes.update(stop_all(chain_nodes))
+        codes.update(wait_all([recorder], 15.0 if codes["quad_sim"] == 0 else 0.0))
         if codes["recorder"] is None:
             codes["recorder"] = recorder.stop()  # SIGINT: it drains and closes the bag
         wall = time.monotonic() - t0

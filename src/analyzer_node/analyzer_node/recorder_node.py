@@ -76,6 +76,9 @@ PARAMS = [
               int_at_least(0), True),
     ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
               number_in(0.0, 10.0)),
+    ParamSpec("drain_timeout", 5.0, "On stop, close the bag after at most this long even if messages keep "
+              "coming (a publisher that never stops must not keep the bag from being finished).",
+              number_in(0.0, 60.0)),
     ParamSpec("expected_publishers", Parameter.Type.STRING_ARRAY, "'topic=N': publish true on the latched "
               "'recorder/ready' once each topic has N matched publishers (so a run can wait for the recorder).",
               topic_counts_check, True),
@@ -159,8 +162,8 @@ class RecorderNode(ManagedNode):
 
     def on_stop(self, executor) -> None:
         quiet = self.p["drain_seconds"]
-        self.t_last = time.monotonic()
-        while time.monotonic() - self.t_last < quiet:
+        self.t_last = t0 = time.monotonic()
+        while time.monotonic() - self.t_last < quiet and time.monotonic() - t0 < self.p["drain_timeout"]:
             executor.spin_once(timeout_sec=0.02)
         self.writer.close()
         total = sum(self.writer.counts.values())

@@ -26,10 +26,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 #: State and command topics: every step matters (lockstep waits on it), so reliable;
-#: volatile, since a late joiner has no use for old steps.
+#: volatile, since a late joiner has no use for old steps. Depth 100: the writer keeps the
+#: last 100 samples for repair, so a reader starved of CPU for a moment (a recorder on a busy
+#: machine) gets what it missed re-sent instead of losing it.
 STREAM_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -480,7 +480,7 @@ class SimNode(ManagedNode):
     def on_stop(self, executor) -> None:
         # Let reliable subscribers (recorder) acknowledge the last messages before exit.
         for pub in (self.pub_state, self.pub_info):
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            pub.wait_for_all_acked(Duration(seconds=10.0))  # returns at once when all is acknowledged
 
 
 def main(args: list[str] | None = None) -> int:

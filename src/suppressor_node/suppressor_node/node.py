@@ -70,7 +70,7 @@ PARAMS = [
               int_at_least(1), True),
     ParamSpec("qos_reliability", "reliable", "QoS reliability of the command topics (match your stack).",
               one_of("reliable", "best_effort"), True),
-    ParamSpec("qos_depth", 10, "KEEP_LAST depth of the command topics.",
+    ParamSpec("qos_depth", 100, "KEEP_LAST depth of the command topics (the graph's STREAM_QOS depth).",
               int_at_least(1), True),
     ParamSpec("publish_status", True, "Publish SuppressorStatus for every step."),
 ]
