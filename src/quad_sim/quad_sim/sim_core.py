@@ -14,14 +14,19 @@ from quad_sim.model import ACTION_DIM, rk4_step, rk4_step_single
 from quad_sim.scenarios import Scenario
 
 
+def _check_run(horizon: int, state_limit: float) -> None:
+    """ValueError naming the value unless ``horizon >= 1`` and ``state_limit >= 0``."""
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1 step, got {horizon!r}")
+    if not state_limit >= 0:
+        raise ValueError(f"state_limit must be >= 0 (0 disables the check), got {state_limit!r}")
+
+
 class EpisodeSimulator:
     """One vehicle, one episode at a time: ``reset(episode)``, then ``apply(u)`` per step."""
 
     def __init__(self, scenario: Scenario, seed: int, horizon: int, state_limit: float = 100.0) -> None:
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1 step, got {horizon!r}")
-        if not state_limit >= 0:
-            raise ValueError(f"state_limit must be >= 0 (0 disables the check), got {state_limit!r}")
+        _check_run(horizon, state_limit)
         self.scenario = scenario
         self.seed = int(seed)
         self.horizon = int(horizon)
@@ -92,10 +97,7 @@ class FleetSimulator:
     """
 
     def __init__(self, scenario: Scenario, horizon: int, state_limit: float = 100.0) -> None:
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1 step, got {horizon!r}")
-        if not state_limit >= 0:
-            raise ValueError(f"state_limit must be >= 0 (0 disables the check), got {state_limit!r}")
+        _check_run(horizon, state_limit)
         self.scenario = scenario
         self.horizon = int(horizon)
         self.state_limit = float(state_limit)

@@ -144,7 +144,6 @@ class SimNode(ManagedNode):
         self.t_handshake = 0.0
         self.startup_timer = self.create_timer(0.02, self._startup)
         self.watch_timer = None
-        self.tick_timer = None
         self.get_logger().info(
             f"scenario={self.scenario.key} seed={self.p['seed']} episodes={self.p['n_episodes']} "
             f"horizon={self.p['horizon']} mode={self.p['timing_mode']} dt={self.scenario.dt}"
@@ -281,11 +280,14 @@ class SimNode(ManagedNode):
         msg.state = np.asarray(self.scenario.x_op, dtype=float)
         self.pub_state.publish(msg)
 
+    def _handshake_answered(self) -> None:
+        if not self.handshake_done:
+            self.handshake_done = True
+            self.get_logger().info("handshake answered: the command chain is connected")
+
     def _on_cmd(self, msg: RotorCommand) -> None:
         if msg.episode == PlanarQuadState.HANDSHAKE_EPISODE:
-            if not self.handshake_done:
-                self.handshake_done = True
-                self.get_logger().info("handshake answered: the command chain is connected")
+            self._handshake_answered()
             return
         if not self.running or msg.episode != self.sim.episode or msg.step > self.sim.step:
             self.stale += 1
@@ -414,9 +416,7 @@ class SimNode(ManagedNode):
 
     def _on_fleet_cmd(self, msg: FleetCommand) -> None:
         if msg.batch == FleetState.HANDSHAKE_BATCH:
-            if not self.handshake_done:
-                self.handshake_done = True
-                self.get_logger().info("handshake answered: the command chain is connected")
+            self._handshake_answered()
             return
         if not self.running or msg.batch != self.batch or msg.step != self.fleet.step:
             self.stale += 1
@@ -469,9 +469,8 @@ class SimNode(ManagedNode):
 
     def _finish(self) -> None:
         self.deadline = None
-        for timer in (self.watch_timer, self.tick_timer):
-            if timer is not None:
-                timer.cancel()
+        if self.watch_timer is not None:
+            self.watch_timer.cancel()
         self.get_logger().info(
             f"run done: {self.completed} completed, {len(self.aborted)} aborted, {self.stale} stale commands ignored"
         )

@@ -146,7 +146,34 @@ class StepResult:
     u_app: np.ndarray
 
 
-class Suppressor:
+class _Path:
+    """What the one-vehicle and the fleet suppressor share: staged reconfiguration and the
+    paper's mixing of the policy command, the noise and the smoother."""
+
+    config: SuppressorConfig
+    _pending: SuppressorConfig
+    smoother: BetaSmoother
+
+    def reconfigure(self, **changes: object) -> None:
+        """Validate and stage changes (see the class docstring for when each applies)."""
+        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
+        self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
+        self.smoother.beta = self.config.beta
+
+    def _mix(self, u_pi: np.ndarray, eta: np.ndarray) -> StepResult:
+        """``u_raw = u_pi + eta``, and ``u_app`` by mode: the smoothed command, or ``u_pi``
+        plus the smoothed noise (``enabled`` false: ``u_pi`` untouched)."""
+        u_raw = u_pi + eta
+        if not self.config.enabled:
+            u_app = u_pi.copy()
+        elif self.config.mode == "command":
+            u_app = self.smoother(u_raw)
+        else:
+            u_app = u_pi + self.smoother(eta)
+        return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
+
+
+class Suppressor(_Path):
     """Noise injection plus beta-smoother (see module docstring); reset at every episode start.
 
     ``beta`` and ``enabled`` changes apply from the next step; a new mode, noise or seed from
@@ -160,12 +187,6 @@ class Suppressor:
         self.noise = NoiseSource(config.noise, config.dim, config.seed)
         self.episode = -1
         self.next_step = 0
-
-    def reconfigure(self, **changes: object) -> None:
-        """Validate and stage changes (see class docstring for when each applies)."""
-        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
-        self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
-        self.smoother.beta = self.config.beta
 
     def reset(self, episode: int) -> None:
         """Start ``episode``: fresh filter state and the episode's noise stream."""
@@ -184,14 +205,7 @@ class Suppressor:
         step = self.next_step if step is None else int(step)
         eta = self.noise.sample(step)
         self.next_step = step + 1
-        u_raw = u_pi + eta
-        if not self.config.enabled:
-            u_app = u_pi.copy()
-        elif self.config.mode == "command":
-            u_app = self.smoother(u_raw)
-        else:
-            u_app = u_pi + self.smoother(eta)
-        return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
+        return self._mix(u_pi, eta)
 
     def __call__(self, u_pi: np.ndarray, episode: int, step: int) -> np.ndarray:
         """The reference runner's input-path interface: u_app for (episode, step)."""
@@ -200,7 +214,7 @@ class Suppressor:
         return self.step(u_pi, step).u_app
 
 
-class FleetSuppressor:
+class FleetSuppressor(_Path):
     """The suppressor for a fleet: slot i is rollout ``(seed_i, episode_i)`` with its own
     filter state and its own noise stream ``(seed_i, episode_i)``, so slot i's output is
     exactly what :class:`Suppressor` gives for that rollout alone. The config's ``seed`` is
@@ -214,12 +228,6 @@ class FleetSuppressor:
         self.noise: list[NoiseSource] = []
         self.smoother = BetaSmoother(config.beta)
         self.next_step = 0
-
-    def reconfigure(self, **changes: object) -> None:
-        """Validate and stage changes (see class docstring for when each applies)."""
-        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
-        self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
-        self.smoother.beta = self.config.beta
 
     def reset(self, slots: list[tuple[int, int]]) -> None:
         """Start a batch: fresh filter states and each slot's noise stream."""
@@ -242,14 +250,7 @@ class FleetSuppressor:
         step = self.next_step if step is None else int(step)
         eta = np.stack([src.sample(step) for src in self.noise]) if n else np.zeros((0, dim))
         self.next_step = step + 1
-        u_raw = u_pi + eta
-        if not self.config.enabled:
-            u_app = u_pi.copy()
-        elif self.config.mode == "command":
-            u_app = self.smoother(u_raw)
-        else:
-            u_app = u_pi + self.smoother(eta)
-        return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
+        return self._mix(u_pi, eta)
 
     def __call__(self, u_pi: np.ndarray, step: int) -> np.ndarray:
         """The fleet reference runner's input-path interface."""

@@ -92,17 +92,9 @@ class SuppressorNode(ManagedNode):
                 raise ValueError(f"parameter action_dim={self.p['action_dim']} refused: message_type "
                                  f"{self.adapter.name} has {self.adapter.fixed_dim} components")
         self.dim = self.adapter.fixed_dim or self.p["action_dim"]
-        if self.p["safe_command"] is None:
-            self.p["safe_command"] = [0.0] * self.dim
-        if len(self.p["safe_command"]) != self.dim:
-            raise ValueError(f"parameter safe_command={list(self.p['safe_command'])} refused: expected {self.dim} values")
-        self.add_on_set_parameters_callback(self._check_dims)
+        self._check_safe_command()
         self.core = Suppressor(self._config())
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"], durability=DurabilityPolicy.VOLATILE,
-            reliability=ReliabilityPolicy.RELIABLE if self.p["qos_reliability"] == "reliable"
-            else ReliabilityPolicy.BEST_EFFORT,
-        )
+        qos = self._command_qos()
         self.pub = self.create_publisher(self.adapter.msg_type, "quad/cmd", qos)
         self.pub_status = self.create_publisher(SuppressorStatus, "quad/suppressor/status", qos)
         self.sub = self.create_subscription(self.adapter.msg_type, "quad/cmd_raw", self._on_raw, qos)
@@ -123,20 +115,28 @@ class SuppressorNode(ManagedNode):
             f"noise={self.p['noise_kind']}({self.p['noise_std']}, rho={self.p['noise_correlation']}) seed={self.p['seed']}"
         )
 
-    def _init_fleet(self) -> None:
-        self.dim = 2
+    def _check_safe_command(self) -> None:
+        """Default ``safe_command`` to zeros of the command length; refuse another length."""
         if self.p["safe_command"] is None:
             self.p["safe_command"] = [0.0] * self.dim
         if len(self.p["safe_command"]) != self.dim:
             raise ValueError(f"parameter safe_command={list(self.p['safe_command'])} refused: expected {self.dim} values")
         self.add_on_set_parameters_callback(self._check_dims)
-        self.fleet = FleetSuppressor(self._config())
-        self.core = self.fleet
-        qos = QoSProfile(
+
+    def _command_qos(self) -> QoSProfile:
+        """QoS of the command topics, from ``qos_depth`` and ``qos_reliability``."""
+        return QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"], durability=DurabilityPolicy.VOLATILE,
             reliability=ReliabilityPolicy.RELIABLE if self.p["qos_reliability"] == "reliable"
             else ReliabilityPolicy.BEST_EFFORT,
         )
+
+    def _init_fleet(self) -> None:
+        self.dim = 2
+        self._check_safe_command()
+        self.fleet = FleetSuppressor(self._config())
+        self.core = self.fleet
+        qos = self._command_qos()
         self.pub = self.create_publisher(FleetCommand, "quad/fleet/cmd", qos)
         self.sub = self.create_subscription(FleetCommand, "quad/fleet/cmd_raw", self._on_fleet_raw, qos)
         self.batch: int | None = None
