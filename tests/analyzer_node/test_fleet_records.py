@@ -94,3 +94,18 @@ def test_shared_bootstrap_equals_one_call_per_metric():
             "d": np.ones(1)}
     got = bootstrap_cis(rows, n_boot=300, seed=2)
     assert got == {k: bootstrap_ci(v, 300, 2) for k, v in rows.items()}
+
+
+def test_a_late_record_of_a_finished_episode_does_not_report_it_twice(tmp_path):
+
+    from analyzer_node.analysis import BagScan
+    from planar_quad_msgs.msg import EpisodeInfo
+
+    states, u_app, u_pi = _arrays(4, 5)
+    w = write_run(tmp_path / "b", states, u_app, u_pi, close=False)
+    late = EpisodeInfo(scenario="nominal_hover", episode=0, n_episodes=4, horizon=5, status=1, steps_completed=5)
+    w.write("/quad/episode", 10**6, serialize_message(late))  # a repeat of episode 0's end, arriving last
+    w.close()
+    scan = BagScan(str(tmp_path / "b"))
+    eps = [ep.episode for ep in iter_episodes(tmp_path / "b", scan)]
+    assert eps == [0, 1, 2, 3] and scan.incomplete_episodes == []

@@ -175,8 +175,11 @@ def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]
     infos: dict[tuple[int, int], Any] = {}  # fleet: (seed, episode) -> ended EpisodeInfo
     fbuf: dict[int, dict[str, Any]] = {}  # fleet: batch -> {"slots", "x", "app", "pi"}
 
+    finished: set[int] = set()  # single-vehicle episodes already yielded or reported incomplete
+
     def finish(e: int) -> Block | None:
         b = buf.pop(e)
+        finished.add(e)
         info = b["end"] or b["start"]
         if info is None or b["end"] is None:
             scan.incomplete_episodes.append(e)
@@ -233,9 +236,10 @@ def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]
     for topic, raw, info in _raw_messages(path, scan):
         if topic == EPISODE_TOPIC:
             e = int(info.episode)
-            buf[e]["start" if info.status == 0 else "end"] = info
             if info.status != 0:
                 infos[(int(info.seed), e)] = info
+            if e not in finished:  # a late record of a finished episode must not open it again
+                buf[e]["start" if info.status == 0 else "end"] = info
             continue
         if topic in FLEET_TOPICS:
             fleet_seen = True
@@ -250,12 +254,12 @@ def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]
             continue
         if topic == STATE_TOPIC:
             e, k, _, x = decode_state_tuple(raw)
-            if e == HANDSHAKE_EPISODE:
+            if e == HANDSHAKE_EPISODE or e in finished:
                 continue
             buf[e]["x"].setdefault(k, x)
         else:
             e, k, u = decode_command_tuple(raw)
-            if e == HANDSHAKE_EPISODE:
+            if e == HANDSHAKE_EPISODE or e in finished:
                 continue
             buf[e]["app" if topic == APPLIED_TOPIC else "pi"].setdefault(k, u)  # first wins, as the plant
         if e > newest:
