@@ -2,9 +2,11 @@
 
 Same message types and sizes as the graph's lockstep chain (A publishes PlanarQuadState, B and
 C answer with RotorCommand), the graph's STREAM_QOS, and the executor named on the command
-line; no work besides copying the counters. A measures cycles/s over ``--cycles``.
+line; no work besides copying the counters. A measures cycles/s over ``--cycles``. With
+``--raw`` every node takes and sends serialized bytes (``quad_sim.cdr``), as the graph's
+one-vehicle chain does.
 
-    python bench/ring_node.py --role A|B|C [--executor single|events] [--cycles 2000]
+    python bench/ring_node.py --role A|B|C [--executor single|events] [--cycles 2000] [--raw] [--subscribers N]
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import time
 import rclpy
 
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+from quad_sim.cdr import decode_command_tuple, decode_state_tuple, encode_command, encode_state, header_bytes
 from quad_sim.ros_util import STREAM_QOS, make_executor
 
 
@@ -25,12 +28,27 @@ def main() -> None:
     ap.add_argument("--executor", default="single")
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--warmup", type=int, default=200)
+    ap.add_argument("--raw", action="store_true", help="take and send serialized CDR bytes (no message objects)")
+    ap.add_argument("--subscribers", type=int, default=1,
+                    help="readers each topic must have before the measurement (2 with a recorder)")
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node(f"ring_{args.role.lower()}")
     ex = make_executor(args.executor)
     ex.add_node(node)
-    if args.role == "B":
+    raw = args.raw
+    if raw and args.role in "BC":
+        # serialized in, serialized out: the state's header and counters, then u, re-encoded
+        src = PlanarQuadState if args.role == "B" else RotorCommand
+        pub = node.create_publisher(RotorCommand, f"ring/{args.role.lower()}", STREAM_QOS)
+        dec = decode_state_tuple if args.role == "B" else decode_command_tuple
+
+        def relay(b: bytes) -> None:
+            e, k, *rest = dec(b)
+            pub.publish(encode_command(header_bytes(b), e, k, rest[-1][:2]))
+
+        node.create_subscription(src, "ring/" + ("a" if args.role == "B" else "b"), relay, STREAM_QOS, raw=True)
+    elif args.role == "B":
         pub = node.create_publisher(RotorCommand, "ring/b", STREAM_QOS)
         node.create_subscription(PlanarQuadState, "ring/a", lambda m: pub.publish(
             RotorCommand(header=m.header, episode=m.episode, step=m.step, u=m.state[:2])), STREAM_QOS)
@@ -47,7 +65,11 @@ def main() -> None:
         return
     pub = node.create_publisher(PlanarQuadState, "ring/a", STREAM_QOS)
     got: list[int] = []
-    node.create_subscription(RotorCommand, "ring/c", lambda m: got.append(m.step), STREAM_QOS)
+    if raw:
+        node.create_subscription(RotorCommand, "ring/c", lambda b: got.append(decode_command_tuple(b)[1]), STREAM_QOS,
+                                 raw=True)
+    else:
+        node.create_subscription(RotorCommand, "ring/c", lambda m: got.append(m.step), STREAM_QOS)
     msg = PlanarQuadState()
     # the handshake: repeat step 0 until it comes back through B and C
     deadline = time.monotonic() + 60
@@ -58,12 +80,17 @@ def main() -> None:
             ex.spin_once(timeout_sec=0.01)
         if time.monotonic() > deadline:
             raise SystemExit("ring not connected within 60 s")
+    while pub.get_subscription_count() < args.subscribers:  # e.g. the recorder, matched late
+        if time.monotonic() > deadline:
+            raise SystemExit(f"ring/a has {pub.get_subscription_count()} readers, expected {args.subscribers}")
+        ex.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)
     t0 = None
     for k in range(1, args.warmup + args.cycles + 1):
         if k == args.warmup + 1:
             t0 = time.perf_counter()
         msg.step = k
-        pub.publish(msg)
+        pub.publish(encode_state(b"\0" * 12, 0, k, False, (0.0,) * 6) if raw else msg)
         while got[-1] != k:
             ex.spin_once(timeout_sec=1.0)
     dt = time.perf_counter() - t0

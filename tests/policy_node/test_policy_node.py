@@ -39,3 +39,27 @@ def test_bad_policy_file_exits_2_with_a_clear_message(graph, tmp_path, setup, ex
                           "-p", f"policy_file:={path}"], env=graph.env(), capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out
     assert expected in out.stderr and "Traceback" not in out.stderr
+
+
+def test_undecodable_state_bytes_are_refused_and_the_next_state_answered(graph, probe):
+    """The node takes states serialized: bytes that are no PlanarQuadState are logged by
+    name, never answered, and do not stop it answering the states that follow."""
+    from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+    from quad_sim.controllers import lqr_policy
+
+    node = graph.start("policy_node", "policy", "policy")
+    out = probe.collect(RotorCommand, "/quad/cmd_raw")
+    pub = probe.publisher(PlanarQuadState, "/quad/state")
+    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), node.log()
+    probe.spin_for(0.3)
+    pub.publish(b"\x00\x07\x00\x00" + bytes(76))  # XCDR2: not what the graph sends
+    pub.publish(b"\x00\x01\x00\x00\x00\x00")  # truncated
+    x = np.array([0.1, -0.2, 0.05, 0.0, 0.3, -0.1])
+    pub.publish(PlanarQuadState(episode=3, step=4, state=x))
+    assert probe.spin_until(lambda: len(out) >= 1, 10), node.log()
+    probe.spin_for(0.3)
+    assert [(m.episode, m.step) for m in out] == [(3, 4)]
+    assert np.array_equal(out[0].u, lqr_policy(get_scenario("nominal_hover"))(x))
+    log = node.log()
+    assert "refused state message (1 so far): unsupported CDR encapsulation 0007" in log
+    assert "Traceback" not in log

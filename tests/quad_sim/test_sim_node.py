@@ -167,3 +167,29 @@ def test_nan_command_aborts_the_episode_and_thrust_beyond_limits_saturates(graph
     x0 = next(m for m in states if (m.episode, m.step) == (0, 0)).state
     x1 = next(m for m in states if (m.episode, m.step) == (0, 1)).state
     assert np.array_equal(x1, rk4_step(np.asarray(x0), np.array([1.0, -1.0]), s.plant, s.dt))  # clipped to the limits
+
+
+def test_undecodable_command_bytes_are_refused_and_the_step_still_answered(graph, probe):
+    """Commands are taken serialized: bytes that are no RotorCommand are logged by name and
+    ignored; the pending step is still applied by the valid command that follows."""
+    from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
+
+    states = probe.collect(PlanarQuadState, "/quad/state")
+    pub = probe.publisher(RotorCommand, "/quad/cmd")
+    sim = graph.start("quad_sim", "sim", "sim", params={**FAST, "n_episodes": 1, "horizon": 2, "cmd_timeout": 5.0})
+    sent = set()
+
+    def reply() -> bool:
+        for s in states:
+            if s.step not in sent:
+                sent.add(s.step)
+                pub.publish(b"\x00\x07\x00\x00" + bytes(36))
+                pub.publish(RotorCommand(episode=s.episode, step=s.step, u=[0.0, 0.0]))
+        return sim.proc.poll() is not None
+
+    assert probe.spin_until(reply, 60), sim.log()
+    assert sim.proc.returncode == 0, sim.log()
+    assert sorted(s.step for s in states) == [0, 1, 2]
+    log = sim.log()
+    assert "refused command message (1 so far): unsupported CDR encapsulation 0007" in log
+    assert "run done: 1 completed, 0 aborted" in log

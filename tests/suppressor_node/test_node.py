@@ -71,6 +71,25 @@ def test_nan_and_wrong_length_are_never_forwarded(graph, probe):
     assert "non-finite values" in log and "valid raw commands again after 3 refused" in log
 
 
+def test_undecodable_command_bytes_are_refused_by_name_and_never_forwarded(graph, probe):
+    """RotorCommands are taken serialized: bytes that are none are counted and logged, and
+    nothing is sent for them (they carry no step to answer)."""
+    node = _start(graph, probe, {"beta": 1.0})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _wait_matched(probe, pub)
+    pub.publish(b"\x00\x07\x00\x00" + bytes(36))  # XCDR2
+    pub.publish(b"\x00\x01\x00\x00" + bytes(14))  # truncated
+    pub.publish(_cmd(0, 0, [0.25, -0.5]))
+    assert probe.spin_until(lambda: len(out) >= 1 and len(status) >= 1, 10), node.log()
+    probe.spin_for(0.3)
+    assert len(out) == 1 and (out[0].episode, out[0].step) == (0, 0) and list(out[0].u) == [0.25, -0.5]
+    assert status[0].rejected_count == 2
+    log = node.log()
+    assert "refused raw command message: unsupported CDR encapsulation 0007" in log and "Traceback" not in log
+
+
 def test_wrong_length_is_refused_for_variable_length_types(graph, probe):
     node = _start(graph, probe, {"beta": 1.0, "message_type": "float64_multi_array", "action_dim": 3})
     out = probe.collect(Float64MultiArray, "/quad/cmd")

@@ -1,9 +1,10 @@
-"""Fast decoding of the graph's fixed-layout messages straight from CDR bytes. No rclpy.
+"""Fast decoding of the graph's messages straight from CDR bytes. No rclpy.
 
-``PlanarQuadState`` and ``RotorCommand`` are a std_msgs/Header, two uint32 counters and a
-fixed float64 array; only the header's frame_id has a variable length. Decoding them with
-``struct`` at computed offsets is several times faster than generic deserialisation, which
-keeps offline analysis at the speed of reading the bag. Checked against rosbags in the tests.
+The one-vehicle messages (state, command) are read by :mod:`quad_sim.cdr`, which the lockstep
+chain uses too; this module adds the fleet messages and EpisodeInfo. Decoding with ``struct``
+and ``numpy.frombuffer`` at computed offsets is several times faster than generic
+deserialisation, which keeps offline analysis at the speed of reading the bag. Checked
+against rosbags in the tests.
 """
 
 from __future__ import annotations
@@ -12,38 +13,10 @@ import struct
 
 import numpy as np
 
-_U32 = struct.Struct("<I")
-_STATE_TAIL = struct.Struct("<II?")
-_F6 = struct.Struct("<6d")
-_F2 = struct.Struct("<2d")
-_II = struct.Struct("<II")
-_HDR = struct.Struct("<iiI")  # stamp.sec, stamp.nanosec (read as int), frame_id length
+from quad_sim.cdr import _F6, _II, _STATE_TAIL, _U32, _after_header, decode_command_tuple, decode_state_tuple
 
-
-def _after_header(raw: bytes) -> int:
-    if raw[1] != 1:  # encapsulation 0x0001 = CDR little endian
-        raise ValueError(f"unsupported CDR encapsulation {raw[:2].hex()}; expected little-endian CDR (0001)")
-    n = _U32.unpack_from(raw, 12)[0]  # 4-byte encapsulation + sec + nanosec, then the string length
-    off = 16 + n  # string bytes include the terminating NUL
-    return off + (-(off - 4) % 4)  # align to 4 relative to the CDR body
-
-
-def decode_state_tuple(raw: bytes) -> tuple[int, int, bool, tuple[float, ...]]:
-    """``(episode, step, terminal, state)`` of a serialized PlanarQuadState, state as a tuple."""
-    off = _after_header(raw)
-    episode, step, terminal = _STATE_TAIL.unpack_from(raw, off)
-    arr = off + 9
-    arr += -(arr - 4) % 8
-    return episode, step, terminal, _F6.unpack_from(raw, arr)
-
-
-def decode_command_tuple(raw: bytes) -> tuple[int, int, tuple[float, float]]:
-    """``(episode, step, u)`` of a serialized RotorCommand, u as a tuple."""
-    off = _after_header(raw)
-    episode, step = _II.unpack_from(raw, off)
-    arr = off + 8
-    arr += -(arr - 4) % 8
-    return episode, step, _F2.unpack_from(raw, arr)
+__all__ = ["decode_command", "decode_command_tuple", "decode_episode_ids", "decode_episode_info",
+           "decode_fleet_command", "decode_fleet_state", "decode_state", "decode_state_tuple", "episode_info_status"]
 
 
 def decode_state(raw: bytes) -> tuple[int, int, bool, np.ndarray]:
@@ -56,6 +29,13 @@ def decode_command(raw: bytes) -> tuple[int, int, np.ndarray]:
     """``(episode, step, u[2])`` of a serialized RotorCommand."""
     e, k, u = decode_command_tuple(raw)
     return e, k, np.array(u)
+
+
+def _after_le_header(raw: bytes) -> int:
+    """Offset after the header of a little-endian message (the fleet decoders read "<" arrays)."""
+    if raw[0] != 0 or raw[1] != 1:
+        raise ValueError(f"unsupported CDR encapsulation {bytes(raw[:2]).hex()}; expected little-endian CDR (0001)")
+    return _after_header(raw)
 
 
 def _align(off: int, n: int) -> int:
@@ -72,7 +52,7 @@ def _seq(raw: bytes, off: int, dtype: str, size: int) -> tuple[np.ndarray, int]:
 
 def decode_fleet_state(raw: bytes) -> tuple[int, int, bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(batch, step, terminal, seed[n], episode[n], active[n], state[n, 6])`` of a FleetState."""
-    off = _after_header(raw)
+    off = _after_le_header(raw)
     batch, step, terminal = _STATE_TAIL.unpack_from(raw, off)
     seed, off = _seq(raw, off + 9, "<u4", 4)
     episode, off = _seq(raw, off, "<u4", 4)
@@ -86,7 +66,7 @@ def decode_fleet_state(raw: bytes) -> tuple[int, int, bool, np.ndarray, np.ndarr
 
 def decode_fleet_command(raw: bytes) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
     """``(batch, step, seed[n], episode[n], u[n, 2])`` of a serialized FleetCommand."""
-    off = _after_header(raw)
+    off = _after_le_header(raw)
     batch, step = _II.unpack_from(raw, off)
     seed, off = _seq(raw, off + 8, "<u4", 4)
     episode, off = _seq(raw, off, "<u4", 4)

@@ -1,7 +1,9 @@
 """Policy node: answers every non-terminal state with the raw command u_pi for the same step.
 
-Deterministic inference; the command carries the (episode, step) and stamp of the state it
-answers, so the suppressor and simulator can match it without guessing.
+Deterministic inference; the command carries the (episode, step) and header of the state it
+answers, so the suppressor and simulator can match it without guessing. The one-vehicle path
+takes and sends serialized CDR (:mod:`quad_sim.cdr`): the same messages on the wire, without
+building message objects on the lockstep's critical path.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import numpy as np
 
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
+from quad_sim import cdr
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
 from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node, scenario_name
 from quad_sim.scenarios import get_scenario
@@ -52,7 +55,8 @@ class PolicyNode(ManagedNode):
             self.sub = self.create_subscription(FleetState, "quad/fleet/state", self._on_fleet_state, STREAM_QOS)
         else:
             self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
-            self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS)
+            self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS, raw=True)
+        self.refused = 0
         self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}")
 
     def _on_fleet_state(self, msg: FleetState) -> None:
@@ -70,15 +74,18 @@ class PolicyNode(ManagedNode):
         out.u = policy_batch(self.policy, xs.reshape(n, 6)).ravel().tolist()
         self.pub.publish(out)
 
-    def _on_state(self, msg: PlanarQuadState) -> None:
-        if msg.terminal:
+    def _on_state(self, raw: bytes) -> None:
+        try:
+            episode, step, terminal, state = cdr.decode_state_tuple(raw)
+        except ValueError as exc:
+            self.refused += 1
+            if self.refused == 1 or self.refused % 1000 == 0:
+                self.get_logger().error(f"refused state message ({self.refused} so far): {exc}")
             return
-        out = RotorCommand()
-        out.header = msg.header
-        out.episode = msg.episode
-        out.step = msg.step
-        out.u = self.policy(np.asarray(msg.state, dtype=float))
-        self.pub.publish(out)
+        if terminal:
+            return
+        u = self.policy(np.array(state))
+        self.pub.publish(cdr.encode_command(cdr.header_bytes(raw), episode, step, u))
 
 
 def main(args: list[str] | None = None) -> int:

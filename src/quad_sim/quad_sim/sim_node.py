@@ -3,10 +3,13 @@
 Lockstep: publish state k, wait for the command answering (episode, k), integrate, repeat;
 a missing command past ``cmd_timeout`` aborts the episode and the run moves on. Realtime: a
 timer at the control rate applies the latest command (zero-order hold) and counts late ones.
+The one-vehicle state, command and /clock go as serialized CDR (:mod:`quad_sim.cdr`): the
+same messages on the wire, no message objects built on the lockstep's critical path.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
 
@@ -19,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
 from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, FleetState, PlanarQuadState, RotorCommand
+from quad_sim import cdr
 from quad_sim.ros_util import (
     CLOCK_QOS,
     LATCHED_QOS,
@@ -86,9 +90,15 @@ PARAMS = [
 ]
 
 
+def _stamp_parts(t: float) -> tuple[int, int]:
+    """``(sec, nanosec)`` of simulation time ``t``."""
+    sec = math.floor(t)
+    return sec, min(round((t - sec) * 1e9), 999_999_999)
+
+
 def _stamp(t: float) -> Time:
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+    sec, nanosec = _stamp_parts(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 class SimNode(ManagedNode):
@@ -118,7 +128,7 @@ class SimNode(ManagedNode):
             self.sub_cmd = self.create_subscription(FleetCommand, "quad/fleet/cmd", self._on_fleet_cmd, STREAM_QOS)
         else:
             self.pub_state = self.create_publisher(PlanarQuadState, "quad/state", STREAM_QOS)
-            self.sub_cmd = self.create_subscription(RotorCommand, "quad/cmd", self._on_cmd, STREAM_QOS)
+            self.sub_cmd = self.create_subscription(RotorCommand, "quad/cmd", self._on_cmd, STREAM_QOS, raw=True)
         self.pub_info = self.create_publisher(EpisodeInfo, "quad/episode", info_qos)
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.next_index = 0
@@ -126,7 +136,8 @@ class SimNode(ManagedNode):
         self.t_sent = 0.0  # wall time the pending state went out
         self.t_last_cmd = 0.0  # realtime: wall time of the last command of this episode
         self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
-        self.latest_cmd: RotorCommand | None = None
+        self.latest_cmd: tuple[int, tuple[float, ...]] | None = None  # realtime: (step, u) of the latest
+        self.refused_msgs = 0
         self.late = 0
         self.periods: list[float] = []  # realtime: wall-clock periods of this episode's ticks
         self.t_tick: float | None = None
@@ -285,20 +296,27 @@ class SimNode(ManagedNode):
             self.handshake_done = True
             self.get_logger().info("handshake answered: the command chain is connected")
 
-    def _on_cmd(self, msg: RotorCommand) -> None:
-        if msg.episode == PlanarQuadState.HANDSHAKE_EPISODE:
+    def _on_cmd(self, raw: bytes) -> None:
+        try:
+            episode, step, u = cdr.decode_command_tuple(raw)
+        except ValueError as exc:
+            self.refused_msgs += 1
+            if self.refused_msgs == 1 or self.refused_msgs % 1000 == 0:
+                self.get_logger().error(f"refused command message ({self.refused_msgs} so far): {exc}")
+            return
+        if episode == PlanarQuadState.HANDSHAKE_EPISODE:
             self._handshake_answered()
             return
-        if not self.running or msg.episode != self.sim.episode or msg.step > self.sim.step:
+        if not self.running or episode != self.sim.episode or step > self.sim.step:
             self.stale += 1
             return
         if self.lockstep:
-            if msg.step != self.sim.step:
+            if step != self.sim.step:
                 self.stale += 1
                 return
-            self._apply(np.asarray(msg.u, dtype=float))
+            self._apply(np.array(u))
         else:
-            self.latest_cmd = msg
+            self.latest_cmd = (step, u)
             self.t_last_cmd = time.monotonic()
 
     def _watchdog(self) -> None:
@@ -338,26 +356,21 @@ class SimNode(ManagedNode):
             self.periods.append(now - self.t_tick)
         self.t_tick = now
         cmd = self.latest_cmd
-        if cmd is not None and cmd.step == self.sim.step:
-            self.u_hold = np.asarray(cmd.u, dtype=float)
+        if cmd is not None and cmd[0] == self.sim.step:
+            self.u_hold = np.array(cmd[1])
         else:
             self.late += 1  # zero-order hold of the last applied command
         self._apply(self.u_hold)
 
     # --- publishing -----------------------------------------------------------------
     def _publish_state(self, terminal: bool) -> None:
-        t = sim_time(self.sim.episode, self.sim.step, self.sim.horizon, self.scenario.dt)
-        msg = PlanarQuadState()
-        msg.header.stamp = _stamp(t)
-        msg.header.frame_id = self.scenario.key
-        msg.episode = self.sim.episode
-        msg.step = self.sim.step
-        msg.terminal = terminal
-        msg.state = self.sim.state
+        sec, nanosec = _stamp_parts(sim_time(self.sim.episode, self.sim.step, self.sim.horizon, self.scenario.dt))
+        raw = cdr.encode_state(cdr.header(sec, nanosec, self.scenario.key), self.sim.episode, self.sim.step, terminal,
+                               self.sim.state.tolist())
         self.t_sent = time.monotonic()
-        self.pub_state.publish(msg)  # first: the state is on the lockstep's critical path, /clock is not
+        self.pub_state.publish(raw)  # first: the state is on the lockstep's critical path, /clock is not
         if self.p["publish_clock"]:
-            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+            self.pub_clock.publish(cdr.encode_clock(sec, nanosec))
 
     def _publish_info(self, status: int, reason: str, seed: int | None = None, episode: int | None = None,
                       steps: int | None = None) -> None:
@@ -473,6 +486,7 @@ class SimNode(ManagedNode):
             self.watch_timer.cancel()
         self.get_logger().info(
             f"run done: {self.completed} completed, {len(self.aborted)} aborted, {self.stale} stale commands ignored"
+            + (f", {self.refused_msgs} undecodable command messages refused" if self.refused_msgs else "")
         )
         self.finished = True
 

@@ -2,7 +2,9 @@
 
 Each adapter unpacks a message to ``(vector, counters)``, where counters are the message's
 ``(episode, step)`` when it carries them, and packs a vector back into a message of the same
-type (header and counters copied from the input).
+type (header and counters copied from the input). RotorCommand, the lockstep chain's type, is
+taken and sent as serialized CDR (``raw``, :mod:`quad_sim.cdr`): the same message on the
+wire without building message objects on the critical path.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
 from planar_quad_msgs.msg import RotorCommand
+from quad_sim import cdr
 
 
 @dataclass(frozen=True)
@@ -22,30 +25,30 @@ class Adapter:
     name: str
     msg_type: type
     fixed_dim: int | None  # None: any length (taken from the action_dim parameter)
+    #: Messages are taken and sent serialized (subscribe with ``raw=True``, publish bytes).
+    raw: bool = False
 
     @property
     def counted(self) -> bool:
-        """True when messages carry (episode, step) counters."""
+        """True when messages carry (episode, step) counters (RotorCommand, taken raw)."""
         return self.msg_type is RotorCommand
 
     def unpack(self, msg: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
-        if self.msg_type is RotorCommand:
-            return np.asarray(msg.u, dtype=float), (int(msg.episode), int(msg.step))
+        """``(vector, counters)``; a raw message that is not a decodable RotorCommand raises
+        ValueError saying why."""
+        if self.raw:  # RotorCommand
+            episode, step, u = cdr.decode_command_tuple(msg)
+            return np.array(u), (episode, step)
         if self.msg_type is Twist:
             lin, ang = msg.linear, msg.angular
             return np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z], dtype=float), None
         return np.asarray(msg.data, dtype=float), None
 
     def pack(self, vec: np.ndarray, template: Any | None, counters: tuple[int, int] | None) -> Any:
+        if self.raw:  # RotorCommand: counters always known
+            return cdr.encode_command(self.header_bytes(template), *(counters or (0, 0)),
+                                      np.asarray(vec, dtype=float).tolist())
         vec = np.asarray(vec, dtype=float)
-        if self.msg_type is RotorCommand:
-            out = RotorCommand()
-            if template is not None:
-                out.header = template.header
-            if counters is not None:
-                out.episode, out.step = counters
-            out.u = vec
-            return out
         if self.msg_type is Twist:
             out = Twist()
             out.linear.x, out.linear.y, out.linear.z = (float(v) for v in vec[:3])
@@ -57,9 +60,17 @@ class Adapter:
         out.data = vec.tolist()
         return out
 
+    def header_bytes(self, template: Any | None) -> bytes:
+        """The serialized std_msgs/Header of a message this adapter took, for the answer and
+        the status that report on it (an empty one for Twist and Float64MultiArray, which
+        have none)."""
+        if self.raw and template is not None:
+            return cdr.header_bytes(template)
+        return cdr.EMPTY_HEADER
+
 
 ADAPTERS = {
-    "rotor_command": Adapter("rotor_command", RotorCommand, 2),
+    "rotor_command": Adapter("rotor_command", RotorCommand, 2, raw=True),
     "float64_multi_array": Adapter("float64_multi_array", Float64MultiArray, None),
     "twist": Adapter("twist", Twist, 6),
 }

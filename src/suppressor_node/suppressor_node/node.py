@@ -19,6 +19,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, FleetState, PlanarQuadState, SuppressorStatus
+from quad_sim import cdr
 from quad_sim.ros_util import (
     LATCHED_QOS,
     ManagedNode,
@@ -97,7 +98,8 @@ class SuppressorNode(ManagedNode):
         qos = self._command_qos()
         self.pub = self.create_publisher(self.adapter.msg_type, "quad/cmd", qos)
         self.pub_status = self.create_publisher(SuppressorStatus, "quad/suppressor/status", qos)
-        self.sub = self.create_subscription(self.adapter.msg_type, "quad/cmd_raw", self._on_raw, qos)
+        self.sub = self.create_subscription(self.adapter.msg_type, "quad/cmd_raw", self._on_raw, qos,
+                                            raw=self.adapter.raw)
         self.sub_info = self.create_subscription(EpisodeInfo, "quad/episode", self._on_episode, LATCHED_QOS)
         self.last_step: int | None = None
         self.last_counters: tuple[int, int] | None = None
@@ -265,7 +267,14 @@ class SuppressorNode(ManagedNode):
         if self.watchdog_active:
             self.watchdog_active = False
             self.get_logger().info("raw commands are back: watchdog released")
-        vec, counters = self.adapter.unpack(msg)
+        try:
+            vec, counters = self.adapter.unpack(msg)
+        except ValueError as exc:
+            self.rejected += 1
+            self.burst += 1
+            if self.burst == 1:
+                self.get_logger().warning(f"refused raw command message: {exc}")
+            return
         if counters is not None:
             episode, step = counters
             # The simulator repeats its start-up probe (same counters) until one answer gets
@@ -310,16 +319,11 @@ class SuppressorNode(ManagedNode):
         self.last_template = template
         self.pub.publish(self.adapter.pack(u_app, template, counters))
         if self.p["publish_status"]:
-            st = SuppressorStatus()
-            if hasattr(template, "header"):
-                st.header = template.header
-            st.episode, st.step = int(counters[0]), int(counters[1])
-            st.mode = SuppressorStatus.MODE_COMMAND if self.core.config.mode == "command" else SuppressorStatus.MODE_INJECTION
-            st.beta = float(self.core.config.beta)
-            st.u_pi, st.eta, st.u_raw, st.u_app = (np.asarray(a, dtype=float).tolist() for a in (u_pi, eta, u_raw, u_app))
-            st.watchdog_active = watchdog
-            st.rejected_count = self.rejected
-            self.pub_status.publish(st)
+            mode = SuppressorStatus.MODE_COMMAND if self.core.config.mode == "command" else SuppressorStatus.MODE_INJECTION
+            self.pub_status.publish(cdr.encode_status(
+                self.adapter.header_bytes(template), int(counters[0]), int(counters[1]), mode,
+                float(self.core.config.beta), [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)],
+                watchdog, self.rejected))
 
     def _watchdog(self) -> None:
         timeout = self.p["watchdog_timeout"]
