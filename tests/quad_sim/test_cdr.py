@@ -84,6 +84,7 @@ def test_big_endian_messages_are_read_and_answered_little_endian():
     (b"\x00\x07\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0007"),  # XCDR2
     (b"\x00\x03\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0003"),  # parameter list
     (b"\x00\x01\x00\x00\x00", "too short for a std_msgs/Header"),
+    (b"", "0 bytes is too short for a CDR encapsulation header"),
 ])
 def test_what_cannot_be_read_is_refused_by_name(raw, words):
     with pytest.raises(ValueError, match=words):

@@ -4,7 +4,9 @@
 fixed float64 array; only the header's frame_id has a variable length. Reading and writing
 them at computed offsets is several times cheaper than building message objects, which is
 what the lockstep chain (simulator, policy, suppressor) and the offline analysis spend their
-time on otherwise. Byte-identical to rclpy's serialisation (checked in the tests).
+time on otherwise. What the encoders write is what rclpy writes, byte for byte except the
+alignment padding (zeros here, whatever was in the buffer there): same length, same message
+when rclpy reads it back (checked in the tests).
 
 Layout (XCDR1, as ROS 2 sends it): a 4-byte encapsulation header (``00 01`` little endian,
 ``00 00`` big endian), then the body, with every field aligned to its size relative to the
@@ -27,6 +29,9 @@ EMPTY_HEADER = b"\x00" * 8 + b"\x01\x00\x00\x00\x00"
 
 
 def _structs(raw: bytes) -> dict[str, struct.Struct]:
+    """The structs for the byte order the encapsulation header names; ValueError otherwise."""
+    if len(raw) < 4:
+        raise ValueError(f"a serialized message of {len(raw)} bytes is too short for a CDR encapsulation header")
     if raw[0] == 0 and raw[1] == 1:
         return _LE
     if raw[0] == 0 and raw[1] == 0:
@@ -45,8 +50,9 @@ def _after_header(raw: bytes, s: dict[str, struct.Struct] = _LE) -> int:
 
 
 def header_bytes(raw: bytes) -> bytes:
-    """The serialized std_msgs/Header of a little-endian message (stamp and frame_id, no
-    trailing padding): what an answer copies to carry the stamp of the message it answers."""
+    """The serialized std_msgs/Header (stamp and frame_id, no trailing padding) of a message
+    that starts with one, little endian whatever the message's byte order: what an answer
+    copies to carry the stamp of the message it answers."""
     s = _structs(raw)
     n = s["u32"].unpack_from(raw, 12)[0]
     if s is _LE:
