@@ -41,10 +41,9 @@ SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_s
 def ring(executor: str, cycles: int, raw: bool = False, recorded: bool = False) -> float:
     """cycles/s of the bare ring with this executor (``raw``: serialized bytes in and out;
     ``recorded``: the graph's recorder node also records the ring's three topics)."""
-    with domain_lease() as domain, tempfile.TemporaryDirectory() as tmp, Graph(domain, Path(tmp)) as g:
+    with domain_lease() as domain, tempfile.TemporaryDirectory() as tmp, \
+            Graph(domain, Path(tmp), extra_env={"PLANAR_QUAD_EXECUTOR": executor}) as g:
         env = g.env()
-        env["PLANAR_QUAD_EXECUTOR"] = executor
-        os.environ["PLANAR_QUAD_EXECUTOR"] = executor
         extra = ["--raw"] if raw else []
         if recorded:
             types = ["PlanarQuadState", "RotorCommand", "RotorCommand"]

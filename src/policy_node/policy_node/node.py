@@ -56,7 +56,6 @@ class PolicyNode(ManagedNode):
         else:
             self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
             self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS, raw=True)
-        self.refused = 0
         self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}")
 
     def _on_fleet_state(self, msg: FleetState) -> None:
@@ -78,9 +77,7 @@ class PolicyNode(ManagedNode):
         try:
             episode, step, terminal, state = cdr.decode_state_tuple(raw)
         except ValueError as exc:
-            self.refused += 1
-            if self.refused == 1 or self.refused % 1000 == 0:
-                self.get_logger().error(f"refused state message ({self.refused} so far): {exc}")
+            self.refuse_message("state", exc)
             return
         if terminal:
             return

@@ -211,6 +211,16 @@ class ManagedNode(Node):
     #: precision instead of an rclpy timer's (bench/realtime_rate.py).
     deadline: float | None = None
 
+    #: Messages refused as undecodable (see :meth:`refuse_message`).
+    refused_messages: int = 0
+
+    def refuse_message(self, what: str, exc: Exception) -> None:
+        """Count a message that could not be decoded and log why: the first one, then every
+        1000th, so a stream of bad bytes cannot flood the log."""
+        self.refused_messages += 1
+        if self.refused_messages == 1 or self.refused_messages % 1000 == 0:
+            self.get_logger().error(f"refused {what} message ({self.refused_messages} so far): {exc}")
+
     def on_deadline(self) -> None:
         """Called by the spin loop once ``deadline`` has passed; set the next one here."""
 

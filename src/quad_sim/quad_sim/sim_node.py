@@ -137,7 +137,6 @@ class SimNode(ManagedNode):
         self.t_last_cmd = 0.0  # realtime: wall time of the last command of this episode
         self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
         self.latest_cmd: tuple[int, tuple[float, ...]] | None = None  # realtime: (step, u) of the latest
-        self.refused_msgs = 0
         self.late = 0
         self.periods: list[float] = []  # realtime: wall-clock periods of this episode's ticks
         self.t_tick: float | None = None
@@ -300,9 +299,7 @@ class SimNode(ManagedNode):
         try:
             episode, step, u = cdr.decode_command_tuple(raw)
         except ValueError as exc:
-            self.refused_msgs += 1
-            if self.refused_msgs == 1 or self.refused_msgs % 1000 == 0:
-                self.get_logger().error(f"refused command message ({self.refused_msgs} so far): {exc}")
+            self.refuse_message("command", exc)
             return
         if episode == PlanarQuadState.HANDSHAKE_EPISODE:
             self._handshake_answered()
@@ -486,7 +483,7 @@ class SimNode(ManagedNode):
             self.watch_timer.cancel()
         self.get_logger().info(
             f"run done: {self.completed} completed, {len(self.aborted)} aborted, {self.stale} stale commands ignored"
-            + (f", {self.refused_msgs} undecodable command messages refused" if self.refused_msgs else "")
+            + (f", {self.refused_messages} undecodable command messages refused" if self.refused_messages else "")
         )
         self.finished = True
 

@@ -214,14 +214,8 @@ class SuppressorNode(ManagedNode):
         self.pub.publish(out)
 
     def _fleet_watchdog(self) -> None:
-        timeout = self.p["watchdog_timeout"]
-        if timeout <= 0 or self.t_last_raw is None or self.last_fleet is None:
+        if self.last_fleet is None or not self._safe_command_due():
             return
-        if time.monotonic() - self.t_last_raw <= timeout:
-            return
-        if not self.watchdog_active:
-            self.watchdog_active = True
-            self.get_logger().warning(f"no raw command for {timeout} s: publishing safe_command {self.p['safe_command']}")
         n = len(self.last_fleet.seed)
         self._publish_fleet(self.last_fleet, np.tile(np.asarray(self.p["safe_command"], dtype=float), (n, 1)))
 
@@ -325,15 +319,20 @@ class SuppressorNode(ManagedNode):
                 float(self.core.config.beta), [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)],
                 watchdog, self.rejected))
 
-    def _watchdog(self) -> None:
+    def _safe_command_due(self) -> bool:
+        """True once raw commands have been missing for ``watchdog_timeout`` (0 = off) while
+        one is due; the first time, the watchdog becomes active and says so."""
         timeout = self.p["watchdog_timeout"]
-        if timeout <= 0 or self.t_last_raw is None:
-            return
-        if time.monotonic() - self.t_last_raw <= timeout:
-            return
+        if timeout <= 0 or self.t_last_raw is None or time.monotonic() - self.t_last_raw <= timeout:
+            return False
         if not self.watchdog_active:
             self.watchdog_active = True
             self.get_logger().warning(f"no raw command for {timeout} s: publishing safe_command {self.p['safe_command']}")
+        return True
+
+    def _watchdog(self) -> None:
+        if not self._safe_command_due():
+            return
         safe = np.asarray(self.p["safe_command"], dtype=float)
         nan = np.full(self.dim, np.nan)
         self._publish(safe, self.last_template, self.last_counters or (self.core.episode, 0), nan, nan, nan, watchdog=True)
