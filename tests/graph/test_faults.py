@@ -55,10 +55,10 @@ class Killer:
             self.error = exc
 
 
-def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
+def _run(tmp_path, killer: Killer, n_episodes: int = 8, horizon: int = 80, **spec_kw) -> tuple:
     # The simulator also waits for the killer's probe (a third state subscriber), so the probe
     # watches the run from its first step and kills at the point asked for.
-    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=80, cmd_timeout=1.0,
+    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=horizon, cmd_timeout=1.0,
                         suppressor=dict(SUPPRESSOR), sim_params={"wait_for_subscribers": 3}, **spec_kw)
     t0 = time.monotonic()
     result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
@@ -68,15 +68,20 @@ def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
 
 
 def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
+    # 400-step episodes (~0.3 s at the lockstep rate): the probe, lagging the chain under load,
+    # still kills mid-episode, so the killed episode is the one the last raw command was in.
+    # (A death between episodes is caught too: tests/suppressor_node/test_node.py.)
     killer = Killer("policy", episode=1, step=20)
-    result, wall = _run(tmp_path, killer, n_episodes=14, respawn=1)
+    result, wall = _run(tmp_path, killer, n_episodes=14, horizon=400, respawn=1)
     # The suppressor's first safe command follows the last raw command within the watchdog
     # timeout plus two safe-command periods.
     raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
     # (A stall of the loaded machine may trip the watchdog before the kill too: that is the
     # watchdog doing its job, and its old counters keep the plant from taking it as a step.)
     safe = [(t, m) for t, m in killer.status if m.watchdog_active and t > killer.t_kill]
-    assert raw and safe, "no watchdog status seen"
+    assert raw and safe, ("no watchdog status seen", len(raw), [(m.episode, m.step, m.watchdog_active)
+                                                                for _, m in killer.status[-3:]],
+                          result.logs.get("suppressor", "")[-1500:])
     delay = safe[0][0] - raw[-1]
     assert delay <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], delay
     killed = [m for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill][-1].episode

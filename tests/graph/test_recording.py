@@ -49,9 +49,9 @@ def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path
     while "handshake answered" not in sim.log():
         assert time.monotonic() < deadline and sim.proc.poll() is None, sim.log()
         time.sleep(0.05)
-    while not list((tmp_path / "a").glob("*.mcap")) or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 600_000:
+    while not list((tmp_path / "a").glob("*.mcap")) or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 1_000_000:
         assert time.monotonic() < deadline + 60 and sim.proc.poll() is None, "run ended before the kill point"
-        time.sleep(0.02)  # kill mid-run (of ~15k messages), once ~6000 are on disk, whatever the load
+        time.sleep(0.02)  # kill mid-run (of ~15k messages), once ~7500 are on disk, whatever the load
     t_kill = time.time_ns()
     os.killpg(victim.pid, signal.SIGKILL)
     victim.proc.wait(timeout=10)

@@ -103,7 +103,7 @@ def test_runtime_parameter_changes_are_validated(graph):
         sim.stop()
 
 
-def _realtime_run(graph, tmp_path, factor, horizon):
+def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
     rec = _recorder(graph, tmp_path)
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
     t0 = time.monotonic()
@@ -116,8 +116,14 @@ def _realtime_run(graph, tmp_path, factor, horizon):
     from analyzer_node.records import load_run
 
     run = load_run(tmp_path / "bag")
-    assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
-    assert run.missing_steps([0, 1], horizon)["state"] == [] and not run.duplicates
+    for e in (0, 1):
+        info = run.episodes[e]
+        if info["status"] != "completed":
+            # Holding a command over many ticks delays the loop, which the plant may not survive:
+            # then the state bound ends the episode (the plant's doing, not the simulator's).
+            assert may_diverge and info["status"] == "aborted" and "left the bound" in info["reason"], info
+        assert [k for k in range(info["steps_completed"] + 1) if (e, k) not in run.states] == [], e
+    assert not run.duplicates
     return run, wall
 
 
@@ -130,9 +136,29 @@ def test_realtime_mode_runs_at_the_control_rate(graph, tmp_path):
 
 def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_path):
     # a 0.1 ms control period is far below the policy's round trip: most ticks find no fresh command
-    run, _ = _realtime_run(graph, tmp_path, factor=200.0, horizon=200)
-    late = sum(run.episodes[e]["late_commands"] for e in (0, 1))
-    assert late > 100, late  # yet both episodes completed (checked in _realtime_run)
+    from quad_sim.model import rk4_step_single
+    from quad_sim.scenarios import get_scenario
+
+    run, _ = _realtime_run(graph, tmp_path, factor=200.0, horizon=200, may_diverge=True)
+    sc = get_scenario("nominal_hover")
+    held_total = 0
+    for e in (0, 1):
+        info, xs = run.episodes[e], run.episode_states(e)
+        # Every recorded transition is the step's own command or the held previous one (the
+        # scenario's trim before the first), exactly; the held ones are what the simulator counted.
+        u_prev, held, either = np.asarray(sc.u_op, dtype=float), 0, 0
+        for k in range(info["steps_completed"]):
+            fresh = run.commands["/quad/cmd"].get((e, k))
+            x_held = rk4_step_single(xs[k], u_prev, sc.plant, sc.dt)
+            if fresh is not None and np.array_equal(rk4_step_single(xs[k], fresh, sc.plant, sc.dt), xs[k + 1]):
+                either += int(np.array_equal(x_held, xs[k + 1]))
+                u_prev = fresh
+            else:
+                assert np.array_equal(x_held, xs[k + 1]), f"episode {e} step {k}: neither its command nor the held one"
+                held += 1
+        assert held <= info["late_commands"] <= held + either, (e, held, either, info)
+        held_total += held
+    assert held_total > 100, held_total
 
 
 def test_nan_command_aborts_the_episode_and_thrust_beyond_limits_saturates(graph, probe):

@@ -136,10 +136,53 @@ def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
     probe.spin_for(0.6)
     assert len(out) == 2  # the episode ended: no safe command although raw commands stopped
     info.publish(EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2))
-    probe.spin_for(0.3)
+    probe.spin_for(0.05)  # within watchdog_timeout of the start: no safe command yet
     pub.publish(Float64MultiArray(data=[5.0, -5.0, 2.0]))
     assert probe.spin_until(lambda: len(out) == 3, 5)
     assert list(out[2].data) == [5.0, -5.0, 2.0]  # fresh filter: u_app_0 = u_raw_0
+
+
+@pytest.mark.parametrize("fleet", [False, True], ids=["rotor_command", "fleet_command"])
+def test_watchdog_counts_from_the_episode_start_when_the_policy_died_between_episodes(graph, probe, fleet):
+    """Raw commands that stop right after an episode's last step leave the next episode with
+    none at all: the watchdog, resting between episodes, counts again from the next start."""
+    from planar_quad_msgs.msg import FleetCommand
+
+    params = {"beta": 0.5, "watchdog_timeout": 0.2, "safe_command": [-0.5, -0.5], "safe_command_period": 0.02}
+    if fleet:
+        node = _start(graph, probe, {**params, "message_type": "fleet_command"})
+        out = probe.collect(FleetCommand, "/quad/fleet/cmd")
+        pub = probe.publisher(FleetCommand, "/quad/fleet/cmd_raw")
+        info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+        raws = [FleetCommand(batch=0, step=k, seed=[7], episode=[0], u=[0.3, 0.3]) for k in range(3)]
+        ended = [EpisodeInfo(seed=7, episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2)]
+        started = EpisodeInfo(seed=7, episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
+    else:
+        node = _start(graph, probe, params)
+        out = probe.collect(RotorCommand, "/quad/cmd")
+        pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+        info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+        raws = [_cmd(0, k, [0.3, 0.3]) for k in range(3)]
+        ended = [EpisodeInfo(episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2)]
+        started = EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    _wait_matched(probe, pub)
+    assert probe.spin_until(lambda: info.get_subscription_count() >= 1, 10)
+    for i, m in enumerate(raws):
+        pub.publish(m)
+        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+    for m in ended:
+        info.publish(m)
+    probe.spin_for(0.5)
+    assert len(out) == 3, "the episode ended: no command is due, so no safe command"
+    info.publish(started)
+    assert probe.spin_until(lambda: len(out) > 3, 3), node.log()
+    safe = out[3]
+    assert np.array_equal(np.asarray(safe.u), [-0.5, -0.5])
+    assert (safe.step, list(safe.episode) if fleet else safe.episode) == (2, [0] if fleet else 0)  # old counters
+    if not fleet:
+        assert probe.spin_until(lambda: any(s.watchdog_active for s in status), 3)
+    assert "no raw command for 0.2 s" in node.log()
 
 
 def test_twist_drop_in_between_remapped_topics(graph, probe):

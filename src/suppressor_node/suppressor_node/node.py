@@ -3,7 +3,8 @@
 Wires :mod:`suppressor_node.core` to topics (remappable: ``cmd_in``, ``cmd_out``, ``status``,
 ``episode``). Never forwards a NaN/Inf or wrong-length command: it is counted, logged once per
 burst, and the last valid applied command (or the safe command) is sent in its place. If raw
-commands stop for ``watchdog_timeout`` it publishes ``safe_command`` with the counters of the
+commands stop for ``watchdog_timeout`` during an episode (counted from the last raw command or
+from the episode's start, whichever is later) it publishes ``safe_command`` with the counters of the
 last answered step (so a lockstep plant does not mistake it for a fresh step) and says so in
 its status.
 """
@@ -108,7 +109,7 @@ class SuppressorNode(ManagedNode):
         self.rejected = 0
         self.burst = 0
         self.duplicates = 0
-        self.t_last_raw: float | None = None
+        self.t_last_raw: float | None = None  # since when a command is due (last raw or episode start); None: rests
         self.watchdog_active = False
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._watchdog)
         self.core.reset(0)
@@ -147,7 +148,7 @@ class SuppressorNode(ManagedNode):
         self.last_valid: np.ndarray | None = None
         self.rejected = 0
         self.duplicates = 0
-        self.t_last_raw: float | None = None
+        self.t_last_raw: float | None = None  # since when a command is due (last raw or episode start); None: rests
         self.watchdog_active = False
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._fleet_watchdog)
         self.ended: set[tuple[int, int]] = set()
@@ -163,6 +164,7 @@ class SuppressorNode(ManagedNode):
     def _on_fleet_episode(self, msg: EpisodeInfo) -> None:
         """Once every rollout of the current batch has ended no command is due: the watchdog rests."""
         if msg.status == EpisodeInfo.STATUS_STARTED:
+            self._command_due_from_now(self.last_fleet is not None)
             return
         self.ended.add((int(msg.seed), int(msg.episode)))
         if self.fleet.slots and all(slot in self.ended for slot in self.fleet.slots):
@@ -244,6 +246,7 @@ class SuppressorNode(ManagedNode):
 
     def _on_episode(self, msg: EpisodeInfo) -> None:
         if msg.status == EpisodeInfo.STATUS_STARTED:
+            self._command_due_from_now(self.last_template is not None)
             # Commands with counters say their episode themselves, and they are authoritative:
             # episode info on another topic can arrive early or late relative to them (executor
             # order, DDS repair). Only uncounted types (Float64MultiArray, Twist) reset from it,
@@ -318,6 +321,13 @@ class SuppressorNode(ManagedNode):
                 self.adapter.header_bytes(template), int(counters[0]), int(counters[1]), mode,
                 float(self.core.config.beta), [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)],
                 watchdog, self.rejected))
+
+    def _command_due_from_now(self, answered_before: bool) -> None:
+        """An episode started: a command is due from now, so a resting watchdog counts from here
+        and also catches a policy that died between episodes (once one command was answered,
+        so the safe command has counters to carry)."""
+        if self.t_last_raw is None and answered_before:
+            self.t_last_raw = time.monotonic()
 
     def _safe_command_due(self) -> bool:
         """True once raw commands have been missing for ``watchdog_timeout`` (0 = off) while
