@@ -1,6 +1,7 @@
 """Faults mid-run: a killed node ends in a clear report and the harness never hangs."""
 
 import os
+import re
 import signal
 import threading
 import time
@@ -24,6 +25,7 @@ class Killer:
     def __init__(self, victim: str, episode: int, step: int) -> None:
         self.victim, self.at = victim, (episode, step)
         self.t_kill: float | None = None
+        self.t_kill_wall: float | None = None  # the same instant on the clock of the nodes' log lines
         self.status: list[tuple[float, SuppressorStatus]] = []
         self.thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -47,18 +49,20 @@ class Killer:
                                                lambda m: self.status.append((time.monotonic(), m)), 10_000)
                 assert probe.spin_until(lambda: last[0] >= self.at, 60), "the run never reached the kill point"
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
-                self.t_kill = time.monotonic()
-                probe.spin_for(2.0)
+                self.t_kill, self.t_kill_wall = time.monotonic(), time.time()
+                probe.spin_for(3.0)
             finally:
                 probe.close()
         except BaseException as exc:  # reported by the test, not lost in the thread
             self.error = exc
 
 
-def _run(tmp_path, killer: Killer, n_episodes: int = 8, horizon: int = 80, **spec_kw) -> tuple:
+def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
     # The simulator also waits for the killer's probe (a third state subscriber), so the probe
-    # watches the run from its first step and kills at the point asked for.
-    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=horizon, cmd_timeout=1.0,
+    # watches the run from its first step and kills at the point asked for. 400-step episodes
+    # (~0.3 s at the lockstep rate): the probe, lagging the chain under load, still kills in
+    # the episode asked for. (A policy dying between episodes: tests/suppressor_node/test_node.py.)
+    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=400, cmd_timeout=1.0,
                         suppressor=dict(SUPPRESSOR), sim_params={"wait_for_subscribers": 3}, **spec_kw)
     t0 = time.monotonic()
     result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
@@ -68,22 +72,23 @@ def _run(tmp_path, killer: Killer, n_episodes: int = 8, horizon: int = 80, **spe
 
 
 def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
-    # 400-step episodes (~0.3 s at the lockstep rate): the probe, lagging the chain under load,
-    # still kills mid-episode, so the killed episode is the one the last raw command was in.
-    # (A death between episodes is caught too: tests/suppressor_node/test_node.py.)
     killer = Killer("policy", episode=1, step=20)
-    result, wall = _run(tmp_path, killer, n_episodes=14, horizon=400, respawn=1)
-    # The suppressor's first safe command follows the last raw command within the watchdog
-    # timeout plus two safe-command periods.
-    raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
+    result, wall = _run(tmp_path, killer, n_episodes=14, respawn=1)
+    # The suppressor turns to the safe command within the watchdog timeout plus two safe-command
+    # periods of the last raw command, so of the kill (its log line's stamp against the kill's).
     # (A stall of the loaded machine may trip the watchdog before the kill too: that is the
     # watchdog doing its job, and its old counters keep the plant from taking it as a step.)
+    log = result.logs["suppressor"]
+    fired = [float(m.group(1)) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\] \[suppressor\]: no raw command", log)]
+    fired = [t - killer.t_kill_wall for t in fired if t > killer.t_kill_wall]
+    assert fired and fired[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (fired, log)
+    # Its safe commands reach the subscribers: at once as a rule, but Fast DDS was seen to hold
+    # every send of the graph for 1.0 s after a peer's SIGKILL (docs/RELIABILITY.md).
+    raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
     safe = [(t, m) for t, m in killer.status if m.watchdog_active and t > killer.t_kill]
     assert raw and safe, ("no watchdog status seen", len(raw), [(m.episode, m.step, m.watchdog_active)
-                                                                for _, m in killer.status[-3:]],
-                          result.logs.get("suppressor", "")[-1500:])
-    delay = safe[0][0] - raw[-1]
-    assert delay <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], delay
+                                                                for _, m in killer.status[-3:]], log[-1500:])
+    assert safe[0][0] - killer.t_kill <= 2.5, safe[0][0] - killer.t_kill
     killed = [m for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill][-1].episode
     assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == killed
     eps = {ep.episode: ep for ep in iter_episodes(result.bag)}

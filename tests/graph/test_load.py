@@ -56,7 +56,8 @@ def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph,
         pub.publish(fresh)
         k += 1
         probe.spin_for(0.1)
-        return any(m.episode == 1 for m in out)
+        # the two subscriptions are matched one after the other: wait for both answers
+        return any(m.episode == 1 for m in out) and any(s.episode == 1 for s in status)
 
     assert probe.spin_until(answered, 15), "no answer after the flood: " + sup.log()[-2000:]
-    assert status and sup.proc.poll() is None
+    assert sup.proc.poll() is None
