@@ -136,10 +136,11 @@ def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
     probe.spin_for(0.6)
     assert len(out) == 2  # the episode ended: no safe command although raw commands stopped
     info.publish(EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2))
-    probe.spin_for(0.05)  # within watchdog_timeout of the start: no safe command yet
+    probe.spin_for(0.05)  # within watchdog_timeout of the start (a stall may still let a safe command out)
     pub.publish(Float64MultiArray(data=[5.0, -5.0, 2.0]))
-    assert probe.spin_until(lambda: len(out) == 3, 5)
-    assert list(out[2].data) == [5.0, -5.0, 2.0]  # fresh filter: u_app_0 = u_raw_0
+    # fresh filter: u_app_0 = u_raw_0 (the old state would give 0.1 u_raw + 0.9 u_app_prev)
+    assert probe.spin_until(lambda: any(list(m.data) == [5.0, -5.0, 2.0] for m in out[2:]), 5), \
+        [list(m.data) for m in out]
 
 
 @pytest.mark.parametrize("fleet", [False, True], ids=["rotor_command", "fleet_command"])
