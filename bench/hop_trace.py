@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from analyzer_node.graph_run import GraphRunSpec, run_graph
+from analyzer_node.records import HANDSHAKE_EPISODE
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -140,7 +141,7 @@ def main() -> int:
         if not res.ok or res.problems:
             raise SystemExit(f"graph run failed: {res.problems} {res.exit_codes}")
         events = [e for f in sorted(traces.glob("trace-*.json")) for e in json.loads(f.read_text())]
-    seg = segments([e for e in events if e[2] < 2**32 - 1])  # the start-up handshake left out
+    seg = segments([e for e in events if e[2] != HANDSHAKE_EPISODE])  # the start-up handshake left out
     print(f"# hop trace, {args.episodes} episodes x 80 steps, executor {os.environ['PLANAR_QUAD_EXECUTOR']}; "
           "microseconds, median and p90")
     for name, v in seg.items():

@@ -154,26 +154,23 @@ def test_watchdog_counts_from_the_episode_start_when_the_policy_died_between_epi
         node = _start(graph, probe, {**params, "message_type": "fleet_command"})
         out = probe.collect(FleetCommand, "/quad/fleet/cmd")
         pub = probe.publisher(FleetCommand, "/quad/fleet/cmd_raw")
-        info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
         raws = [FleetCommand(batch=0, step=k, seed=[7], episode=[0], u=[0.3, 0.3]) for k in range(3)]
-        ended = [EpisodeInfo(seed=7, episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2)]
-        started = EpisodeInfo(seed=7, episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
     else:
         node = _start(graph, probe, params)
         out = probe.collect(RotorCommand, "/quad/cmd")
         pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-        info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
         raws = [_cmd(0, k, [0.3, 0.3]) for k in range(3)]
-        ended = [EpisodeInfo(episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2)]
-        started = EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
+    seed = 7 if fleet else 0
+    ended = EpisodeInfo(seed=seed, episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2)
+    started = EpisodeInfo(seed=seed, episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
+    info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     _wait_matched(probe, pub)
     assert probe.spin_until(lambda: info.get_subscription_count() >= 1, 10)
     for i, m in enumerate(raws):
         pub.publish(m)
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
-    for m in ended:
-        info.publish(m)
+    info.publish(ended)
     probe.spin_for(0.5)
     assert len(out) == 3, "the episode ended: no command is due, so no safe command"
     info.publish(started)

@@ -76,41 +76,40 @@ def _truncated(raw: bytes, what: str, exc: struct.error) -> ValueError:
     return ValueError(f"a serialized {what} of {len(raw)} bytes is truncated or not a {what}: {exc}")
 
 
-def decode_state_tuple(raw: bytes) -> tuple[int, int, bool, tuple[float, ...]]:
-    """``(episode, step, terminal, state)`` of a serialized PlanarQuadState, state as a tuple;
-    ValueError saying why for bytes that are not one."""
+def _decode_fixed(raw: bytes, what: str, tail: str, tail_len: int, array: str) -> tuple:
+    """A message laid out as header, ``tail`` (counters) and a fixed float64 ``array``:
+    the tail's fields, then the array as a tuple; ValueError saying why for other bytes."""
     s = _structs(raw)
     try:
         off = _after_header(raw, s)
-        episode, step, terminal = s["tail"].unpack_from(raw, off)
-        arr = off + 9
+        arr = off + tail_len
         arr += -(arr - 4) % 8
-        return episode, step, terminal, s["f6"].unpack_from(raw, arr)
+        return (*s[tail].unpack_from(raw, off), s[array].unpack_from(raw, arr))
     except struct.error as exc:
-        raise _truncated(raw, "PlanarQuadState", exc) from None
+        raise _truncated(raw, what, exc) from None
+
+
+def decode_state_tuple(raw: bytes) -> tuple[int, int, bool, tuple[float, ...]]:
+    """``(episode, step, terminal, state)`` of a serialized PlanarQuadState, state as a tuple;
+    ValueError saying why for bytes that are not one."""
+    return _decode_fixed(raw, "PlanarQuadState", "tail", 9, "f6")
 
 
 def decode_command_tuple(raw: bytes) -> tuple[int, int, tuple[float, float]]:
     """``(episode, step, u)`` of a serialized RotorCommand, u as a tuple; ValueError saying
     why for bytes that are not one."""
-    s = _structs(raw)
-    try:
-        off = _after_header(raw, s)
-        episode, step = s["ii"].unpack_from(raw, off)
-        arr = off + 8
-        arr += -(arr - 4) % 8
-        return episode, step, s["f2"].unpack_from(raw, arr)
-    except struct.error as exc:
-        raise _truncated(raw, "RotorCommand", exc) from None
+    return _decode_fixed(raw, "RotorCommand", "ii", 8, "f2")
+
+
+def _encode_fixed(hdr: bytes, tail: bytes, array: bytes) -> bytes:
+    """Header, ``tail`` aligned to 4, ``array`` aligned to 8 (alignment relative to the body)."""
+    pad = -len(hdr) % 4
+    return b"".join((_ENCAPSULATION, hdr, b"\x00" * pad, tail, b"\x00" * (-(len(hdr) + pad + len(tail)) % 8), array))
 
 
 def encode_state(hdr: bytes, episode: int, step: int, terminal: bool, state: Sequence[float]) -> bytes:
     """A serialized PlanarQuadState (``hdr`` from :func:`header` or :func:`header_bytes`)."""
-    body = len(hdr)
-    pad = -body % 4
-    arr = body + pad + 9
-    return b"".join((_ENCAPSULATION, hdr, b"\x00" * pad, _STATE_TAIL.pack(episode, step, terminal),
-                     b"\x00" * (-arr % 8), _F6.pack(*state)))
+    return _encode_fixed(hdr, _STATE_TAIL.pack(episode, step, terminal), _F6.pack(*state))
 
 
 def encode_status(hdr: bytes, episode: int, step: int, mode: int, beta: float, vectors: Sequence[Sequence[float]],
@@ -149,8 +148,4 @@ def encode_status(hdr: bytes, episode: int, step: int, mode: int, beta: float, v
 
 def encode_command(hdr: bytes, episode: int, step: int, u: Sequence[float]) -> bytes:
     """A serialized RotorCommand (``hdr`` as for :func:`encode_state`)."""
-    body = len(hdr)
-    pad = -body % 4
-    arr = body + pad + 8
-    return b"".join((_ENCAPSULATION, hdr, b"\x00" * pad, _II.pack(episode, step), b"\x00" * (-arr % 8),
-                     _F2.pack(*u)))
+    return _encode_fixed(hdr, _II.pack(episode, step), _F2.pack(*u))

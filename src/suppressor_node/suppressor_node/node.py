@@ -171,10 +171,7 @@ class SuppressorNode(ManagedNode):
             self.t_last_raw = None
 
     def _on_fleet_raw(self, msg: FleetCommand) -> None:
-        self.t_last_raw = time.monotonic()
-        if self.watchdog_active:
-            self.watchdog_active = False
-            self.get_logger().info("raw commands are back: watchdog released")
+        self._raw_arrived()
         n = len(msg.seed)
         slots = list(zip(msg.seed, msg.episode, strict=False))
         u = np.asarray(msg.u, dtype=float)
@@ -260,17 +257,11 @@ class SuppressorNode(ManagedNode):
 
     # --- commands --------------------------------------------------------------------
     def _on_raw(self, msg) -> None:
-        self.t_last_raw = time.monotonic()
-        if self.watchdog_active:
-            self.watchdog_active = False
-            self.get_logger().info("raw commands are back: watchdog released")
+        self._raw_arrived()
         try:
             vec, counters = self.adapter.unpack(msg)
         except ValueError as exc:
-            self.rejected += 1
-            self.burst += 1
-            if self.burst == 1:
-                self.get_logger().warning(f"refused raw command message: {exc}")
+            self._refused(f"refused raw command message: {exc}")
             return
         if counters is not None:
             episode, step = counters
@@ -290,11 +281,8 @@ class SuppressorNode(ManagedNode):
         elif not all(map(math.isfinite, vec.tolist())):
             reason = f"non-finite values {vec.tolist()}"
         if reason is not None:
-            self.rejected += 1
-            self.burst += 1
-            if self.burst == 1:
-                self.get_logger().warning(f"refused raw command (episode {counters[0]}, step {step}): {reason}; "
-                                          "holding the last valid applied command")
+            self._refused(f"refused raw command (episode {counters[0]}, step {step}): {reason}; "
+                          "holding the last valid applied command")
             held = self.last_valid if self.last_valid is not None else np.asarray(self.p["safe_command"], dtype=float)
             eta = np.full(self.dim, np.nan)
             self._publish(held, msg, counters, np.full(self.dim, np.nan), eta, np.full(self.dim, np.nan))
@@ -310,6 +298,20 @@ class SuppressorNode(ManagedNode):
         self._publish(res.u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
         if counters[0] == PlanarQuadState.HANDSHAKE_EPISODE:
             self.t_last_raw = None  # a start-up probe: no further command is due, the watchdog rests
+
+    def _raw_arrived(self) -> None:
+        """A raw command came: a command is due again from now, and an active watchdog releases."""
+        self.t_last_raw = time.monotonic()
+        if self.watchdog_active:
+            self.watchdog_active = False
+            self.get_logger().info("raw commands are back: watchdog released")
+
+    def _refused(self, warning: str) -> None:
+        """Count a refused raw command; the first of a burst is logged."""
+        self.rejected += 1
+        self.burst += 1
+        if self.burst == 1:
+            self.get_logger().warning(warning)
 
     def _publish(self, u_app, template, counters, u_pi, eta, u_raw, watchdog: bool = False) -> None:
         self.last_counters = counters
