@@ -39,7 +39,15 @@ def make_bags(root: Path, n: int) -> list[Path]:
         u_pi = rng.normal(size=(48, 80, 2)) * 0.3
         u_app = u_pi + 0.1 * rng.normal(size=u_pi.shape)
         cond = "white" if i % 2 == 0 else "filtered"
-        write_run(root / f"bag{i}", states, u_app, u_pi, seed=i // 2, condition=cond, beta=1.0 if cond == "white" else 0.85)
+        write_run(
+            root / f"bag{i}",
+            states,
+            u_app,
+            u_pi,
+            seed=i // 2,
+            condition=cond,
+            beta=1.0 if cond == "white" else 0.85,
+        )
         bags.append(root / f"bag{i}")
     return bags
 
@@ -65,15 +73,22 @@ def analysis_time(bags: list[Path]) -> float:
 
 
 def peak_rss_mb(bags: list[Path]) -> float:
-    code = ("import sys, resource; from analyzer_node.analysis import analyze; analyze(sys.argv[1:], n_boot=200); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
-    out = subprocess.run([sys.executable, "-c", code, *map(str, bags)], capture_output=True, text=True, check=True)
+    code = (
+        "import sys, resource; from analyzer_node.analysis import analyze; analyze(sys.argv[1:], "
+        "n_boot=200); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, *map(str, bags)], capture_output=True, text=True, check=True
+    )
     return int(out.stdout.strip().splitlines()[-1]) / 1024
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bags", type=int, default=4, help="bags in the 1x set (the 4x set has four times as many)")
+    ap.add_argument(
+        "--bags", type=int, default=4, help="bags in the 1x set (the 4x set has four times as many)"
+    )
     ap.add_argument("--suite", type=Path, default=None, help="a run_suite output folder: use its CI-3 bags")
     args = ap.parse_args()
     if args.suite is not None:
@@ -91,7 +106,9 @@ def main() -> None:
         print(f"analysis: {n / t_an:9.0f} msg/s ({t_an:.2f} s) = {t_raw / t_an:.2f}x rosbags raw iteration")
         print(f"peak RSS of the analysis of all {len(bags)} bags: {peak_rss_mb(bags):.0f} MB")
         return
-    print(f"# analysis throughput, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}")
+    print(
+        f"# analysis throughput, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         bags = make_bags(Path(tmp), 4 * args.bags)
         one, four = bags[: args.bags], bags
@@ -101,12 +118,24 @@ def main() -> None:
         t_an = analysis_time(one)
         print(f"1x: {len(one)} bags, {n} messages")
         print(f"rosbags raw iteration: {n / t_raw:9.0f} msg/s")
-        print(f"analysis (decode + metrics + bootstrap + Koopman): {n / t_an:9.0f} msg/s "
-              f"= {t_raw / t_an:.2f}x rosbags raw iteration")
+        print(
+            f"analysis (decode + metrics + bootstrap + Koopman): {n / t_an:9.0f} msg/s "
+            f"= {t_raw / t_an:.2f}x rosbags raw iteration"
+        )
         rss1, rss4 = peak_rss_mb(one), peak_rss_mb(four)
         print(f"peak RSS of the analysis: 1x {rss1:.0f} MB, 4x {rss4:.0f} MB (ratio {rss4 / rss1:.2f})")
-        print(json.dumps({"messages_1x": n, "raw_msg_s": n / t_raw, "analysis_msg_s": n / t_an,
-                          "ratio": t_raw / t_an, "rss_mb_1x": rss1, "rss_mb_4x": rss4}))
+        print(
+            json.dumps(
+                {
+                    "messages_1x": n,
+                    "raw_msg_s": n / t_raw,
+                    "analysis_msg_s": n / t_an,
+                    "ratio": t_raw / t_an,
+                    "rss_mb_1x": rss1,
+                    "rss_mb_4x": rss4,
+                }
+            )
+        )
     _ = resource  # imported for the child's measurement code above
 
 

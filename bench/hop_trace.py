@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from analyzer_node.graph_run import GraphRunSpec, run_graph
-from analyzer_node.records import HANDSHAKE_EPISODE
+from planar_quad_common.protocol import HANDSHAKE_EPISODE
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from graph_cycle_rate import SUPPRESSOR  # noqa: E402
 
-TRACER = r'''
+TRACER = r"""
 import atexit, json, os, time
 _ev = []
 _dir = os.environ.get("PLANAR_QUAD_HOP_TRACE")
@@ -40,7 +40,7 @@ _dir = os.environ.get("PLANAR_QUAD_HOP_TRACE")
 def _install():
     import rclpy.node
     import rclpy.publisher
-    from quad_sim import cdr
+    from planar_quad_common import cdr
 
     def ids(topic, m):
         t = topic.lstrip("/")
@@ -91,7 +91,7 @@ if _dir:
         if _ev:
             with open(os.path.join(_dir, f"trace-{os.getpid()}.json"), "w") as f:
                 json.dump(_ev, f)
-'''
+"""
 
 #: (name, (kind, topic, 0 = start / 1 = end, same or next step), (...)): segment from a to b.
 SEGMENTS = [
@@ -136,14 +136,18 @@ def main() -> int:
         (hook / "sitecustomize.py").write_text(TRACER)
         os.environ["PYTHONPATH"] = f"{hook}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"
         os.environ["PLANAR_QUAD_HOP_TRACE"] = str(traces)
-        spec = GraphRunSpec(scenario="nominal_hover", n_episodes=args.episodes, horizon=80, suppressor=SUPPRESSOR)
+        spec = GraphRunSpec(
+            scenario="nominal_hover", n_episodes=args.episodes, horizon=80, suppressor=SUPPRESSOR
+        )
         res = run_graph(spec, Path(tmp) / "run", timeout=600)
         if not res.ok or res.problems:
             raise SystemExit(f"graph run failed: {res.problems} {res.exit_codes}")
         events = [e for f in sorted(traces.glob("trace-*.json")) for e in json.loads(f.read_text())]
     seg = segments([e for e in events if e[2] != HANDSHAKE_EPISODE])  # the start-up handshake left out
-    print(f"# hop trace, {args.episodes} episodes x 80 steps, executor {os.environ['PLANAR_QUAD_EXECUTOR']}; "
-          "microseconds, median and p90")
+    print(
+        f"# hop trace, {args.episodes} episodes x 80 steps, executor {os.environ['PLANAR_QUAD_EXECUTOR']}; "
+        "microseconds, median and p90"
+    )
     for name, v in seg.items():
         if v.size:
             print(f"{name:34s} {np.median(v):7.1f}  {np.percentile(v, 90):7.1f}   ({v.size} samples)")

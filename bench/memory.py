@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from analyzer_node.graph_run import GraphRunSpec, run_graph
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 
@@ -34,10 +34,16 @@ def main() -> None:
     print(f"# memory, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}")
     common = {"policy_params": {"policy": "torchscript"}, "suppressor": SUPPRESSOR, "horizon": 80}
     cases = [
-        ("single vehicle", GraphRunSpec(n_episodes=args.episodes, **common),
-         GraphRunSpec(n_episodes=10 * args.episodes, **common)),
-        ("fleet of 144", GraphRunSpec(n_episodes=48, seeds=[0, 1, 2], fleet_size=144, **common),
-         GraphRunSpec(n_episodes=480, seeds=[0, 1, 2], fleet_size=144, **common)),
+        (
+            "single vehicle",
+            GraphRunSpec(n_episodes=args.episodes, **common),
+            GraphRunSpec(n_episodes=10 * args.episodes, **common),
+        ),
+        (
+            "fleet of 144",
+            GraphRunSpec(n_episodes=48, seeds=[0, 1, 2], fleet_size=144, **common),
+            GraphRunSpec(n_episodes=480, seeds=[0, 1, 2], fleet_size=144, **common),
+        ),
     ]
     for name, short, long in cases:
         a, b = peaks(short), peaks(long)

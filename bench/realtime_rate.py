@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analyzer_node.bag_io import read_messages
-from analyzer_node.graph_run import GraphRunSpec, run_graph
+from analyzer_node.bag import read_messages
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 
@@ -31,9 +31,16 @@ def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
     dt = 0.02 / factor
     horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
     episodes = max(1, math.ceil(seconds / dt / (horizon + 1)))
-    spec = GraphRunSpec(n_episodes=episodes, horizon=horizon, timing_mode="realtime", cmd_timeout=1.0,
-                        policy_params={"policy": "torchscript"}, suppressor=SUPPRESSOR,
-                        sim_params={"realtime_factor": float(factor), "sched_priority": priority}, record_all=False)
+    spec = GraphRunSpec(
+        n_episodes=episodes,
+        horizon=horizon,
+        timing_mode="realtime",
+        cmd_timeout=1.0,
+        policy_params={"policy": "torchscript"},
+        suppressor=SUPPRESSOR,
+        sim_params={"realtime_factor": float(factor), "sched_priority": priority},
+        record_all=False,
+    )
     with tempfile.TemporaryDirectory() as tmp:
         res = run_graph(spec, Path(tmp), timeout=seconds * 3 + 120)
         last: dict[int, int] = {}
@@ -53,9 +60,17 @@ def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
             last[m.episode] = t
     p = np.asarray(periods)
     jitter = np.abs(p - dt)
-    return {"rate_hz": 1 / dt, "steps": len(p), "rec_p99_jitter_pct": 100 * float(np.quantile(jitter, 0.99)) / dt,
-            "p99_jitter_pct": 100 * sim_p99 / dt, "max_period_ms": 1e3 * sim_max,
-            "median_period_ms": 1e3 * float(np.median(p)), "late": late, "aborted": aborted, "ok": res.ok}
+    return {
+        "rate_hz": 1 / dt,
+        "steps": len(p),
+        "rec_p99_jitter_pct": 100 * float(np.quantile(jitter, 0.99)) / dt,
+        "p99_jitter_pct": 100 * sim_p99 / dt,
+        "max_period_ms": 1e3 * sim_max,
+        "median_period_ms": 1e3 * float(np.median(p)),
+        "late": late,
+        "aborted": aborted,
+        "ok": res.ok,
+    }
 
 
 def main() -> None:
@@ -64,17 +79,22 @@ def main() -> None:
     ap.add_argument("--factors", type=float, nargs="+", default=[1, 2, 4, 8, 16])
     ap.add_argument("--priority", type=int, default=0, help="simulator SCHED_FIFO priority (0 = normal)")
     args = ap.parse_args()
-    print(f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
-          f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}")
+    print(
+        f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
+        f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}"
+    )
     best = None
     for f in args.factors:
         r = one_rate(f, args.seconds, args.priority)
         held = r["ok"] and r["p99_jitter_pct"] < 10 and r["late"] == 0 and r["aborted"] == 0
-        print(f"{r['rate_hz']:6.0f} Hz: {r['steps']} periods, median {r['median_period_ms']:.3f} ms, p99 jitter "
-              f"{r['p99_jitter_pct']:.1f}% of the period at the simulator (worst episode; longest period "
-              f"{r['max_period_ms']:.2f} ms), {r['rec_p99_jitter_pct']:.1f}% as received by the recorder, "
-              f"{r['late']} late commands, {r['aborted']} aborted"
-              f" -> {'held' if held else 'NOT held'}")
+        print(
+            f"{r['rate_hz']:6.0f} Hz: {r['steps']} periods, median {r['median_period_ms']:.3f} ms, p99 "
+            "jitter "
+            f"{r['p99_jitter_pct']:.1f}% of the period at the simulator (worst episode; longest period "
+            f"{r['max_period_ms']:.2f} ms), {r['rec_p99_jitter_pct']:.1f}% as received by the recorder, "
+            f"{r['late']} late commands, {r['aborted']} aborted"
+            f" -> {'held' if held else 'NOT held'}"
+        )
         if not held:
             break
         best = r["rate_hz"]

@@ -21,17 +21,30 @@ from pathlib import Path
 import rclpy
 from std_msgs.msg import Bool
 
-from analyzer_node.bag_io import read_messages
-from analyzer_node.launcher import Graph, domain_lease
+from analyzer_node.bag import read_messages
+from planar_quad_common.node import make_executor
+from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS
+from planar_quad_eval.launcher import Graph, domain_lease
 from planar_quad_msgs.msg import RotorCommand
-from quad_sim.ros_util import LATCHED_QOS, STREAM_QOS, make_executor
 
 
 def one_rate(rate: int, seconds: float) -> tuple[int, int, float]:
     """(sent, recorded exactly once, achieved publish rate)."""
-    with domain_lease() as domain, tempfile.TemporaryDirectory() as tmp, Graph(domain, Path(tmp) / "logs") as g:
-        rec = g.start("analyzer_node", "recorder", "recorder", params={
-            "output": str(Path(tmp) / "bag"), "topics": ["/quad/cmd"], "expected_publishers": ["/quad/cmd=1"]})
+    with (
+        domain_lease() as domain,
+        tempfile.TemporaryDirectory() as tmp,
+        Graph(domain, Path(tmp) / "logs") as g,
+    ):
+        rec = g.start(
+            "analyzer_node",
+            "recorder",
+            "recorder",
+            params={
+                "output": str(Path(tmp) / "bag"),
+                "topics": ["/quad/cmd"],
+                "expected_publishers": ["/quad/cmd=1"],
+            },
+        )
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)
         node = rclpy.create_node("rate_bench", context=ctx)
@@ -74,14 +87,18 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rates", type=int, nargs="+", default=[2000, 5000, 10000])
     args = ap.parse_args()
-    print(f"# recorder rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
-          f"{args.seconds:.0f} s per rate")
+    print(
+        f"# recorder rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
+        f"{args.seconds:.0f} s per rate"
+    )
     best = None
     for rate in args.rates:
         sent, kept, achieved = one_rate(rate, args.seconds)
         lost = sent - kept if kept >= 0 else None
-        print(f"{rate:6d} msg/s asked, {achieved:8.0f} published: {sent} sent, "
-              f"{'duplicates!' if lost is None else f'{lost} lost'}")
+        print(
+            f"{rate:6d} msg/s asked, {achieved:8.0f} published: {sent} sent, "
+            f"{'duplicates!' if lost is None else f'{lost} lost'}"
+        )
         if lost == 0:
             best = rate
         else:

@@ -20,9 +20,9 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from analyzer_node.launcher import Graph, domain_lease
+from planar_quad_common.qos import STREAM_QOS
+from planar_quad_eval.launcher import Graph, domain_lease
 from planar_quad_msgs.msg import RotorCommand
-from quad_sim.ros_util import STREAM_QOS
 from suppressor_node.core import NoiseConfig, Suppressor, SuppressorConfig
 
 SUPPRESSOR = {"beta": 0.85, "mode": "command", "noise_kind": "white", "noise_std": 0.1, "seed": 0}
@@ -93,15 +93,19 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--warmup", type=int, default=200)
     args = ap.parse_args()
-    print(f"# suppressor overhead, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, "
-          f"{platform.processor() or platform.machine()}, {args.iterations} round trips each")
+    print(
+        f"# suppressor overhead, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, "
+        f"{platform.processor() or platform.machine()}, {args.iterations} round trips each"
+    )
     runs = [("relay", None), ("suppressor", SUPPRESSOR), ("relay", None)]
     res = []
     for exe, params in runs:
         t = run_middle(exe, params, args.iterations, args.warmup)
         res.append(t)
-        print(f"{exe:>10}: median {np.median(t):7.1f} us  p99 {np.percentile(t, 99):7.1f} us  "
-              f"{1e6 / t.mean():7.0f} round trips/s")
+        print(
+            f"{exe:>10}: median {np.median(t):7.1f} us  p99 {np.percentile(t, 99):7.1f} us  "
+            f"{1e6 / t.mean():7.0f} round trips/s"
+        )
     relay = np.concatenate([res[0], res[2]])
     ratio = np.median(res[1]) / np.median(relay)
     added = np.median(res[1]) - np.median(relay)

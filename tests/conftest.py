@@ -7,7 +7,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from analyzer_node.launcher import Graph, domain_lease
+from planar_quad_eval.launcher import Graph, domain_lease
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
 
@@ -34,7 +34,7 @@ class Probe:
         self.received: dict[str, list] = {}
 
     def publisher(self, msg_type, topic: str, qos=None):
-        from quad_sim.ros_util import STREAM_QOS
+        from planar_quad_common.qos import STREAM_QOS
 
         return self.node.create_publisher(msg_type, topic, qos or STREAM_QOS)
 
@@ -66,7 +66,9 @@ class Probe:
 
         client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
         assert client.wait_for_service(timeout_sec=20), f"no parameter service for {node_name}"
-        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        req = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        )
         fut = client.call_async(req)
         self.executor.spin_until_future_complete(fut, timeout_sec=10)
         return fut.result().results
@@ -92,7 +94,12 @@ def run_refused(graph, package: str, executable: str, *ros_args: str):
     """Start a node with bad ``--ros-args`` and return the finished process (it must refuse)."""
     import subprocess
 
-    from analyzer_node.launcher import ros2_executable
+    from planar_quad_eval.launcher import ros2_executable
 
-    return subprocess.run([ros2_executable(), "run", package, executable, "--ros-args", *ros_args],
-                          env=graph.env(), capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [ros2_executable(), "run", package, executable, "--ros-args", *ros_args],
+        env=graph.env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )

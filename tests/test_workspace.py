@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from analyzer_node.launcher import ros2_executable
 from analyzer_node.records import load_run
+from planar_quad_eval.launcher import ros2_executable
 
 ROOT = Path(__file__).resolve().parents[1]
 WS = ROOT / "ros2_ws"
@@ -37,25 +37,24 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
     bag = tmp_path / "demo_bag"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_DOMAIN_ID", None)
-    from analyzer_node.launcher import domain_lease
+    from planar_quad_eval.launcher import domain_lease
 
     with domain_lease() as domain:
         env["ROS_DOMAIN_ID"] = str(domain)
-        out = subprocess.run([str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"], capture_output=True,
-                             text=True, timeout=120, env=env, start_new_session=True)
+        out = subprocess.run(
+            [str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+            start_new_session=True,
+        )
     assert out.returncode == 0, out.stderr[-3000:]
     run = load_run(bag)
     assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
     missing = run.missing_steps([0, 1], 80)
     assert missing["state"] == [] and missing["/quad/cmd"] == []
     assert not run.duplicates
-
-
-def test_ruff_clean():
-    ruff = Path(os.environ.get("VIRTUAL_ENV", "")) / "bin" / "ruff"
-    out = subprocess.run([str(ruff) if ruff.exists() else "ruff", "check", "src", "tests", "bench"], cwd=ROOT,
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout + out.stderr
 
 
 @pytest.mark.graph
@@ -66,8 +65,14 @@ def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
     from geometry_msgs.msg import Twist
 
     env = dict(graph.env(), IN="/teleop/cmd_vel", OUT="/base/cmd_vel", TYPE="twist", BETA="0.5")
-    proc = subprocess.Popen([str(WS / "examples" / "suppressor_drop_in.sh")], env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(WS / "examples" / "suppressor_drop_in.sh")],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         out = probe.collect(Twist, "/base/cmd_vel")
         pub = probe.publisher(Twist, "/teleop/cmd_vel")

@@ -7,13 +7,20 @@
   <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- Keys ending in -pip are pip-only packages (rosdep's pip installer); the workspace's venv
+       installs them pinned from ros2_ws/requirements.txt. -->
+  <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
+  <!-- Training only (policy_node train; the test suite retrains a short policy). -->
+  <test_depend>python3-gymnasium-pip</test_depend>
+  <test_depend>python3-stable-baselines3-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

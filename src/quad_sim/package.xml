@@ -7,14 +7,16 @@
   <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
+  <!-- Keys ending in -pip are pip-only packages (rosdep's pip installer); the workspace's venv
+       installs them pinned from ros2_ws/requirements.txt. -->
+  <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-control-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

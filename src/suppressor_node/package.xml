@@ -7,9 +7,10 @@
   <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
-  <exec_depend>quad_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

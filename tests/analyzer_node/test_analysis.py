@@ -8,14 +8,14 @@ import sys
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from synthetic import MSG_DIR, write_run
+from synthetic import typestore, write_run
 
 from analyzer_node import metrics
-from analyzer_node.analysis import analyze, bootstrap_ci, iter_episodes
-from analyzer_node.bag_io import recover_bag
-from analyzer_node.cdr import decode_command, decode_state
+from analyzer_node.analysis import analyze, bootstrap_ci
+from analyzer_node.bag import recover_bag
+from analyzer_node.episodes import iter_episodes
 from analyzer_node.records import load_run
+from planar_quad_common.cdr import decode_command, decode_state
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
 
 E, T = 6, 20
@@ -53,26 +53,26 @@ def test_paired_reductions_and_bootstrap(tmp_path):
     write_run(tmp_path / "white", states, u_app, u_pi, condition="white", beta=1.0)
     write_run(tmp_path / "filt", states_f, u_app_f, u_pi, condition="filtered", beta=0.5)
     rep = analyze([tmp_path / "white", tmp_path / "filt"], n_boot=500, seed=3)
-    assert len(rep["groups"]) == 2 and all(g["n_episodes"] == E for g in rep["groups"])
-    (red,) = rep["reductions"]
-    assert red["paired_episodes"] == E
-    assert red["metrics"]["trace_sigma_x"]["pooled_pct"] == pytest.approx(75.0, abs=1e-10)
-    assert red["metrics"]["trace_sigma_x"]["per_episode_pct"] == pytest.approx(75.0, abs=1e-10)
-    assert red["metrics"]["peak_state_norm"]["pooled_pct"] == pytest.approx(50.0, abs=1e-10)
-    assert red["metrics"]["perturbation_var"]["pooled_pct"] == pytest.approx(75.0, abs=1e-10)
+    assert len(rep.groups) == 2 and all(g.n_episodes == E for g in rep.groups)
+    (red,) = rep.reductions
+    assert red.paired_episodes == E
+    assert red.metrics["trace_sigma_x"].pooled_pct == pytest.approx(75.0, abs=1e-10)
+    assert red.metrics["trace_sigma_x"].per_episode_pct == pytest.approx(75.0, abs=1e-10)
+    assert red.metrics["peak_state_norm"].pooled_pct == pytest.approx(50.0, abs=1e-10)
+    assert red.metrics["perturbation_var"].pooled_pct == pytest.approx(75.0, abs=1e-10)
     w = np.array([metrics.action_variance(u_app[e][None])[0] for e in range(E)])
     f = np.array([metrics.action_variance(u_app_f[e][None])[0] for e in range(E)])
-    assert red["metrics"]["action_var"]["pooled_pct"] == pytest.approx(100 * (w.mean() - f.mean()) / w.mean(), rel=1e-12)
-    g = next(g for g in rep["groups"] if g["condition"] == "white")
-    lo, hi = g["metrics"]["trace_sigma_x"]["ci95"]
-    assert lo <= g["metrics"]["trace_sigma_x"]["mean"] <= hi
+    assert red.metrics["action_var"].pooled_pct == pytest.approx(
+        100 * (w.mean() - f.mean()) / w.mean(), rel=1e-12
+    )
+    g = next(g for g in rep.groups if g.condition == "white")
+    lo, hi = g.metrics["trace_sigma_x"].ci95
+    assert lo <= g.metrics["trace_sigma_x"].mean <= hi
     assert bootstrap_ci(np.ones(10)) == (1.0, 1.0)
 
 
 def test_fast_decoder_matches_rosbags_for_any_frame_id_length():
-    store = get_typestore(Stores.ROS2_KILTED)
-    for name in ("PlanarQuadState", "RotorCommand"):
-        store.register(get_types_from_msg((MSG_DIR / f"{name}.msg").read_text(), f"planar_quad_msgs/msg/{name}"))
+    store = typestore(*("PlanarQuadState", "RotorCommand"))
     rng = np.random.default_rng(0)
     for frame in ("", "a", "ab", "abc", "nominal_hover", "payload_mismatch", "x" * 37):
         s = PlanarQuadState(episode=int(rng.integers(0, 2**32)), step=7, terminal=bool(rng.integers(2)))
@@ -90,8 +90,12 @@ def test_fast_decoder_matches_rosbags_for_any_frame_id_length():
 
 
 def _analyze_cli(*args):
-    return subprocess.run([sys.executable, "-m", "analyzer_node.report", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "analyzer_node.report", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_missing_metadata_is_read_from_the_raw_stream(tmp_path):

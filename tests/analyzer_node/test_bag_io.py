@@ -7,7 +7,7 @@ import pytest
 from ament_index_python.packages import get_package_share_directory
 from rclpy.serialization import serialize_message
 
-from analyzer_node.bag_io import BagError, BagWriter, load_msgdefs, read_config, read_messages, read_metadata
+from analyzer_node.bag import BagError, BagWriter, load_msgdefs, read_config, read_messages, read_metadata
 from analyzer_node.records import load_run
 from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 
@@ -20,16 +20,33 @@ TOPICS = {
 
 
 def _write(path, steps=5):
-    w = BagWriter(path, TOPICS, load_msgdefs([MSG_DIR], "planar_quad_msgs"), {"planar_quad.config": '{"seed": 7}'})
+    w = BagWriter(
+        path, TOPICS, load_msgdefs([MSG_DIR], "planar_quad_msgs"), {"planar_quad.config": '{"seed": 7}'}
+    )
     for k in range(steps + 1):
         s = PlanarQuadState(episode=2, step=k, terminal=k == steps)
         s.state = np.arange(6.0) + k / 3
         w.write("/quad/state", 1000 + 10 * k, serialize_message(s))
         if k < steps:
-            w.write("/quad/cmd", 1005 + 10 * k, serialize_message(RotorCommand(episode=2, step=k, u=[0.1 * k, -0.2])))
-    w.write("/quad/episode", 2000, serialize_message(
-        EpisodeInfo(episode=2, n_episodes=3, status=EpisodeInfo.STATUS_COMPLETED, scenario="nominal_hover",
-                    steps_completed=steps, horizon=steps)))
+            w.write(
+                "/quad/cmd",
+                1005 + 10 * k,
+                serialize_message(RotorCommand(episode=2, step=k, u=[0.1 * k, -0.2])),
+            )
+    w.write(
+        "/quad/episode",
+        2000,
+        serialize_message(
+            EpisodeInfo(
+                episode=2,
+                n_episodes=3,
+                status=EpisodeInfo.STATUS_COMPLETED,
+                scenario="nominal_hover",
+                steps_completed=steps,
+                horizon=steps,
+            )
+        ),
+    )
     w.close()
     return w
 
@@ -77,7 +94,7 @@ def test_raw_scan_reads_what_the_mcap_library_reads(tmp_path, compression):
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
-    from analyzer_node.bag_io import RawScan, scan_raw
+    from analyzer_node.bag import RawScan, scan_raw
 
     path = tmp_path / "x.mcap"
     with open(path, "wb") as fh:
@@ -86,10 +103,15 @@ def test_raw_scan_reads_what_the_mcap_library_reads(tmp_path, compression):
         sid = w.register_schema("planar_quad_msgs/msg/RotorCommand", "ros2msg", b"uint32 episode")
         cids = [w.register_channel(t, "cdr", sid) for t in ("/a", "/b")]
         for k in range(300):
-            w.add_message(cids[k % 2], log_time=k, publish_time=k, data=bytes([k % 256]) * (k % 17 + 1), sequence=k)
+            w.add_message(
+                cids[k % 2], log_time=k, publish_time=k, data=bytes([k % 256]) * (k % 17 + 1), sequence=k
+            )
         w.finish()
     with open(path, "rb") as fh:
-        want = [(ch.topic, sc.name, m.log_time, m.data) for sc, ch, m in make_reader(fh).iter_messages(log_time_order=False)]
+        want = [
+            (ch.topic, sc.name, m.log_time, m.data)
+            for sc, ch, m in make_reader(fh).iter_messages(log_time_order=False)
+        ]
     scan = RawScan()
     got = [(t, ty, lt, data) for t, ty, _, lt, data in scan_raw(path, scan)]
     assert scan.complete and got == want and len(got) == 300

@@ -2,23 +2,27 @@
 
 import numpy as np
 from rclpy.serialization import serialize_message
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from synthetic import MSG_DIR, write_fleet_run, write_run
+from synthetic import typestore, write_fleet_run, write_run
 
-from analyzer_node.analysis import analyze, iter_episodes
-from analyzer_node.cdr import decode_fleet_command, decode_fleet_state
+from analyzer_node.analysis import analyze
+from analyzer_node.episodes import iter_episodes
+from planar_quad_common.cdr import decode_fleet_command, decode_fleet_state
 from planar_quad_msgs.msg import FleetCommand, FleetState
 
 
 def test_fleet_decoders_match_rosbags_for_any_frame_and_fleet_size():
-    store = get_typestore(Stores.ROS2_KILTED)
-    for name in ("FleetState", "FleetCommand"):
-        store.register(get_types_from_msg((MSG_DIR / f"{name}.msg").read_text(), f"planar_quad_msgs/msg/{name}"))
+    store = typestore(*("FleetState", "FleetCommand"))
     rng = np.random.default_rng(0)
     for frame in ("", "a", "abc", "payload_mismatch"):
         for n in (1, 2, 3, 7):
-            s = FleetState(batch=4, step=9, terminal=bool(n % 2), seed=rng.integers(0, 9, n).tolist(),
-                           episode=rng.integers(0, 99, n).tolist(), active=(rng.random(n) > 0.5).tolist())
+            s = FleetState(
+                batch=4,
+                step=9,
+                terminal=bool(n % 2),
+                seed=rng.integers(0, 9, n).tolist(),
+                episode=rng.integers(0, 99, n).tolist(),
+                active=(rng.random(n) > 0.5).tolist(),
+            )
             s.header.frame_id = frame
             s.state = rng.normal(size=6 * n).tolist()
             raw = serialize_message(s)
@@ -31,12 +35,20 @@ def test_fleet_decoders_match_rosbags_for_any_frame_and_fleet_size():
             c.header.frame_id = frame
             c.u = rng.normal(size=2 * n).tolist()
             b, k, seed, ep, u = decode_fleet_command(serialize_message(c))
-            assert (b, k) == (4, 9) and np.array_equal(u, np.reshape(c.u, (n, 2))) and np.array_equal(ep, c.episode)
+            assert (
+                (b, k) == (4, 9)
+                and np.array_equal(u, np.reshape(c.u, (n, 2)))
+                and np.array_equal(ep, c.episode)
+            )
 
 
 def _arrays(r: int, horizon: int, seed: int = 0):
     rng = np.random.default_rng(seed)
-    return rng.normal(size=(r, horizon + 1, 6)), rng.normal(size=(r, horizon, 2)), rng.normal(size=(r, horizon, 2))
+    return (
+        rng.normal(size=(r, horizon + 1, 6)),
+        rng.normal(size=(r, horizon, 2)),
+        rng.normal(size=(r, horizon, 2)),
+    )
 
 
 def test_fleet_bag_gives_the_same_episodes_and_report_as_one_vehicle_bags(tmp_path):
@@ -48,33 +60,58 @@ def test_fleet_bag_gives_the_same_episodes_and_report_as_one_vehicle_bags(tmp_pa
     for i, key in enumerate(slots):
         n = 3 if i == 6 else 12
         assert eps[key].status == ("aborted" if i == 6 else "completed")
-        assert np.array_equal(eps[key].states, states[i, : n + 1]) and np.array_equal(eps[key].u_app, u_app[i, :n])
+        assert np.array_equal(eps[key].states, states[i, : n + 1]) and np.array_equal(
+            eps[key].u_app, u_app[i, :n]
+        )
         assert np.array_equal(eps[key].u_pi, u_pi[i, :n])
     for s in (0, 1):  # the same rollouts as one single-vehicle bag per seed
         idx = [i for i, (sd, _) in enumerate(slots) if sd == s and i != 6]
         write_run(tmp_path / f"single{s}", states[idx], u_app[idx], u_pi[idx], seed=s)
     fleet_rep = analyze([tmp_path / "fleet"], n_boot=50)
     single_rep = analyze([tmp_path / "single0", tmp_path / "single1"], n_boot=50)
-    for gf, gs in zip(fleet_rep["groups"], single_rep["groups"], strict=True):
-        assert gf["seed"] == gs["seed"]
-        assert gf["aborted_episodes"] == ([1] if gf["seed"] == 1 else [])
-        if gf["seed"] == 0:
+    for gf, gs in zip(fleet_rep.groups, single_rep.groups, strict=True):
+        assert gf.seed == gs.seed
+        assert gf.aborted_episodes == ([1] if gf.seed == 1 else [])
+        if gf.seed == 0:
             for m in ("trace_sigma_x", "action_var", "perturbation_var", "peak_state_norm"):
-                assert gf["metrics"][m]["mean"] == gs["metrics"][m]["mean"]
+                assert gf.metrics[m].mean == gs.metrics[m].mean
 
 
 def test_episode_info_decoder_matches_rosbags_field_by_field():
-    from analyzer_node.cdr import EpisodeInfoRecord, decode_episode_ids, decode_episode_info, episode_info_status
+    from planar_quad_common.cdr import (
+        EpisodeInfoRecord,
+        decode_episode_ids,
+        decode_episode_info,
+        episode_info_status,
+    )
     from planar_quad_msgs.msg import EpisodeInfo
 
-    store = get_typestore(Stores.ROS2_KILTED)
-    store.register(get_types_from_msg((MSG_DIR / "EpisodeInfo.msg").read_text(), "planar_quad_msgs/msg/EpisodeInfo"))
+    store = typestore("EpisodeInfo")
     rng = np.random.default_rng(3)
-    for frame, text in (("", ""), ("a", "x"), ("nominal_hover", "no command for episode 2 ü"), ("abc", "y" * 33)):
-        m = EpisodeInfo(scenario=frame or "nh", seed=int(rng.integers(2**32)), episode=7, n_episodes=144, horizon=80,
-                        dt=0.02, noise_level=float(rng.random()), noise_kind="white", beta=float(rng.random()),
-                        condition=text[:3], suppressor_mode="injection", timing_mode="lockstep", status=2,
-                        steps_completed=13, late_commands=4, reason=text)
+    for frame, text in (
+        ("", ""),
+        ("a", "x"),
+        ("nominal_hover", "no command for episode 2 ü"),
+        ("abc", "y" * 33),
+    ):
+        m = EpisodeInfo(
+            scenario=frame or "nh",
+            seed=int(rng.integers(2**32)),
+            episode=7,
+            n_episodes=144,
+            horizon=80,
+            dt=0.02,
+            noise_level=float(rng.random()),
+            noise_kind="white",
+            beta=float(rng.random()),
+            condition=text[:3],
+            suppressor_mode="injection",
+            timing_mode="lockstep",
+            status=2,
+            steps_completed=13,
+            late_commands=4,
+            reason=text,
+        )
         m.header.frame_id = frame
         m.initial_state = rng.normal(size=6)
         m.period_jitter_p99, m.period_max = float(rng.random()), float(rng.random())
@@ -90,20 +127,26 @@ def test_shared_bootstrap_equals_one_call_per_metric():
     from analyzer_node.analysis import bootstrap_ci, bootstrap_cis
 
     rng = np.random.default_rng(5)
-    rows = {"a": rng.normal(size=30), "b": rng.normal(size=30) * 4, "c": np.r_[rng.normal(size=29), np.nan],
-            "d": np.ones(1)}
+    rows = {
+        "a": rng.normal(size=30),
+        "b": rng.normal(size=30) * 4,
+        "c": np.r_[rng.normal(size=29), np.nan],
+        "d": np.ones(1),
+    }
     got = bootstrap_cis(rows, n_boot=300, seed=2)
     assert got == {k: bootstrap_ci(v, 300, 2) for k, v in rows.items()}
 
 
 def test_a_late_record_of_a_finished_episode_does_not_report_it_twice(tmp_path):
 
-    from analyzer_node.analysis import BagScan
+    from analyzer_node.episodes import BagScan
     from planar_quad_msgs.msg import EpisodeInfo
 
     states, u_app, u_pi = _arrays(4, 5)
     w = write_run(tmp_path / "b", states, u_app, u_pi, close=False)
-    late = EpisodeInfo(scenario="nominal_hover", episode=0, n_episodes=4, horizon=5, status=1, steps_completed=5)
+    late = EpisodeInfo(
+        scenario="nominal_hover", episode=0, n_episodes=4, horizon=5, status=1, steps_completed=5
+    )
     w.write("/quad/episode", 10**6, serialize_message(late))  # a repeat of episode 0's end, arriving last
     w.close()
     scan = BagScan(str(tmp_path / "b"))

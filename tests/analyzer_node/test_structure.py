@@ -35,13 +35,13 @@ def test_jordan_like_2x2_matches_the_closed_form(lam, c):
     a = np.array([[lam, c], [0.0, lam]])
     # A^k = [[l^k, k c l^(k-1)], [0, l^k]]: its 2-norm in closed form, maximised over k
     ks = np.arange(0, 2000)
-    s = lam ** ks
+    s = lam**ks
     t = ks * c * lam ** np.maximum(ks - 1, 0)
     norms = np.sqrt((2 * s * s + t * t + np.abs(t) * np.sqrt(t * t + 4 * s * s)) / 2)
     g = peak_gain(a)
     assert g.value == pytest.approx(norms.max(), rel=1e-12)
     assert g.k_peak == int(np.argmax(norms))
-    assert g.certified_at >= g.k_peak and g.bound_constant * g.bound_rate ** g.certified_at <= g.value
+    assert g.certified_at >= g.k_peak and g.bound_constant * g.bound_rate**g.certified_at <= g.value
     k = kreiss_constant(a)
     assert k.lower <= g.value * (1 + 1e-9) and g.value <= k.upper
     assert eigvec_condition(a) > 1e8  # defective: eigenvectors (numerically) parallel

@@ -20,7 +20,9 @@ class RtpsCounter:
     def __init__(self, interfaces: list[str]) -> None:
         self.socks = []
         for name in interfaces:
-            s = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(ETH_P_ALL))  # PermissionError if not allowed
+            s = socket.socket(
+                socket.AF_PACKET, socket.SOCK_RAW, socket.htons(ETH_P_ALL)
+            )  # PermissionError if not allowed
             s.bind((name, 0))
             s.settimeout(0.1)
             self.socks.append((name, s))

@@ -9,14 +9,20 @@ import time
 import pytest
 from conftest import Probe
 
-from analyzer_node.analysis import iter_episodes
-from analyzer_node.graph_run import GraphRunSpec, run_graph
+from analyzer_node.episodes import iter_episodes
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 from planar_quad_msgs.msg import PlanarQuadState, SuppressorStatus
 
 pytestmark = pytest.mark.graph
 
-SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.05,
-              "watchdog_timeout": 0.2, "safe_command_period": 0.05}
+SUPPRESSOR = {
+    "mode": "injection",
+    "beta": 0.85,
+    "noise_kind": "white",
+    "noise_std": 0.05,
+    "watchdog_timeout": 0.2,
+    "safe_command_period": 0.05,
+}
 
 
 class Killer:
@@ -45,9 +51,15 @@ class Killer:
                         last[0] = (m.episode, m.step)
 
                 probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1000)
-                probe.node.create_subscription(SuppressorStatus, "/quad/suppressor/status",
-                                               lambda m: self.status.append((time.monotonic(), m)), 10_000)
-                assert probe.spin_until(lambda: last[0] >= self.at, 60), "the run never reached the kill point"
+                probe.node.create_subscription(
+                    SuppressorStatus,
+                    "/quad/suppressor/status",
+                    lambda m: self.status.append((time.monotonic(), m)),
+                    10_000,
+                )
+                assert probe.spin_until(lambda: last[0] >= self.at, 60), (
+                    "the run never reached the kill point"
+                )
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
                 self.t_kill, self.t_kill_wall = time.monotonic(), time.time()
                 probe.spin_for(3.0)
@@ -62,8 +74,15 @@ def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
     # watches the run from its first step and kills at the point asked for. 400-step episodes
     # (~0.3 s at the lockstep rate): the probe, lagging the chain under load, still kills in
     # the episode asked for. (A policy dying between episodes: tests/suppressor_node/test_node.py.)
-    spec = GraphRunSpec(scenario="nominal_hover", n_episodes=n_episodes, horizon=400, cmd_timeout=1.0,
-                        suppressor=dict(SUPPRESSOR), sim_params={"wait_for_subscribers": 3}, **spec_kw)
+    spec = GraphRunSpec(
+        scenario="nominal_hover",
+        n_episodes=n_episodes,
+        horizon=400,
+        cmd_timeout=1.0,
+        suppressor=dict(SUPPRESSOR),
+        sim_params={"wait_for_subscribers": 3},
+        **spec_kw,
+    )
     t0 = time.monotonic()
     result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
     killer.thread.join(10)
@@ -79,17 +98,30 @@ def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp
     # (A stall of the loaded machine may trip the watchdog before the kill too: that is the
     # watchdog doing its job, and its old counters keep the plant from taking it as a step.)
     log = result.logs["suppressor"]
-    fired = [float(m.group(1)) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\] \[suppressor\]: no raw command", log)]
+    fired = [
+        float(m.group(1)) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\] \[suppressor\]: no raw command", log)
+    ]
     fired = [t - killer.t_kill_wall for t in fired if t > killer.t_kill_wall]
-    assert fired and fired[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (fired, log)
+    assert fired and fired[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (
+        fired,
+        log,
+    )
     # Its safe commands reach the subscribers: at once as a rule, but Fast DDS was seen to hold
     # every send of the graph for 1.0 s after a peer's SIGKILL (docs/RELIABILITY.md).
     raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
     safe = [(t, m) for t, m in killer.status if m.watchdog_active and t > killer.t_kill]
-    assert raw and safe, ("no watchdog status seen", len(raw), [(m.episode, m.step, m.watchdog_active)
-                                                                for _, m in killer.status[-3:]], log[-1500:])
+    assert raw and safe, (
+        "no watchdog status seen",
+        len(raw),
+        [(m.episode, m.step, m.watchdog_active) for _, m in killer.status[-3:]],
+        log[-1500:],
+    )
     assert safe[0][0] - killer.t_kill <= 2.5, safe[0][0] - killer.t_kill
-    killed = [m for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill][-1].episode
+    # The killed episode is the one the last raw command before the first safe one answered
+    # (statuses arrive in publish order). Not the last one received before the kill: the probe
+    # lags the chain under load, and the policy may already be in the next episode when it dies.
+    first_safe = next(i for i, (t, m) in enumerate(killer.status) if m.watchdog_active and t > killer.t_kill)
+    killed = [m for _, m in killer.status[:first_safe] if not m.watchdog_active][-1].episode
     assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == killed
     eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
     assert eps[killed].status == "aborted" and "no command for episode" in result.logs["quad_sim"]
@@ -116,8 +148,9 @@ def test_killed_suppressor_or_simulator_ends_in_a_clear_report(tmp_path, victim)
         assert first_bad >= 1 and all(eps[e].status == "aborted" for e in range(first_bad + 1, 8))
         # The episode cut at the kill is aborted, or incomplete when the dying suppressor's last
         # command reached the simulator but not the recorder. Either way the report says so.
-        assert (first_bad in eps and eps[first_bad].status == "aborted") or \
-            f"episode(s) [{first_bad}] incomplete in the bag" in text, text
+        assert (
+            first_bad in eps and eps[first_bad].status == "aborted"
+        ) or f"episode(s) [{first_bad}] incomplete in the bag" in text, text
         assert "episode(s) aborted" in text
     else:
         assert "before the run ended; the bag holds what was recorded up to then" in text

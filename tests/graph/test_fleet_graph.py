@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from analyzer_node.analysis import iter_episodes
-from analyzer_node.graph_run import GraphRunSpec, run_graph
+from analyzer_node.episodes import iter_episodes
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 from policy_node.policies import load_policy
 from quad_sim.reference import rollout_fleet
 from quad_sim.scenarios import get_scenario
@@ -14,14 +14,30 @@ from suppressor_node.core import FleetSuppressor, config_from_params
 pytestmark = pytest.mark.graph
 
 
-@pytest.mark.parametrize("policy, suppressor, fleet_size", [
-    ("torchscript", {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}, 12),
-    ("lqr", {"mode": "command", "beta": 0.5, "noise_kind": "ou", "noise_std": 0.2, "noise_correlation": 0.7}, 5),
-    ("lqr", None, 12),
-], ids=["ppo-injection-one-batch", "lqr-command-three-batches", "lqr-no-suppressor"])
+@pytest.mark.parametrize(
+    "policy, suppressor, fleet_size",
+    [
+        ("torchscript", {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}, 12),
+        (
+            "lqr",
+            {"mode": "command", "beta": 0.5, "noise_kind": "ou", "noise_std": 0.2, "noise_correlation": 0.7},
+            5,
+        ),
+        ("lqr", None, 12),
+    ],
+    ids=["ppo-injection-one-batch", "lqr-command-three-batches", "lqr-no-suppressor"],
+)
 def test_fleet_graph_equals_fleet_reference(tmp_path, policy, suppressor, fleet_size):
-    spec = GraphRunSpec(scenario="agile_pitch", seeds=[2, 5], n_episodes=6, horizon=50, fleet_size=fleet_size,
-                        policy_params={"policy": policy}, suppressor=suppressor, condition="filtered")
+    spec = GraphRunSpec(
+        scenario="agile_pitch",
+        seeds=[2, 5],
+        n_episodes=6,
+        horizon=50,
+        fleet_size=fleet_size,
+        policy_params={"policy": policy},
+        suppressor=suppressor,
+        condition="filtered",
+    )
     result = run_graph(spec, tmp_path, timeout=120)
     assert result.ok, (result.exit_codes, result.logs)
     got = {(ep.run["seed"], ep.episode): ep for ep in iter_episodes(result.bag)}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from netwatch import RtpsCounter, external_interfaces
 
-from analyzer_node.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from planar_quad_eval.graph_run import GraphRunSpec, compare_with_reference, run_graph
 from quad_sim.controllers import lqr_policy
 from quad_sim.reference import run_reference
 from quad_sim.scenarios import get_scenario
@@ -24,12 +24,26 @@ def _counter(interfaces):
 
 def test_two_concurrent_runs_never_see_each_other_and_stay_on_loopback(tmp_path):
     specs = {
-        "a": GraphRunSpec(scenario="nominal_hover", seed=11, n_episodes=12, horizon=60,
-                          suppressor={"mode": "injection", "beta": 0.5, "noise_kind": "white", "noise_std": 0.1,
-                                      "seed": 11}),
-        "b": GraphRunSpec(scenario="payload_mismatch", seed=12, n_episodes=12, horizon=60,
-                          suppressor={"mode": "command", "beta": 0.7, "noise_kind": "white", "noise_std": 0.2,
-                                      "seed": 12}),
+        "a": GraphRunSpec(
+            scenario="nominal_hover",
+            seed=11,
+            n_episodes=12,
+            horizon=60,
+            suppressor={
+                "mode": "injection",
+                "beta": 0.5,
+                "noise_kind": "white",
+                "noise_std": 0.1,
+                "seed": 11,
+            },
+        ),
+        "b": GraphRunSpec(
+            scenario="payload_mismatch",
+            seed=12,
+            n_episodes=12,
+            horizon=60,
+            suppressor={"mode": "command", "beta": 0.7, "noise_kind": "white", "noise_std": 0.2, "seed": 12},
+        ),
     }
     results = {}
 
@@ -57,10 +71,18 @@ def test_two_concurrent_runs_never_see_each_other_and_stay_on_loopback(tmp_path)
         assert not rec.duplicates, rec.duplicates
         assert {info["scenario"] for info in rec.episodes.values()} == {spec.scenario}
         assert {info["seed"] for info in rec.episodes.values()} == {spec.seed}
-        assert sorted(rec.states) == [(e, k) for e in episodes for k in range(spec.horizon + 1)]  # none foreign
+        assert sorted(rec.states) == [
+            (e, k) for e in episodes for k in range(spec.horizon + 1)
+        ]  # none foreign
         s = get_scenario(spec.scenario)
-        ref = run_reference(s, spec.seed, spec.n_episodes, spec.horizon, lqr_policy(s),
-                            Suppressor(config_from_params(spec.suppressor)))
+        ref = run_reference(
+            s,
+            spec.seed,
+            spec.n_episodes,
+            spec.horizon,
+            lqr_policy(s),
+            Suppressor(config_from_params(spec.suppressor)),
+        )
         check = compare_with_reference(rec, ref)
         assert check["max_abs_state_diff"] <= 1e-12 and not check["missing"]
         for r in ref:

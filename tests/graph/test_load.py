@@ -18,9 +18,18 @@ def _rss_kib(pid: int) -> int:
 
 
 def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph, probe):
-    sup = graph.start("suppressor_node", "suppressor", "suppressor",
-                      params={"mode": "command", "beta": 0.5, "noise_kind": "white", "noise_std": 0.1,
-                              "watchdog_timeout": 0.0})
+    sup = graph.start(
+        "suppressor_node",
+        "suppressor",
+        "suppressor",
+        params={
+            "mode": "command",
+            "beta": 0.5,
+            "noise_kind": "white",
+            "noise_std": 0.1,
+            "watchdog_timeout": 0.0,
+        },
+    )
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), sup.log()
     rss, sent = [], 0

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from analyzer_node.bag_io import read_messages, read_metadata, recover_bag
-from analyzer_node.graph_run import GraphRunSpec, run_graph
-from analyzer_node.launcher import ros2_executable
+from analyzer_node.bag import read_messages, read_metadata, recover_bag
+from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from planar_quad_eval.launcher import ros2_executable
 from planar_quad_msgs.msg import RotorCommand
 
 pytestmark = pytest.mark.graph
@@ -20,8 +20,9 @@ STREAMS = ["/quad/state", "/quad/cmd_raw", "/quad/cmd", "/quad/suppressor/status
 
 
 def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
-    spec = GraphRunSpec(scenario="heavy_payload", seed=2, n_episodes=48, horizon=80, suppressor=SUPPRESSOR,
-                        condition="filtered")
+    spec = GraphRunSpec(
+        "heavy_payload", seed=2, n_episodes=48, horizon=80, suppressor=SUPPRESSOR, condition="filtered"
+    )
     result = run_graph(spec, tmp_path, timeout=300)
     assert result.ok, result.exit_codes
     rec = result.record()
@@ -36,20 +37,41 @@ def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
 
 
 def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path):
-    common = {"stop_on_run_end": True, "topics": ["/quad/state", "/quad/cmd", "/quad/episode"],
-              "expected_publishers": ["/quad/state=1", "/quad/cmd=1", "/quad/episode=1"]}
-    victim = graph.start("analyzer_node", "recorder", "victim", params={**common, "output": str(tmp_path / "a")},
-                         remaps={"recorder/ready": "victim/ready", "__node": "victim"})
-    witness = graph.start("analyzer_node", "recorder", "witness", params={**common, "output": str(tmp_path / "b")},
-                          remaps={"recorder/ready": "witness/ready", "__node": "witness"})
+    common = {
+        "stop_on_run_end": True,
+        "topics": ["/quad/state", "/quad/cmd", "/quad/episode"],
+        "expected_publishers": ["/quad/state=1", "/quad/cmd=1", "/quad/episode=1"],
+    }
+    victim, witness = (
+        graph.start(
+            "analyzer_node",
+            "recorder",
+            name,
+            params={**common, "output": str(tmp_path / out)},
+            remaps={"recorder/ready": f"{name}/ready", "__node": name},
+        )
+        for name, out in (("victim", "a"), ("witness", "b"))
+    )
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
-    sim = graph.start("quad_sim", "sim", "sim", params={
-        "n_episodes": 96, "horizon": 80, "wait_for_subscribers": 3, "wait_for_ready": ["victim/ready", "witness/ready"]})
+    sim = graph.start(
+        "quad_sim",
+        "sim",
+        "sim",
+        params={
+            "n_episodes": 96,
+            "horizon": 80,
+            "wait_for_subscribers": 3,
+            "wait_for_ready": ["victim/ready", "witness/ready"],
+        },
+    )
     deadline = time.monotonic() + 60
     while "handshake answered" not in sim.log():
         assert time.monotonic() < deadline and sim.proc.poll() is None, sim.log()
         time.sleep(0.05)
-    while not list((tmp_path / "a").glob("*.mcap")) or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 1_000_000:
+    while (
+        not list((tmp_path / "a").glob("*.mcap"))
+        or next((tmp_path / "a").glob("*.mcap")).stat().st_size < 1_000_000
+    ):
         assert time.monotonic() < deadline + 60 and sim.proc.poll() is None, "run ended before the kill point"
         time.sleep(0.02)  # kill mid-run (of ~15k messages), once ~7500 are on disk, whatever the load
     t_kill = time.time_ns()
@@ -69,8 +91,9 @@ def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path
 
 
 def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_commands(tmp_path, graph, probe):
-    spec = GraphRunSpec(scenario="agile_pitch", seed=2, n_episodes=4, horizon=80, suppressor=SUPPRESSOR,
-                        condition="filtered")
+    spec = GraphRunSpec(
+        scenario="agile_pitch", seed=2, n_episodes=4, horizon=80, suppressor=SUPPRESSOR, condition="filtered"
+    )
     result = run_graph(spec, tmp_path / "rec", timeout=120)
     assert result.ok
     recorded = result.record()
@@ -80,9 +103,25 @@ def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_comman
 
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     assert probe.spin_until(lambda: probe.node.count_publishers("/quad/cmd") >= 1, 20)
-    replay = subprocess.Popen([ros2_executable(), "run", "analyzer_node", "replay", str(result.bag), "--topics",
-                               "/quad/episode", "/quad/cmd_raw", "--pace-by", "/quad/cmd"], env=graph.env(),
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    replay = subprocess.Popen(
+        [
+            ros2_executable(),
+            "run",
+            "analyzer_node",
+            "replay",
+            str(result.bag),
+            "--topics",
+            "/quad/episode",
+            "/quad/cmd_raw",
+            "--pace-by",
+            "/quad/cmd",
+        ],
+        env=graph.env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         assert probe.spin_until(lambda: replay.poll() is not None, 120), "replay did not finish"
         probe.spin_for(0.3)
@@ -94,18 +133,26 @@ def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_comman
     answers = [s for s in status if not s.watchdog_active]  # the suppressor's answer to each raw command
     replayed = {(s.episode, s.step): np.asarray(s.u_app) for s in answers}
     assert len(replayed) == len(answers) == 4 * 80, (len(answers), sup.log()[-1500:], out[-300:])
-    assert [(m.episode, m.step) for m in got[:len(answers)]] == [(s.episode, s.step) for s in answers]
+    assert [(m.episode, m.step) for m in got[: len(answers)]] == [(s.episode, s.step) for s in answers]
     assert not recorded.duplicates, recorded.duplicates
     for key, u in recorded.commands["/quad/cmd"].items():
         assert np.array_equal(replayed[key], u), key
 
 
 def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(graph, probe, tmp_path):
-    rec = graph.start("analyzer_node", "recorder", "recorder", params={
-        "output": str(tmp_path / "bag"), "topics": ["/quad/cmd"], "expected_publishers": ["/quad/cmd=1"]})
+    rec = graph.start(
+        "analyzer_node",
+        "recorder",
+        "recorder",
+        params={
+            "output": str(tmp_path / "bag"),
+            "topics": ["/quad/cmd"],
+            "expected_publishers": ["/quad/cmd=1"],
+        },
+    )
     from std_msgs.msg import Bool
 
-    from quad_sim.ros_util import LATCHED_QOS
+    from planar_quad_common.qos import LATCHED_QOS
 
     ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
     pub = probe.publisher(RotorCommand, "/quad/cmd")

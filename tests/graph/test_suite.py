@@ -11,8 +11,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from analyzer_node import metrics
-from analyzer_node.launcher import ros2_executable
-from analyzer_node.synthetic_protocols import LAMBDA
+from planar_quad_eval.launcher import ros2_executable
+from planar_quad_eval.synthetic_protocols import LAMBDA
 
 pytestmark = pytest.mark.graph
 
@@ -21,8 +21,13 @@ pytestmark = pytest.mark.graph
 def suite(tmp_path_factory):
     out = tmp_path_factory.mktemp("suite") / "run"
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    proc = subprocess.run([ros2_executable(), "run", "analyzer_node", "run_suite", "--quick", "--out", str(out)],
-                          env=env, capture_output=True, text=True, timeout=540)
+    proc = subprocess.run(
+        [ros2_executable(), "run", "planar_quad_eval", "run_suite", "--quick", "--out", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=540,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, json.loads((out / "report.json").read_text()), proc
 
@@ -74,18 +79,24 @@ def test_ci3_graph_runs_match_the_reference_and_noise_0_reduces_nothing(suite):
 
 def test_a_bags_statistics_recomputed_independently_equal_the_report(suite):
     c3 = suite[1]["ci3"]
-    run = next(r for r in c3["runs"] if r["noise_level"] > 0 and r["beta_tag"] == "paper" and r["mode"] == "injection")
+    run = next(
+        r
+        for r in c3["runs"]
+        if r["noise_level"] > 0 and r["beta_tag"] == "paper" and r["mode"] == "injection"
+    )
     store = get_typestore(Stores.ROS2_KILTED)
     states, u_app, ends = {}, {}, {}
-    with AnyReader([Path(run["bag"])], default_typestore=store) as reader:  # generic deserialisation, not analyzer_node.cdr
+    with AnyReader(
+        [Path(run["bag"])], default_typestore=store
+    ) as reader:  # generic deserialisation, not planar_quad_common.cdr
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == "/quad/fleet/state" and msg.batch != 2**32 - 1:
                 for i, (s, e) in enumerate(zip(msg.seed, msg.episode, strict=True)):
-                    states.setdefault((s, e), {})[msg.step] = msg.state[6 * i: 6 * i + 6]
+                    states.setdefault((s, e), {})[msg.step] = msg.state[6 * i : 6 * i + 6]
             elif conn.topic == "/quad/fleet/cmd" and msg.batch != 2**32 - 1:
                 for i, (s, e) in enumerate(zip(msg.seed, msg.episode, strict=True)):
-                    u_app.setdefault((s, e), {}).setdefault(msg.step, msg.u[2 * i: 2 * i + 2])
+                    u_app.setdefault((s, e), {}).setdefault(msg.step, msg.u[2 * i : 2 * i + 2])
             elif conn.topic == "/quad/episode" and msg.status != 0:
                 ends[(msg.seed, msg.episode)] = msg
     groups = [g for g in c3["groups"] if run["bag"] in g["bags"]]
@@ -95,6 +106,12 @@ def test_a_bags_statistics_recomputed_independently_equal_the_report(suite):
         x = np.stack([[states[k][t] for t in range(g["horizon"] + 1)] for k in keys])
         u = np.stack([[u_app[k][t] for t in range(g["horizon"])] for k in keys])
         assert g["n_episodes"] == len(keys)
-        assert g["metrics"]["trace_sigma_x"]["mean"] == pytest.approx(metrics.trace_state_covariance(x).mean(), rel=1e-12)
-        assert g["metrics"]["action_var"]["mean"] == pytest.approx(metrics.action_variance(u).mean(), rel=1e-12)
-        assert g["metrics"]["peak_state_norm"]["mean"] == pytest.approx(metrics.peak_state_norm(x).mean(), rel=1e-12)
+        assert g["metrics"]["trace_sigma_x"]["mean"] == pytest.approx(
+            metrics.trace_state_covariance(x).mean(), rel=1e-12
+        )
+        assert g["metrics"]["action_var"]["mean"] == pytest.approx(
+            metrics.action_variance(u).mean(), rel=1e-12
+        )
+        assert g["metrics"]["peak_state_norm"]["mean"] == pytest.approx(
+            metrics.peak_state_norm(x).mean(), rel=1e-12
+        )

@@ -5,8 +5,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from analyzer_node.graph_run import GraphRunSpec, compare_with_reference, run_graph
-from analyzer_node.launcher import ros2_executable
+from planar_quad_eval.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from planar_quad_eval.launcher import ros2_executable
 from policy_node.policies import shipped_policy_path
 from policy_node.torch_policy import TorchPolicy
 from quad_sim.reference import run_reference
@@ -16,8 +16,13 @@ pytestmark = pytest.mark.graph
 
 
 def test_graph_with_the_trained_policy_equals_the_reference_runner(tmp_path):
-    spec = GraphRunSpec(scenario="payload_mismatch", seed=1, n_episodes=10, horizon=80,
-                        policy_params={"policy": "torchscript"})
+    spec = GraphRunSpec(
+        scenario="payload_mismatch",
+        seed=1,
+        n_episodes=10,
+        horizon=80,
+        policy_params={"policy": "torchscript"},
+    )
     result = run_graph(spec, tmp_path, timeout=120)
     assert result.ok, (result.exit_codes, result.logs)
     rec = result.record()
@@ -29,14 +34,35 @@ def test_graph_with_the_trained_policy_equals_the_reference_runner(tmp_path):
         assert np.max(np.abs(rec.episode_commands("/quad/cmd", ref.episode) - ref.u_pi)) <= 1e-12
 
 
-@pytest.mark.parametrize("setup, expected", [
-    (lambda d: str(d / "missing.pt"), "missing.pt' does not exist; expected a TorchScript actor"),
-    (lambda d: (d / "junk.pt").write_bytes(b"junk") and str(d / "junk.pt"), "is not a TorchScript module"),
-])
+@pytest.mark.parametrize(
+    "setup, expected",
+    [
+        (lambda d: str(d / "missing.pt"), "missing.pt' does not exist; expected a TorchScript actor"),
+        (
+            lambda d: (d / "junk.pt").write_bytes(b"junk") and str(d / "junk.pt"),
+            "is not a TorchScript module",
+        ),
+    ],
+)
 def test_bad_policy_file_exits_2_with_a_clear_message(graph, tmp_path, setup, expected):
     path = setup(tmp_path)
-    out = subprocess.run([ros2_executable(), "run", "policy_node", "policy", "--ros-args", "-p", "policy:=torchscript",
-                          "-p", f"policy_file:={path}"], env=graph.env(), capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [
+            ros2_executable(),
+            "run",
+            "policy_node",
+            "policy",
+            "--ros-args",
+            "-p",
+            "policy:=torchscript",
+            "-p",
+            f"policy_file:={path}",
+        ],
+        env=graph.env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2, out
     assert expected in out.stderr and "Traceback" not in out.stderr
 

@@ -60,7 +60,9 @@ def test_policy_batch_matches_single_calls():
 
 
 @pytest.mark.parametrize("mode", ["command", "injection"])
-@pytest.mark.parametrize("noise", [NoiseConfig("white", 0.1), NoiseConfig("ou", 0.2, 0.6)], ids=["white", "ou"])
+@pytest.mark.parametrize(
+    "noise", [NoiseConfig("white", 0.1), NoiseConfig("ou", 0.2, 0.6)], ids=["white", "ou"]
+)
 def test_fleet_suppressor_slot_equals_single_suppressor(mode, noise):
     cfg = SuppressorConfig(beta=0.4, mode=mode, noise=noise)
     slots = [(0, 0), (1, 0), (1, 7)]

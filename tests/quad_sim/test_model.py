@@ -53,8 +53,16 @@ def test_thrust_mapping_and_limits():
     assert np.allclose(rotor_thrusts(np.array([-7.0, 3.0]), p), [2.0, 8.0])  # saturation
 
 
-@pytest.mark.parametrize("bad", [dict(mass=0.0), dict(inertia=-1.0), dict(max_thrust=4.0), dict(max_thrust=11.0),
-                                 dict(gravity=float("nan"))])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(mass=0.0),
+        dict(inertia=-1.0),
+        dict(max_thrust=4.0),
+        dict(max_thrust=11.0),
+        dict(gravity=float("nan")),
+    ],
+)
 def test_invalid_params_are_refused_with_the_value(bad):
     with pytest.raises(ValueError) as err:
         QuadParams(**bad)

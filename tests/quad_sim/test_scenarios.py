@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from planar_quad_common.seeding import STREAM_INITIAL_STATE, STREAM_NOISE, episode_rng
 from quad_sim.scenarios import SCENARIO_KEYS, SCENARIOS, get_scenario
-from quad_sim.seeding import STREAM_INITIAL_STATE, STREAM_NOISE, episode_rng
 
 
 def test_table_has_the_four_ci3_scenarios():
@@ -42,12 +42,12 @@ def test_streams_are_independent_and_validated():
             episode_rng(bad, 0, 0)
 
 
-def test_readme_scenario_table_matches_the_code():
+def test_documented_scenario_table_matches_the_code():
     from pathlib import Path
 
     from quad_sim.scenarios import scenario_table_markdown
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "model.md").read_text()
     for line in scenario_table_markdown().splitlines()[2:]:
         without_rationale = line.rsplit("|", 2)[0] + "|"
         assert without_rationale in readme, without_rationale

@@ -16,15 +16,23 @@ FAST = {"startup_settle": 0.0, "handshake": False}
 
 
 def _recorder(graph, tmp_path, topics=("/quad/state", "/quad/episode", "/quad/cmd")):
-    return graph.start("analyzer_node", "recorder", "recorder",
-                       params={"output": str(tmp_path / "bag"), "stop_on_run_end": True, "topics": list(topics)})
+    return graph.start(
+        "analyzer_node",
+        "recorder",
+        "recorder",
+        params={"output": str(tmp_path / "bag"), "stop_on_run_end": True, "topics": list(topics)},
+    )
 
 
 def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     rec = _recorder(graph, tmp_path)
     t0 = time.monotonic()
-    sim = graph.start("quad_sim", "sim", "sim", params={
-        **FAST, "n_episodes": 3, "horizon": 5, "cmd_timeout": 0.3, "wait_for_command_publishers": 0})
+    sim = graph.start(
+        "quad_sim",
+        "sim",
+        "sim",
+        params={**FAST, "n_episodes": 3, "horizon": 5, "cmd_timeout": 0.3, "wait_for_command_publishers": 0},
+    )
     assert sim.wait(30) == 0, sim.log()
     assert time.monotonic() - t0 < 20
     assert rec.wait(15) == 0, rec.log()
@@ -39,18 +47,24 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     assert "3 aborted" in sim.log()
 
 
-@pytest.mark.parametrize("arg, expected", [
-    ("scenario:=bogus", "parameter scenario='bogus' refused: expected one of nominal_hover"),
-    ("horizon:=0", "parameter horizon=0 refused: expected an integer >= 1"),
-    ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, inf]"),
-    ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
-    ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
-    ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers >= 0"),
-    ("horizon:=abc", "parameter horizon='abc' refused: expected an integer, got a string"),
-    ("cmd_timeout:=1", "parameter cmd_timeout=1 refused: expected a floating-point number (write 1.0, not 1), got an "
-     "integer"),
-    ("handshake:=3", "parameter handshake=3 refused: expected a boolean (true/false), got an integer"),
-])
+@pytest.mark.parametrize(
+    "arg, expected",
+    [
+        ("scenario:=bogus", "parameter scenario='bogus' refused: expected one of nominal_hover"),
+        ("horizon:=0", "parameter horizon=0 refused: expected an integer >= 1"),
+        ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, inf]"),
+        ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
+        ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
+        ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers >= 0"),
+        ("horizon:=abc", "parameter horizon='abc' refused: expected an integer, got a string"),
+        (
+            "cmd_timeout:=1",
+            "parameter cmd_timeout=1 refused: expected a floating-point number (write 1.0, not 1), got an "
+            "integer",
+        ),
+        ("handshake:=3", "parameter handshake=3 refused: expected a boolean (true/false), got an integer"),
+    ],
+)
 def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
     out = run_refused(graph, "quad_sim", "sim", "-p", arg)
     assert out.returncode == 2, out
@@ -61,7 +75,9 @@ def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
 def test_fleet_mode_refuses_realtime_naming_both(graph):
     out = run_refused(graph, "quad_sim", "sim", "-p", "fleet_size:=4", "-p", "timing_mode:=realtime")
     assert out.returncode == 2, out
-    assert "parameter fleet_size=4 refused: fleet mode needs timing_mode lockstep, got 'realtime'" in out.stderr
+    assert (
+        "parameter fleet_size=4 refused: fleet mode needs timing_mode lockstep, got 'realtime'" in out.stderr
+    )
     assert "Traceback" not in out.stderr
 
 
@@ -107,9 +123,20 @@ def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
     rec = _recorder(graph, tmp_path)
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
     t0 = time.monotonic()
-    sim = graph.start("quad_sim", "sim", "sim", params={
-        **FAST, "handshake": True, "timing_mode": "realtime", "realtime_factor": factor, "n_episodes": 2,
-        "horizon": horizon, "wait_for_subscribers": 2})
+    sim = graph.start(
+        "quad_sim",
+        "sim",
+        "sim",
+        params={
+            **FAST,
+            "handshake": True,
+            "timing_mode": "realtime",
+            "realtime_factor": factor,
+            "n_episodes": 2,
+            "horizon": horizon,
+            "wait_for_subscribers": 2,
+        },
+    )
     assert sim.wait(60) == 0, sim.log()
     wall = time.monotonic() - t0
     assert rec.wait(15) == 0, rec.log()
@@ -150,11 +177,15 @@ def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_pa
         for k in range(info["steps_completed"]):
             fresh = run.commands["/quad/cmd"].get((e, k))
             x_held = rk4_step_single(xs[k], u_prev, sc.plant, sc.dt)
-            if fresh is not None and np.array_equal(rk4_step_single(xs[k], fresh, sc.plant, sc.dt), xs[k + 1]):
+            if fresh is not None and np.array_equal(
+                rk4_step_single(xs[k], fresh, sc.plant, sc.dt), xs[k + 1]
+            ):
                 either += int(np.array_equal(x_held, xs[k + 1]))
                 u_prev = fresh
             else:
-                assert np.array_equal(x_held, xs[k + 1]), f"episode {e} step {k}: neither its command nor the held one"
+                assert np.array_equal(x_held, xs[k + 1]), (
+                    f"episode {e} step {k}: neither its command nor the held one"
+                )
                 held += 1
         assert held <= info["late_commands"] <= held + either, (e, held, either, info)
         held_total += held
@@ -162,15 +193,17 @@ def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_pa
 
 
 def test_nan_command_aborts_the_episode_and_thrust_beyond_limits_saturates(graph, probe):
+    from planar_quad_common.qos import LATCHED_QOS
     from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
     from quad_sim.model import rk4_step
-    from quad_sim.ros_util import LATCHED_QOS
     from quad_sim.scenarios import get_scenario
 
     states = probe.collect(PlanarQuadState, "/quad/state")
     infos = probe.collect(EpisodeInfo, "/quad/episode", LATCHED_QOS)
     pub = probe.publisher(RotorCommand, "/quad/cmd")
-    sim = graph.start("quad_sim", "sim", "sim", params={**FAST, "n_episodes": 2, "horizon": 3, "cmd_timeout": 5.0})
+    sim = graph.start(
+        "quad_sim", "sim", "sim", params={**FAST, "n_episodes": 2, "horizon": 3, "cmd_timeout": 5.0}
+    )
     answers = {(0, 0): [5.0, -7.0], (0, 1): [np.nan, 0.0], (1, 0): [np.inf, 0.0]}
     answered = set()
 
@@ -192,7 +225,9 @@ def test_nan_command_aborts_the_episode_and_thrust_beyond_limits_saturates(graph
     s = get_scenario("nominal_hover")
     x0 = next(m for m in states if (m.episode, m.step) == (0, 0)).state
     x1 = next(m for m in states if (m.episode, m.step) == (0, 1)).state
-    assert np.array_equal(x1, rk4_step(np.asarray(x0), np.array([1.0, -1.0]), s.plant, s.dt))  # clipped to the limits
+    assert np.array_equal(
+        x1, rk4_step(np.asarray(x0), np.array([1.0, -1.0]), s.plant, s.dt)
+    )  # clipped to the limits
 
 
 def test_undecodable_command_bytes_are_refused_and_the_step_still_answered(graph, probe):
@@ -202,7 +237,9 @@ def test_undecodable_command_bytes_are_refused_and_the_step_still_answered(graph
 
     states = probe.collect(PlanarQuadState, "/quad/state")
     pub = probe.publisher(RotorCommand, "/quad/cmd")
-    sim = graph.start("quad_sim", "sim", "sim", params={**FAST, "n_episodes": 1, "horizon": 2, "cmd_timeout": 5.0})
+    sim = graph.start(
+        "quad_sim", "sim", "sim", params={**FAST, "n_episodes": 1, "horizon": 2, "cmd_timeout": 5.0}
+    )
     sent = set()
 
     def reply() -> bool:

@@ -95,8 +95,11 @@ def test_reset_at_episode_boundaries():
 
 
 def test_paired_conditions_share_the_noise_realisation():
-    cfgs = [SuppressorConfig(beta=b, mode=m, noise=NoiseConfig("white", 0.1), seed=5)
-            for b in (1.0, 0.3) for m in ("command", "injection")]
+    cfgs = [
+        SuppressorConfig(beta=b, mode=m, noise=NoiseConfig("white", 0.1), seed=5)
+        for b in (1.0, 0.3)
+        for m in ("command", "injection")
+    ]
     etas = []
     for c in cfgs:
         s = Suppressor(c)
@@ -136,21 +139,27 @@ def test_ou_noise_has_the_documented_variance_and_correlation():
     assert lag1 == pytest.approx(0.9, abs=0.02)
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(beta=0.0), r"beta=0.0 is outside \(0, 1\]"),
-    (dict(beta=1.2), r"beta=1.2 is outside \(0, 1\]"),
-    (dict(mode="both"), "mode 'both' unknown"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(beta=0.0), r"beta=0.0 is outside \(0, 1\]"),
+        (dict(beta=1.2), r"beta=1.2 is outside \(0, 1\]"),
+        (dict(mode="both"), "mode 'both' unknown"),
+    ],
+)
 def test_bad_configuration_is_refused_naming_the_value(bad, match):
     with pytest.raises(ValueError, match=match):
         SuppressorConfig(**bad)
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(kind="pink"), "noise kind 'pink' unknown"),
-    (dict(kind="white", std=-0.1), r"noise std=-0.1 must be a finite number >= 0"),
-    (dict(kind="ou", std=0.1, correlation=1.0), r"correlation=1.0 must lie in \[0, 1\)"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(kind="pink"), "noise kind 'pink' unknown"),
+        (dict(kind="white", std=-0.1), r"noise std=-0.1 must be a finite number >= 0"),
+        (dict(kind="ou", std=0.1, correlation=1.0), r"correlation=1.0 must lie in \[0, 1\)"),
+    ],
+)
 def test_bad_noise_is_refused_naming_the_value(bad, match):
     with pytest.raises(ValueError, match=match):
         NoiseConfig(**bad)

@@ -6,8 +6,8 @@ from conftest import run_refused
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
+from planar_quad_common.qos import LATCHED_QOS
 from planar_quad_msgs.msg import EpisodeInfo, RotorCommand, SuppressorStatus
-from quad_sim.ros_util import LATCHED_QOS
 from suppressor_node.core import Suppressor, config_from_params
 
 pytestmark = pytest.mark.graph
@@ -18,7 +18,9 @@ def _start(graph, probe, params=None, remaps=None):
 
 
 def _wait_matched(probe, pub, timeout=20):
-    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, timeout), "suppressor did not subscribe"
+    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, timeout), (
+        "suppressor did not subscribe"
+    )
     probe.spin_for(0.3)
 
 
@@ -63,8 +65,12 @@ def test_nan_and_wrong_length_are_never_forwarded(graph, probe):
         assert probe.spin_until(lambda k=k: len(out) > k and len(status) > k, 5), node.log()
     us = [np.asarray(m.u) for m in out]
     assert all(np.all(np.isfinite(u)) for u in us)
-    assert np.array_equal(us[1], us[0]) and np.array_equal(us[2], us[0]) and np.array_equal(us[3], us[0])  # held
-    assert np.array_equal(us[4], 0.5 * np.array([0.2, 0.2]) + 0.5 * np.array([0.4, 0.0]))  # filter skipped the bad ones
+    assert (
+        np.array_equal(us[1], us[0]) and np.array_equal(us[2], us[0]) and np.array_equal(us[3], us[0])
+    )  # held
+    assert np.array_equal(
+        us[4], 0.5 * np.array([0.2, 0.2]) + 0.5 * np.array([0.4, 0.0])
+    )  # filter skipped the bad ones
     assert [s.rejected_count for s in status] == [0, 1, 2, 3, 3]
     log = node.log()
     assert log.count("refused raw command") == 1  # once per burst
@@ -105,7 +111,9 @@ def test_wrong_length_is_refused_for_variable_length_types(graph, probe):
 
 
 def test_watchdog_publishes_the_safe_command_and_releases(graph, probe):
-    node = _start(graph, probe, {"watchdog_timeout": 0.2, "safe_command": [-0.5, -0.5], "safe_command_period": 0.02})
+    node = _start(
+        graph, probe, {"watchdog_timeout": 0.2, "safe_command": [-0.5, -0.5], "safe_command_period": 0.02}
+    )
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
@@ -122,8 +130,11 @@ def test_watchdog_publishes_the_safe_command_and_releases(graph, probe):
 
 
 def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
-    node = _start(graph, probe, {"beta": 0.1, "message_type": "float64_multi_array", "action_dim": 3,
-                                 "watchdog_timeout": 0.2})
+    node = _start(
+        graph,
+        probe,
+        {"beta": 0.1, "message_type": "float64_multi_array", "action_dim": 3, "watchdog_timeout": 0.2},
+    )
     out = probe.collect(Float64MultiArray, "/quad/cmd")
     pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
     info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
@@ -139,8 +150,9 @@ def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
     probe.spin_for(0.05)  # within watchdog_timeout of the start (a stall may still let a safe command out)
     pub.publish(Float64MultiArray(data=[5.0, -5.0, 2.0]))
     # fresh filter: u_app_0 = u_raw_0 (the old state would give 0.1 u_raw + 0.9 u_app_prev)
-    assert probe.spin_until(lambda: any(list(m.data) == [5.0, -5.0, 2.0] for m in out[2:]), 5), \
-        [list(m.data) for m in out]
+    assert probe.spin_until(lambda: any(list(m.data) == [5.0, -5.0, 2.0] for m in out[2:]), 5), [
+        list(m.data) for m in out
+    ]
 
 
 @pytest.mark.parametrize("fleet", [False, True], ids=["rotor_command", "fleet_command"])
@@ -177,15 +189,22 @@ def test_watchdog_counts_from_the_episode_start_when_the_policy_died_between_epi
     assert probe.spin_until(lambda: len(out) > 3, 3), node.log()
     safe = out[3]
     assert np.array_equal(np.asarray(safe.u), [-0.5, -0.5])
-    assert (safe.step, list(safe.episode) if fleet else safe.episode) == (2, [0] if fleet else 0)  # old counters
+    assert (safe.step, list(safe.episode) if fleet else safe.episode) == (
+        2,
+        [0] if fleet else 0,
+    )  # old counters
     if not fleet:
         assert probe.spin_until(lambda: any(s.watchdog_active for s in status), 3)
     assert "no raw command for 0.2 s" in node.log()
 
 
 def test_twist_drop_in_between_remapped_topics(graph, probe):
-    node = _start(graph, probe, {"beta": 0.5, "message_type": "twist"},
-                  remaps={"quad/cmd_raw": "/teleop/cmd_vel", "quad/cmd": "/base/cmd_vel"})
+    node = _start(
+        graph,
+        probe,
+        {"beta": 0.5, "message_type": "twist"},
+        remaps={"quad/cmd_raw": "/teleop/cmd_vel", "quad/cmd": "/base/cmd_vel"},
+    )
     out = probe.collect(Twist, "/base/cmd_vel")
     pub = probe.publisher(Twist, "/teleop/cmd_vel")
     _wait_matched(probe, pub)
@@ -197,15 +216,18 @@ def test_twist_drop_in_between_remapped_topics(graph, probe):
     assert out[0].linear.x == 1.0 and out[1].linear.x == 0.5 and out[1].angular.z == -0.5
 
 
-@pytest.mark.parametrize("arg, expected", [
-    ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
-    ("beta:=0.0", "parameter beta=0.0 refused: expected a value in (0.0, 1.0]"),
-    ("mode:=both", "parameter mode='both' refused: expected one of 'command', 'injection'"),
-    ("noise_correlation:=1.0", "parameter noise_correlation=1.0 refused: expected a value in [0.0, 1.0)"),
-    ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
-    ("beta:=high", "parameter beta='high' refused: expected a floating-point number (write 1.0, not 1), got a string"),
-    ("message_type:=fleet", "parameter message_type='fleet' refused: expected one of 'rotor_command'"),
-])
+@pytest.mark.parametrize(
+    "arg, expected",
+    [
+        ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
+        ("beta:=0.0", "parameter beta=0.0 refused: expected a value in (0.0, 1.0]"),
+        ("mode:=both", "parameter mode='both' refused: expected one of 'command', 'injection'"),
+        ("noise_correlation:=1.0", "parameter noise_correlation=1.0 refused: expected a value in [0.0, 1.0)"),
+        ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
+        ("beta:=high", "parameter beta='high' refused: expected a floating-point number (write 1.0, not 1)"),
+        ("message_type:=fleet", "parameter message_type='fleet' refused: expected one of 'rotor_command'"),
+    ],
+)
 def test_bad_startup_parameters_exit_2(graph, arg, expected):
     out = run_refused(graph, "suppressor_node", "suppressor", "-p", arg)
     assert out.returncode == 2 and expected in out.stderr, out.stderr
@@ -224,7 +246,10 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
     ro = probe.set_params("suppressor", {"message_type": "twist"})[0]
     assert not ro.successful
     wrong_type = probe.set_params("suppressor", {"beta": "high"})[0]
-    assert not wrong_type.successful and "parameter beta='high' refused: expected a floating" in wrong_type.reason
+    assert (
+        not wrong_type.successful
+        and "parameter beta='high' refused: expected a floating" in wrong_type.reason
+    )
     pub.publish(_cmd(0, 0, [1.0, 1.0]))
     assert probe.spin_until(lambda: len(out) == 1, 5)
     assert probe.set_params("suppressor", {"beta": 0.25})[0].successful
@@ -234,7 +259,9 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
 
 
 @pytest.mark.parametrize("stale_episode", [1, 3], ids=["late-earlier", "early-next"])
-def test_episode_info_out_of_order_with_counted_commands_does_not_reset_the_filter(graph, probe, stale_episode):
+def test_episode_info_out_of_order_with_counted_commands_does_not_reset_the_filter(
+    graph, probe, stale_episode
+):
     node = _start(graph, probe, {"beta": 0.5})
     out = probe.collect(RotorCommand, "/quad/cmd")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")

@@ -44,3 +44,21 @@ def action_variance(inputs: np.ndarray) -> np.ndarray:
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:
     """``100 (white - filtered) / white``."""
     return 100.0 * (np.asarray(white) - np.asarray(filtered)) / np.asarray(white)
+
+
+#: The per-rollout metrics every report carries, in report order.
+METRICS = ("trace_sigma_x", "peak_state_norm", "action_var", "perturbation_var")
+
+
+def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None) -> dict[str, np.ndarray]:
+    """:data:`METRICS` for ``E`` rollouts of equal length at once: states ``(E, n+1, 6)``,
+    commands ``(E, n, 2)``; each value is ``(E,)`` (perturbation variance NaN without u_pi)."""
+    out = {
+        "trace_sigma_x": trace_state_covariance(states),
+        "peak_state_norm": peak_state_norm(states),
+        "action_var": action_variance(u_app),
+        "perturbation_var": np.full(len(states), np.nan),
+    }
+    if u_pi is not None and u_pi.shape == u_app.shape:
+        out["perturbation_var"] = action_variance(u_app - u_pi)
+    return out

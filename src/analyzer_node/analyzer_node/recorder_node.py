@@ -14,23 +14,22 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool
 
-from analyzer_node.bag_io import CONFIG_KEY, GRAPH_TOPICS, BagWriter, load_msgdefs
-from planar_quad_msgs.msg import EpisodeInfo
-from quad_sim.ros_util import (
-    LATCHED_QOS,
-    ManagedNode,
+from analyzer_node.bag import CONFIG_KEY, BagWriter, load_msgdefs
+from planar_quad_common import protocol
+from planar_quad_common.node import ManagedNode, run_node
+from planar_quad_common.params import (
     ParamSpec,
     declare_params,
     int_at_least,
     number_in,
     parse_topic_counts,
-    run_node,
     topic_counts_check,
 )
+from planar_quad_common.qos import LATCHED_QOS, latched_qos, stream_qos
+from planar_quad_msgs.msg import EpisodeInfo
 
 
 def _topic_list_check(v: object) -> str | None:
@@ -55,35 +54,78 @@ def parse_topics(entries: list[str]) -> dict[str, str]:
     for e in entries:
         name, _, ty = str(e).partition("=")
         name = name.strip()
-        ty = ty.strip() or GRAPH_TOPICS.get(name, "")
+        ty = ty.strip() or protocol.GRAPH_TOPICS.get(name, "")
         if not name or not ty or ty.count("/") != 2:
-            raise ValueError(f"topic entry {e!r}: expected '/topic=pkg/msg/Type' or one of {sorted(GRAPH_TOPICS)}")
+            raise ValueError(
+                f"topic entry {e!r}: expected '/topic=pkg/msg/Type' or one of {sorted(protocol.GRAPH_TOPICS)}"
+            )
         out[name] = ty
     return out
 
 
 PARAMS = [
-    ParamSpec("output", "", "Bag directory to create (must not exist).",
-              lambda v: None if str(v).strip() else "expected a directory path", True),
-    ParamSpec("topics", sorted(GRAPH_TOPICS), "Topics to record: '/topic' (graph type) or '/topic=pkg/msg/Type'.",
-              _topic_list_check, True),
-    ParamSpec("metadata_json", "{}", "Run configuration (JSON) stored in the bag's metadata custom_data.",
-              _json_check, True),
-    ParamSpec("stop_on_run_end", False, "Stop once the EpisodeInfo of the run's last episode reports its end."),
-    ParamSpec("flush_period", 0.1, "Seconds between chunk flushes: a crash loses at most this much (0 = off).",
-              number_in(0.0, None), True),
-    ParamSpec("chunk_messages", 32, "Messages per MCAP chunk: a crash loses at most one chunk (0 = 1 MiB chunks).",
-              int_at_least(0), True),
-    ParamSpec("drain_seconds", 0.5, "On stop, keep taking queued messages until none came for this long.",
-              number_in(0.0, 10.0)),
-    ParamSpec("drain_timeout", 5.0, "On stop, close the bag after at most this long even if messages keep "
-              "coming (a publisher that never stops must not keep the bag from being finished).",
-              number_in(0.0, 60.0)),
-    ParamSpec("expected_publishers", Parameter.Type.STRING_ARRAY, "'topic=N': publish true on the latched "
-              "'recorder/ready' once each topic has N matched publishers (so a run can wait for the recorder).",
-              topic_counts_check, True),
-    ParamSpec("queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.",
-              int_at_least(1), True),
+    ParamSpec(
+        "output",
+        "",
+        "Bag directory to create (must not exist).",
+        lambda v: None if str(v).strip() else "expected a directory path",
+        True,
+    ),
+    ParamSpec(
+        "topics",
+        sorted(protocol.GRAPH_TOPICS),
+        "Topics to record: '/topic' (graph type) or '/topic=pkg/msg/Type'.",
+        _topic_list_check,
+        True,
+    ),
+    ParamSpec(
+        "metadata_json",
+        "{}",
+        "Run configuration (JSON) stored in the bag's metadata custom_data.",
+        _json_check,
+        True,
+    ),
+    ParamSpec(
+        "stop_on_run_end", False, "Stop once the EpisodeInfo of the run's last episode reports its end."
+    ),
+    ParamSpec(
+        "flush_period",
+        0.1,
+        "Seconds between chunk flushes: a crash loses at most this much (0 = off).",
+        number_in(0.0, None),
+        True,
+    ),
+    ParamSpec(
+        "chunk_messages",
+        32,
+        "Messages per MCAP chunk: a crash loses at most one chunk (0 = 1 MiB chunks).",
+        int_at_least(0),
+        True,
+    ),
+    ParamSpec(
+        "drain_seconds",
+        0.5,
+        "On stop, keep taking queued messages until none came for this long.",
+        number_in(0.0, 10.0),
+    ),
+    ParamSpec(
+        "drain_timeout",
+        5.0,
+        "On stop, close the bag after at most this long even if messages keep "
+        "coming (a publisher that never stops must not keep the bag from being finished).",
+        number_in(0.0, 60.0),
+    ),
+    ParamSpec(
+        "expected_publishers",
+        Parameter.Type.STRING_ARRAY,
+        "'topic=N': publish true on the latched "
+        "'recorder/ready' once each topic has N matched publishers (so a run can wait for the recorder).",
+        topic_counts_check,
+        True,
+    ),
+    ParamSpec(
+        "queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.", int_at_least(1), True
+    ),
 ]
 
 
@@ -107,20 +149,13 @@ class RecorderNode(ManagedNode):
             custom_data={CONFIG_KEY: json.dumps(json.loads(self.p["metadata_json"] or "{}"), sort_keys=True)},
             chunk_messages=self.p["chunk_messages"],
         )
-        stream_qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=self.p["queue_depth"],
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
+        streams = stream_qos(self.p["queue_depth"])
         self.t_last = time.monotonic()
         self.ended: set[tuple[int, int]] = set()
         self.subs = []
         for topic, ty in topics.items():
             # Episode info is latched; a fleet publishes one per rollout in a burst, so keep them all.
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["queue_depth"],
-                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL) \
-                if ty.endswith("/EpisodeInfo") else stream_qos
+            qos = latched_qos(self.p["queue_depth"]) if ty.endswith("/EpisodeInfo") else streams
             self.subs.append(
                 self.create_subscription(_msg_class(ty), topic, self._callback(topic, ty), qos, raw=True)
             )
@@ -128,7 +163,7 @@ class RecorderNode(ManagedNode):
         unknown = sorted(set(self.expected) - set(topics))
         if unknown:
             raise ValueError(f"parameter expected_publishers names topics that are not recorded: {unknown}")
-        self.pub_ready = self.create_publisher(Bool, "recorder/ready", LATCHED_QOS)
+        self.pub_ready = self.create_publisher(Bool, protocol.RECORDER_READY, LATCHED_QOS)
         self.pub_ready.publish(Bool(data=False))
         self.ready_timer = self.create_timer(0.05, self._check_ready) if self.expected else None
         if self.p["flush_period"] > 0:
@@ -153,7 +188,7 @@ class RecorderNode(ManagedNode):
             self.t_last = time.monotonic()
             if is_info and self.p["stop_on_run_end"]:
                 info = deserialize_message(raw, EpisodeInfo)
-                if info.status != EpisodeInfo.STATUS_STARTED:
+                if info.status != protocol.STATUS_STARTED:
                     self.ended.add((info.seed, info.episode))
                     if len(self.ended) >= info.n_episodes:
                         self.finished = True

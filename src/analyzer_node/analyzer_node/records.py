@@ -12,11 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analyzer_node.bag_io import read_messages
-
-STATUS_NAMES = {0: "started", 1: "completed", 2: "aborted"}
-#: PlanarQuadState.HANDSHAKE_EPISODE: start-up handshake traffic, not part of any rollout.
-HANDSHAKE_EPISODE = 2**32 - 1
+from analyzer_node.bag import read_messages
+from planar_quad_common import protocol
+from planar_quad_common.protocol import bag_topic
 
 
 @dataclass
@@ -50,22 +48,37 @@ class RunRecord:
         return out
 
 
-def load_run(bag: str | Path, state_topic: str = "/quad/state",
-             command_topics: tuple[str, ...] = ("/quad/cmd_raw", "/quad/cmd", "/quad/suppressor/status"),
-             episode_topic: str = "/quad/episode") -> RunRecord:
+#: The command streams a one-vehicle run records, as a bag names them.
+COMMAND_TOPICS = (
+    bag_topic(protocol.RAW_COMMAND),
+    bag_topic(protocol.COMMAND),
+    bag_topic(protocol.SUPPRESSOR_STATUS),
+)
+
+
+def load_run(
+    bag: str | Path,
+    state_topic: str = bag_topic(protocol.STATE),
+    command_topics: tuple[str, ...] = COMMAND_TOPICS,
+    episode_topic: str = bag_topic(protocol.EPISODE),
+) -> RunRecord:
     """Read a bag into a :class:`RunRecord` (status records are keyed like commands, by u_app)."""
     rec = RunRecord()
     for topic, _, msg in read_messages(bag, [state_topic, *command_topics, episode_topic]):
         if topic == episode_topic:
             if msg.status != 0:
                 rec.episodes[int(msg.episode)] = {
-                    "scenario": msg.scenario, "seed": int(msg.seed), "status": STATUS_NAMES.get(msg.status, "?"),
-                    "steps_completed": int(msg.steps_completed), "reason": msg.reason,
-                    "late_commands": int(msg.late_commands), "horizon": int(msg.horizon),
+                    "scenario": msg.scenario,
+                    "seed": int(msg.seed),
+                    "status": protocol.STATUS_NAMES.get(msg.status, "?"),
+                    "steps_completed": int(msg.steps_completed),
+                    "reason": msg.reason,
+                    "late_commands": int(msg.late_commands),
+                    "horizon": int(msg.horizon),
                 }
             continue
         key = (int(msg.episode), int(msg.step))
-        if key[0] == HANDSHAKE_EPISODE:
+        if key[0] == protocol.HANDSHAKE_EPISODE:
             rec.handshake_messages += 1
             continue
         if topic == state_topic:

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from analyzer_node.bag_io import BagError, recover_bag
+from analyzer_node.bag import BagError, recover_bag
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,9 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-from analyzer_node.bag_io import BagError, read_metadata, scan_raw
-from analyzer_node.cdr import decode_command_tuple
-from analyzer_node.records import HANDSHAKE_EPISODE
+from analyzer_node.bag import BagError, read_metadata, scan_raw
+from planar_quad_common.cdr import decode_command_tuple
+from planar_quad_common.protocol import HANDSHAKE_EPISODE
 
 LATCHED_TYPES = ("planar_quad_msgs/msg/EpisodeInfo",)
 #: Types whose (episode, step) counters follow the header (decode_command reads the episode).
@@ -42,10 +42,16 @@ def main(argv: list[str] | None = None) -> int:
     timing = ap.add_mutually_exclusive_group()
     timing.add_argument("--rate", type=float, default=None, help="speed factor on the recorded timing")
     timing.add_argument("--fast", action="store_true", help="as fast as delivery is acknowledged")
-    timing.add_argument("--pace-by", default=None, help="wait for one message on this topic per replayed message")
+    timing.add_argument(
+        "--pace-by", default=None, help="wait for one message on this topic per replayed message"
+    )
     ap.add_argument("--remap", nargs="*", default=[], help="FROM:=TO topic renames")
-    ap.add_argument("--wait-for-subscribers", type=int, default=1, help="subscribers per topic before starting")
-    ap.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for subscribers / each paced answer")
+    ap.add_argument(
+        "--wait-for-subscribers", type=int, default=1, help="subscribers per topic before starting"
+    )
+    ap.add_argument(
+        "--timeout", type=float, default=30.0, help="seconds to wait for subscribers / each paced answer"
+    )
     args = ap.parse_args(argv)
     if args.rate is not None and not args.rate > 0:
         print(f"replay: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
@@ -55,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return 2
-    types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta.get("topics_with_message_count", [])}
+    types = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["type"]
+        for t in meta.get("topics_with_message_count", [])
+    }
     topics = args.topics or sorted(types)
     unknown = [t for t in topics if t not in types]
     if unknown:
@@ -71,79 +80,132 @@ def main(argv: list[str] | None = None) -> int:
     return _replay(args, topics, types, remap)
 
 
-def _replay(args, topics, types, remap) -> int:
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.executors import SingleThreadedExecutor
+class _Replayer:
+    """One replay: a node publishing the bag's topics, optionally paced by an answer topic."""
 
-    from quad_sim.ros_util import LATCHED_QOS, STREAM_QOS
+    def __init__(
+        self, args: argparse.Namespace, topics: list[str], types: dict[str, str], remap: dict[str, str]
+    ) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
 
-    rclpy.init()
-    node = rclpy.create_node("replay")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    pubs = {t: node.create_publisher(_msg_class(types[t]), remap.get(t, t),
-                                     LATCHED_QOS if types[t] in LATCHED_TYPES else STREAM_QOS) for t in topics}
-    answered: set = set()  # (episode, step) of answers, or a running count for other types
-    pace_sub = None
-    if args.pace_by:
-        pace_type_name = types.get(args.pace_by, types[topics[-1]])
-        counted_answers = pace_type_name in COUNTED_TYPES
+        from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS
 
-        def on_answer(raw: bytes) -> None:
-            answered.add(decode_command_tuple(raw)[:2] if counted_answers else len(answered))
+        self.args, self.topics, self.types = args, topics, types
+        rclpy.init()
+        self.node = rclpy.create_node("replay")
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.pubs = {
+            t: self.node.create_publisher(
+                _msg_class(types[t]),
+                remap.get(t, t),
+                LATCHED_QOS if types[t] in LATCHED_TYPES else STREAM_QOS,
+            )
+            for t in topics
+        }
+        self.answered: set = set()  # (episode, step) of answers, or a running count for other types
+        self.pace_sub = None
+        if args.pace_by:
+            pace_type_name = types.get(args.pace_by, types[topics[-1]])
+            counted = pace_type_name in COUNTED_TYPES
 
-        pace_sub = node.create_subscription(_msg_class(pace_type_name), args.pace_by, on_answer, STREAM_QOS, raw=True)
-    try:
-        deadline = time.monotonic() + args.timeout
-        while any(p.get_subscription_count() < args.wait_for_subscribers for p in pubs.values()) or (
-                pace_sub is not None and pace_sub.get_publisher_count() < 1):
-            ex.spin_once(timeout_sec=0.05)
+            def on_answer(raw: bytes) -> None:
+                self.answered.add(decode_command_tuple(raw)[:2] if counted else len(self.answered))
+
+            self.pace_sub = self.node.create_subscription(
+                _msg_class(pace_type_name), args.pace_by, on_answer, STREAM_QOS, raw=True
+            )
+        self.paced = next((t for t in topics if t != args.pace_by and types[t] not in LATCHED_TYPES), None)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+    def wait_for_peers(self) -> bool:
+        deadline = time.monotonic() + self.args.timeout
+        need = self.args.wait_for_subscribers
+        while any(p.get_subscription_count() < need for p in self.pubs.values()) or (
+            self.pace_sub is not None and self.pace_sub.get_publisher_count() < 1
+        ):
+            self.ex.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline:
-                waiting = [t for t, p in pubs.items() if p.get_subscription_count() < args.wait_for_subscribers]
-                print(f"replay: error: peers missing within {args.timeout} s: subscribers on {waiting}, "
-                      f"publisher on {args.pace_by or '-'}", file=sys.stderr)
-                return 1
-        paced = next((t for t in topics if t != args.pace_by and types[t] not in LATCHED_TYPES), None)
-        sent, t0_wall, t0_bag, max_wait = 0, None, None, 0.0
+                waiting = [t for t, p in self.pubs.items() if p.get_subscription_count() < need]
+                print(
+                    f"replay: error: peers missing within {self.args.timeout} s: subscribers on {waiting}, "
+                    f"publisher on {self.args.pace_by or '-'}",
+                    file=sys.stderr,
+                )
+                return False
+        return True
+
+    def _wait_until(self, due: float) -> None:
+        while time.monotonic() < due:
+            self.ex.spin_once(timeout_sec=max(0.0, min(0.01, due - time.monotonic())))
+
+    def _await_answer(self, want: object, sent: int) -> float | None:
+        """Seconds until ``want`` was answered on the pace topic; None past the timeout."""
+        t_wait = time.monotonic()
+        while want not in self.answered:
+            self.ex.spin_once(timeout_sec=0.01)
+            if time.monotonic() > t_wait + self.args.timeout:
+                print(
+                    f"replay: error: no message on {self.args.pace_by} within {self.args.timeout} s after "
+                    f"message {sent}",
+                    file=sys.stderr,
+                )
+                return None
+        return time.monotonic() - t_wait
+
+    def run(self) -> int:
+        from rclpy.duration import Duration
+
+        args, types = self.args, self.types
+        sent, t0_wall, t0_bag, max_wait = 0, 0.0, 0, 0.0
         warmed: set[str] = set()
         for topic, _, _, t_ns, raw in scan_raw(args.bag):
-            if topic not in pubs or (types[topic] in COUNTED_TYPES and decode_command_tuple(raw)[0] == HANDSHAKE_EPISODE):
+            if topic not in self.pubs or (
+                types[topic] in COUNTED_TYPES and decode_command_tuple(raw)[0] == HANDSHAKE_EPISODE
+            ):
                 continue  # start-up handshake traffic belongs to the recorded run, not to its data
             if args.rate is not None:
-                if t0_wall is None:
+                if not sent:
                     t0_wall, t0_bag = time.monotonic(), t_ns
-                due = t0_wall + (t_ns - t0_bag) / 1e9 / args.rate
-                while time.monotonic() < due:
-                    ex.spin_once(timeout_sec=max(0.0, min(0.01, due - time.monotonic())))
-            if args.pace_by and topic == paced:
-                want = decode_command_tuple(raw)[:2] if types[topic] in COUNTED_TYPES else len(answered)
-            pubs[topic].publish(bytes(raw))
+                self._wait_until(t0_wall + (t_ns - t0_bag) / 1e9 / args.rate)
+            paced = bool(args.pace_by) and topic == self.paced
+            want = (
+                (decode_command_tuple(raw)[:2] if types[topic] in COUNTED_TYPES else len(self.answered))
+                if paced
+                else None
+            )
+            self.pubs[topic].publish(bytes(raw))
             sent += 1
-            if topic not in warmed and topic != paced:
+            if topic not in warmed and topic != self.paced:
                 # The first sample on a fresh channel can be dropped while the subscriber is still
                 # discovering this writer; in-order reliable delivery would then hold back every
                 # later sample until the heartbeat repair (seconds). Pay that once, here.
-                pubs[topic].wait_for_all_acked(Duration(seconds=args.timeout))
+                self.pubs[topic].wait_for_all_acked(Duration(seconds=args.timeout))
                 warmed.add(topic)
-            if args.pace_by and topic == paced:
-                t_wait = time.monotonic()
-                deadline = t_wait + args.timeout
-                while want not in answered:
-                    ex.spin_once(timeout_sec=0.01)
-                    if time.monotonic() > deadline:
-                        print(f"replay: error: no message on {args.pace_by} within {args.timeout} s after "
-                              f"message {sent}", file=sys.stderr)
-                        return 1
-                max_wait = max(max_wait, time.monotonic() - t_wait)
-        for p in pubs.values():
+            if paced:
+                waited = self._await_answer(want, sent)
+                if waited is None:
+                    return 1
+                max_wait = max(max_wait, waited)
+        for p in self.pubs.values():
             p.wait_for_all_acked(Duration(seconds=5.0))
         paced_note = f", longest wait for a paced answer {1e3 * max_wait:.1f} ms" if args.pace_by else ""
         print(f"replay: {sent} messages from {args.bag}{paced_note}")
         return 0
+
+
+def _replay(args: argparse.Namespace, topics: list[str], types: dict[str, str], remap: dict[str, str]) -> int:
+    replayer = _Replayer(args, topics, types, remap)
+    try:
+        return replayer.run() if replayer.wait_for_peers() else 1
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        replayer.close()
 
 
 if __name__ == "__main__":

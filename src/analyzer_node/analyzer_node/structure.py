@@ -42,7 +42,9 @@ def peak_gain(a: np.ndarray, max_steps: int = 1_000_000) -> PeakGain:
     a = np.asarray(a, dtype=float)
     rho = spectral_radius(a)
     if not rho < 1.0:
-        raise ValueError(f"G_peak is unbounded: spectral radius {rho:.6g} >= 1; expected a Schur-stable matrix")
+        raise ValueError(
+            f"G_peak is unbounded: spectral radius {rho:.6g} >= 1; expected a Schur-stable matrix"
+        )
     r = 0.5 * (1.0 + rho)
     p = control.dlyap((a / r).T, np.eye(a.shape[0]))
     eig = np.linalg.eigvalsh(0.5 * (p + p.T))
@@ -60,8 +62,11 @@ def peak_gain(a: np.ndarray, max_steps: int = 1_000_000) -> PeakGain:
         # new peak, so only the others need an SVD (the result is the same, found faster).
         fro = np.sqrt(np.einsum("kij,kij->k", stack, stack))
         cand = np.flatnonzero(fro > best)
-        norms = dict(zip(cand.tolist(), np.linalg.svd(stack[cand], compute_uv=False)[:, 0].tolist(), strict=True)) \
-            if cand.size else {}
+        norms = (
+            dict(zip(cand.tolist(), np.linalg.svd(stack[cand], compute_uv=False)[:, 0].tolist(), strict=True))
+            if cand.size
+            else {}
+        )
         for j in range(len(powers)):
             k = k0 + j
             g = norms.get(j)
@@ -104,8 +109,12 @@ def kreiss_constant(a: np.ndarray) -> Kreiss:
     best_v, best_x = -np.inf, (0.0, 0.0)
     for idx in order:
         i, j = np.unravel_index(idx, grid.shape)
-        res = scipy.optimize.minimize(lambda x: -value(x[0], x[1]), x0=[logs[i], thetas[j]], method="Nelder-Mead",
-                                      options={"xatol": 1e-8, "fatol": 1e-12, "maxiter": 4000})
+        res = scipy.optimize.minimize(
+            lambda x: -value(x[0], x[1]),
+            x0=[logs[i], thetas[j]],
+            method="Nelder-Mead",
+            options={"xatol": 1e-8, "fatol": 1e-12, "maxiter": 4000},
+        )
         v = -res.fun
         if v > best_v:
             best_v, best_x = v, tuple(res.x)
@@ -135,8 +144,14 @@ def command_mode_noise_input(b: np.ndarray, beta: float) -> np.ndarray:
     return np.vstack([beta * b, beta * np.eye(b.shape[1])])
 
 
-def predicted_state_covariance(a_cl: np.ndarray, b: np.ndarray, noise_std: float, beta: float = 1.0,
-                               mode: str = "injection", a_aug_command: np.ndarray | None = None) -> np.ndarray:
+def predicted_state_covariance(
+    a_cl: np.ndarray,
+    b: np.ndarray,
+    noise_std: float,
+    beta: float = 1.0,
+    mode: str = "injection",
+    a_aug_command: np.ndarray | None = None,
+) -> np.ndarray:
     """Lyapunov prediction of the steady-state Sigma_x for white source noise of std
     ``noise_std`` per channel, unfiltered (beta = 1) or beta-filtered in the given mode."""
     n, m = b.shape
@@ -147,7 +162,10 @@ def predicted_state_covariance(a_cl: np.ndarray, b: np.ndarray, noise_std: float
         a_aug, g_aug = filtered_noise_system(a_cl, b, beta)
     elif mode == "command":
         if a_aug_command is None:
-            raise ValueError("command mode needs the augmented closed loop (policy_node.linearise.command_mode_closed_loop)")
+            raise ValueError(
+                "command mode needs the augmented closed loop "
+                "(policy_node.linearise.command_mode_closed_loop)"
+            )
         a_aug, g_aug = a_aug_command, command_mode_noise_input(b, beta)
     else:
         raise ValueError(f"mode {mode!r} unknown; expected injection or command")

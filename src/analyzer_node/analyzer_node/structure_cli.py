@@ -28,20 +28,30 @@ def scenario_structure(kind: str, policy_file: str | None = None) -> dict:
         g = peak_gain(loop.a_cl)
         k = kreiss_constant(loop.a_cl)
         rows[key] = {
-            "policy": policy_label(policy), "rho": loop.rho, "g_peak": g.value, "k_peak": g.k_peak,
-            "certified_at": g.certified_at, "kappa_v": eigvec_condition(loop.a_cl), "kreiss": k.constant,
-            "kreiss_upper": k.upper, "a_cl": loop.a_cl.tolist(),
+            "policy": policy_label(policy),
+            "rho": loop.rho,
+            "g_peak": g.value,
+            "k_peak": g.k_peak,
+            "certified_at": g.certified_at,
+            "kappa_v": eigvec_condition(loop.a_cl),
+            "kreiss": k.constant,
+            "kreiss_upper": k.upper,
+            "a_cl": loop.a_cl.tolist(),
         }
     return rows
 
 
 def markdown(rows: dict) -> str:
-    lines = ["| scenario | policy | rho(A_cl) | G_peak (k) | kappa(V) | Kreiss K | K <= G_peak <= e n K |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| scenario | policy | rho(A_cl) | G_peak (k) | kappa(V) | Kreiss K | K <= G_peak <= e n K |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for key, r in rows.items():
-        lines.append(f"| {key} | {r['policy']} | {r['rho']:.4f} | {r['g_peak']:.3f} ({r['k_peak']}) | "
-                     f"{r['kappa_v']:.1f} | {r['kreiss']:.3f} | {r['kreiss']:.2f} <= {r['g_peak']:.2f} <= "
-                     f"{r['kreiss_upper']:.1f} |")
+        lines.append(
+            f"| {key} | {r['policy']} | {r['rho']:.4f} | {r['g_peak']:.3f} ({r['k_peak']}) | "
+            f"{r['kappa_v']:.1f} | {r['kreiss']:.3f} | {r['kreiss']:.2f} <= {r['g_peak']:.2f} <= "
+            f"{r['kreiss_upper']:.1f} |"
+        )
     return "\n".join(lines)
 
 

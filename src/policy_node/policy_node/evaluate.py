@@ -59,7 +59,9 @@ def plot(result: dict, path: Path) -> None:
         ax.set_xlabel("t [s]")
     axes[0].set_ylabel("||x_t||")
     axes[0].legend()
-    fig.suptitle(f"{result['policy_label']}: {result['episodes']} seeded episodes (seed {result['seed']}), noise 0")
+    fig.suptitle(
+        f"{result['policy_label']}: {result['episodes']} seeded episodes (seed {result['seed']}), noise 0"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

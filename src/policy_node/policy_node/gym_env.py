@@ -29,7 +29,9 @@ class PlanarQuadHoverEnv(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, scenario: str = "nominal_hover", horizon: int = 200, seed: int = TRAIN_SEED_BASE) -> None:
+    def __init__(
+        self, scenario: str = "nominal_hover", horizon: int = 200, seed: int = TRAIN_SEED_BASE
+    ) -> None:
         self.scenario = get_scenario(scenario)
         self.horizon = int(horizon)
         self.base_seed = int(seed)

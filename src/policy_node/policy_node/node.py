@@ -2,7 +2,7 @@
 
 Deterministic inference; the command carries the (episode, step) and header of the state it
 answers, so the suppressor and simulator can match it without guessing. The one-vehicle path
-takes and sends serialized CDR (:mod:`quad_sim.cdr`): the same messages on the wire, without
+takes and sends serialized CDR (:mod:`planar_quad_common.cdr`): the same messages on the wire, without
 building message objects on the lockstep's critical path.
 """
 
@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from planar_quad_common import cdr, protocol
+from planar_quad_common.node import ManagedNode, run_node
+from planar_quad_common.params import ParamSpec, declare_params, one_of
+from planar_quad_common.qos import STREAM_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
-from quad_sim import cdr
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
-from quad_sim.ros_util import STREAM_QOS, ManagedNode, ParamSpec, declare_params, one_of, run_node, scenario_name
-from quad_sim.scenarios import get_scenario
+from quad_sim.scenarios import get_scenario, scenario_name
 
 
 def _weights(n: int):
@@ -28,16 +30,40 @@ def _weights(n: int):
 
 
 PARAMS = [
-    ParamSpec("policy", "lqr", "Raw controller: lqr (discrete LQR on the scenario's design model) or torchscript "
-              "(a TorchScript actor: policy_file, default the shipped PPO hover policy).", one_of(*POLICY_KINDS), True),
-    ParamSpec("policy_file", "", "TorchScript actor file (state (N,6) -> command (N,2)); empty = the shipped policy.",
-              None, True),
-    ParamSpec("scenario", "nominal_hover", "Scenario whose design model the LQR controller is built for.",
-              scenario_name, True),
-    ParamSpec("lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True),
+    ParamSpec(
+        "policy",
+        "lqr",
+        "Raw controller: lqr (discrete LQR on the scenario's design model) or torchscript "
+        "(a TorchScript actor: policy_file, default the shipped PPO hover policy).",
+        one_of(*POLICY_KINDS),
+        True,
+    ),
+    ParamSpec(
+        "policy_file",
+        "",
+        "TorchScript actor file (state (N,6) -> command (N,2)); empty = the shipped policy.",
+        None,
+        True,
+    ),
+    ParamSpec(
+        "scenario",
+        "nominal_hover",
+        "Scenario whose design model the LQR controller is built for.",
+        scenario_name,
+        True,
+    ),
+    ParamSpec(
+        "lqr_q", list(DEFAULT_LQR_Q), "LQR state weights [x, z, theta, vx, vz, omega].", _weights(6), True
+    ),
     ParamSpec("lqr_r", list(DEFAULT_LQR_R), "LQR input weights [u_left, u_right] (> 0).", _weights(2), True),
-    ParamSpec("fleet", False, "Fleet mode: answer FleetState on quad/fleet/state with one batched evaluation, "
-              "publishing FleetCommand on quad/fleet/cmd_raw (instead of quad/state -> quad/cmd_raw).", None, True),
+    ParamSpec(
+        "fleet",
+        False,
+        "Fleet mode: answer FleetState on quad/fleet/state with one batched evaluation, "
+        "publishing FleetCommand on quad/fleet/cmd_raw (instead of quad/state -> quad/cmd_raw).",
+        None,
+        True,
+    ),
 ]
 
 
@@ -48,15 +74,22 @@ class PolicyNode(ManagedNode):
         super().__init__("policy")
         self.p = declare_params(self, PARAMS)
         scenario = get_scenario(self.p["scenario"])
-        self.policy = load_policy(self.p["policy"], scenario, self.p["policy_file"] or None,
-                                  self.p["lqr_q"], self.p["lqr_r"])
+        self.policy = load_policy(
+            self.p["policy"], scenario, self.p["policy_file"] or None, self.p["lqr_q"], self.p["lqr_r"]
+        )
         if self.p["fleet"]:
-            self.pub = self.create_publisher(FleetCommand, "quad/fleet/cmd_raw", STREAM_QOS)
-            self.sub = self.create_subscription(FleetState, "quad/fleet/state", self._on_fleet_state, STREAM_QOS)
+            self.pub = self.create_publisher(FleetCommand, protocol.FLEET_RAW_COMMAND, STREAM_QOS)
+            self.sub = self.create_subscription(
+                FleetState, protocol.FLEET_STATE, self._on_fleet_state, STREAM_QOS
+            )
         else:
-            self.pub = self.create_publisher(RotorCommand, "quad/cmd_raw", STREAM_QOS)
-            self.sub = self.create_subscription(PlanarQuadState, "quad/state", self._on_state, STREAM_QOS, raw=True)
-        self.get_logger().info(f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}")
+            self.pub = self.create_publisher(RotorCommand, protocol.RAW_COMMAND, STREAM_QOS)
+            self.sub = self.create_subscription(
+                PlanarQuadState, protocol.STATE, self._on_state, STREAM_QOS, raw=True
+            )
+        self.get_logger().info(
+            f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}"
+        )
 
     def _on_fleet_state(self, msg: FleetState) -> None:
         if msg.terminal:
@@ -67,8 +100,10 @@ class PolicyNode(ManagedNode):
         out.batch, out.step, out.seed, out.episode = msg.batch, msg.step, msg.seed, msg.episode
         xs = np.asarray(msg.state, dtype=float)
         if xs.size != 6 * n:
-            self.get_logger().error(f"fleet state batch {msg.batch} step {msg.step} has {xs.size} values for {n} "
-                                    f"slots (expected {6 * n}); not answered")
+            self.get_logger().error(
+                f"fleet state batch {msg.batch} step {msg.step} has {xs.size} values for {n} "
+                f"slots (expected {6 * n}); not answered"
+            )
             return
         out.u = policy_batch(self.policy, xs.reshape(n, 6)).ravel().tolist()
         self.pub.publish(out)

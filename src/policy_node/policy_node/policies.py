@@ -45,4 +45,6 @@ def load_policy(
 
 def policy_label(policy: Policy) -> str:
     """Short name for reports."""
-    return "lqr" if isinstance(policy, LinearFeedbackPolicy) else f"torchscript:{Path(policy.path).name}"
+    if isinstance(policy, LinearFeedbackPolicy):
+        return "lqr"
+    return f"torchscript:{Path(getattr(policy, 'path', '?')).name}"

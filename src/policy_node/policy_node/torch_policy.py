@@ -26,23 +26,30 @@ class TorchPolicy:
         torch.set_num_threads(1)
         self.path = Path(path)
         if not self.path.is_file():
-            raise PolicyFileError(f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt)")
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt)"
+            )
         try:
             module = torch.jit.load(str(self.path), map_location="cpu")
         except Exception as exc:  # torch raises RuntimeError, ValueError, ... for bad archives
-            raise PolicyFileError(f"policy_file {str(self.path)!r} is not a TorchScript module: "
-                                  f"{str(exc).splitlines()[0]}") from exc
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} is not a TorchScript module: {str(exc).splitlines()[0]}"
+            ) from exc
         self.module = module.double().eval()
         try:
             with torch.no_grad():
                 out = self.module(torch.zeros(1, STATE_DIM, dtype=torch.float64))
         except Exception as exc:
-            raise PolicyFileError(f"policy_file {str(self.path)!r} does not accept a batch of {STATE_DIM}-dim states "
-                                  f"[x, z, theta, vx, vz, omega]: {str(exc).splitlines()[0]}") from exc
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} does not accept a batch of {STATE_DIM}-dim states "
+                f"[x, z, theta, vx, vz, omega]: {str(exc).splitlines()[0]}"
+            ) from exc
         if not isinstance(out, torch.Tensor) or tuple(out.shape) != (1, ACTION_DIM):
             shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
-            raise PolicyFileError(f"policy_file {str(self.path)!r} maps a (1, {STATE_DIM}) state batch to {shape}; "
-                                  f"expected (1, {ACTION_DIM}) rotor commands")
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} maps a (1, {STATE_DIM}) state batch to {shape}; "
+                f"expected (1, {ACTION_DIM}) rotor commands"
+            )
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -57,5 +64,7 @@ class TorchPolicy:
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """du/dx at ``x`` by autograd, ``(2, 6)``."""
         t = torch.as_tensor(np.asarray(x, dtype=np.float64).reshape(STATE_DIM))
-        jac = torch.autograd.functional.jacobian(lambda z: self.module(z.reshape(1, STATE_DIM)).reshape(ACTION_DIM), t)
+        jac = torch.autograd.functional.jacobian(
+            lambda z: self.module(z.reshape(1, STATE_DIM)).reshape(ACTION_DIM), t
+        )
         return jac.numpy()

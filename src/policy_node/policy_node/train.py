@@ -54,7 +54,11 @@ def export_actor(model, path: Path) -> None:
     """TorchScript file of the PPO actor's mean action (float32 weights)."""
     import copy
 
-    actor = Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net)).float().eval()
+    actor = (
+        Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net))
+        .float()
+        .eval()
+    )
     torch.jit.script(actor).save(str(path))
 
 
@@ -81,10 +85,24 @@ def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover",
 
     venv = DummyVecEnv([lambda i=i: make(i) for i in range(hp["n_envs"])])
     model = PPO(
-        "MlpPolicy", venv, n_steps=hp["n_steps"], batch_size=hp["batch_size"], n_epochs=hp["n_epochs"],
-        learning_rate=hp["learning_rate"], gamma=hp["gamma"], gae_lambda=hp["gae_lambda"],
-        clip_range=hp["clip_range"], ent_coef=hp["ent_coef"], seed=seed, device="cpu", verbose=0,
-        policy_kwargs={"net_arch": hp["net_arch"], "activation_fn": nn.Tanh, "log_std_init": hp["log_std_init"]},
+        "MlpPolicy",
+        venv,
+        n_steps=hp["n_steps"],
+        batch_size=hp["batch_size"],
+        n_epochs=hp["n_epochs"],
+        learning_rate=hp["learning_rate"],
+        gamma=hp["gamma"],
+        gae_lambda=hp["gae_lambda"],
+        clip_range=hp["clip_range"],
+        ent_coef=hp["ent_coef"],
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={
+            "net_arch": hp["net_arch"],
+            "activation_fn": nn.Tanh,
+            "log_std_init": hp["log_std_init"],
+        },
     )
     t0 = time.monotonic()
     model.learn(total_timesteps=timesteps, progress_bar=not quiet)
@@ -93,12 +111,22 @@ def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover",
     import stable_baselines3
 
     config = {
-        "scenario": scenario, "seed": seed, "timesteps": timesteps, "train_seed_base": TRAIN_SEED_BASE,
-        "hyperparameters": hp, "wall_s": round(wall, 1),
-        "versions": {"torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
-                     "numpy": np.__version__, "python": platform.python_version()},
-        "reward": "1 - dt * (x' diag(10,10,1,1,1,0.1) x + u'u); terminated outside |x|,|z|<=3 m, |theta|<=1.2 rad",
-        "observation": "state [x, z, theta, vx, vz, omega], unscaled", "action": "mean of the Gaussian, unclipped",
+        "scenario": scenario,
+        "seed": seed,
+        "timesteps": timesteps,
+        "train_seed_base": TRAIN_SEED_BASE,
+        "hyperparameters": hp,
+        "wall_s": round(wall, 1),
+        "versions": {
+            "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+        "reward": "1 - dt * (x' diag(10,10,1,1,1,0.1) x + u'u); "
+        "terminated outside |x|,|z|<=3 m, |theta|<=1.2 rad",
+        "observation": "state [x, z, theta, vx, vz, omega], unscaled",
+        "action": "mean of the Gaussian, unclipped",
     }
     (out / "config.json").write_text(json.dumps(config, indent=2))
     _learning_curve(log_dir, out / "learning_curve.png", out / "learning_curve.csv")
@@ -119,13 +147,18 @@ def _learning_curve(log_dir: Path, png: Path, csv: Path) -> None:
     rows.sort()
     data = np.array(rows)
     steps = np.cumsum(data[:, 2])
-    np.savetxt(csv, np.column_stack([steps, data[:, 1], data[:, 2]]), delimiter=",",
-               header="timesteps,episode_return,episode_length", comments="")
+    np.savetxt(
+        csv,
+        np.column_stack([steps, data[:, 1], data[:, 2]]),
+        delimiter=",",
+        header="timesteps,episode_return,episode_length",
+        comments="",
+    )
     k = max(1, len(data) // 50)
     smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
-    ax.plot(steps[k - 1:], smooth, lw=2, label=f"moving mean ({k} episodes)")
+    ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return (max 200)")
     ax.set_title("PPO on nominal hover")
@@ -145,7 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
-        print("train: error: stable-baselines3 is missing; install ros2_ws/requirements-train.txt", file=sys.stderr)
+        print(
+            "train: error: stable-baselines3 is missing; install ros2_ws/requirements-train.txt",
+            file=sys.stderr,
+        )
         return 2
     cfg = train(args.out, args.timesteps, args.seed, quiet=args.quiet)
     print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))

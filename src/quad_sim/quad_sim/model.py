@@ -131,14 +131,16 @@ def rk4_step_single(x: np.ndarray, u: np.ndarray, p: QuadParams, dt: float) -> n
     w2, w3, w4, w5 = x2 + dt * z5, x3 + dt * a3x, x4 + dt * a3z, x5 + dt * alpha
     a4x, a4z = accel(w2)  # k4 = (w3, w4, w5, a4x, a4z, alpha)
     g = dt / 6.0
-    return np.array([
-        x0 + g * (x3 + 2.0 * y3 + 2.0 * z3 + w3),
-        x1 + g * (x4 + 2.0 * y4 + 2.0 * z4 + w4),
-        x2 + g * (x5 + 2.0 * y5 + 2.0 * z5 + w5),
-        x3 + g * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
-        x4 + g * (a1z + 2.0 * a2z + 2.0 * a3z + a4z),
-        x5 + g * (alpha + 2.0 * alpha + 2.0 * alpha + alpha),
-    ])
+    return np.array(
+        [
+            x0 + g * (x3 + 2.0 * y3 + 2.0 * z3 + w3),
+            x1 + g * (x4 + 2.0 * y4 + 2.0 * z4 + w4),
+            x2 + g * (x5 + 2.0 * y5 + 2.0 * z5 + w5),
+            x3 + g * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
+            x4 + g * (a1z + 2.0 * a2z + 2.0 * a3z + a4z),
+            x5 + g * (alpha + 2.0 * alpha + 2.0 * alpha + alpha),
+        ]
+    )
 
 
 def _thrust_slope(u: np.ndarray, p: QuadParams) -> np.ndarray:
@@ -164,9 +166,7 @@ def _jac_thrust(x: np.ndarray, thrust: np.ndarray, p: QuadParams) -> tuple[np.nd
     return a, bt
 
 
-def jacobians_continuous(
-    x: np.ndarray, u: np.ndarray, p: QuadParams
-) -> tuple[np.ndarray, np.ndarray]:
+def jacobians_continuous(x: np.ndarray, u: np.ndarray, p: QuadParams) -> tuple[np.ndarray, np.ndarray]:
     """Analytic ``A = df/dx`` (6x6) and ``B = df/du`` (6x2) of the continuous dynamics."""
     x = np.asarray(x, dtype=float).reshape(STATE_DIM)
     u = np.asarray(u, dtype=float).reshape(ACTION_DIM)
@@ -174,9 +174,7 @@ def jacobians_continuous(
     return a, bt * _thrust_slope(u, p)
 
 
-def jacobians_rk4(
-    x: np.ndarray, u: np.ndarray, p: QuadParams, dt: float
-) -> tuple[np.ndarray, np.ndarray]:
+def jacobians_rk4(x: np.ndarray, u: np.ndarray, p: QuadParams, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact Jacobians ``(A_d, B_d)`` of :func:`rk4_step`, the discrete plant the simulator runs.
 
     Propagated analytically through the four stages (chain rule), so ``A_d - B_d K`` is

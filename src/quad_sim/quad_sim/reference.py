@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -137,9 +137,18 @@ def rollout_fleet(
     for i, (seed, episode) in enumerate(sim.slots):
         n = sim.steps_completed(i)
         reason = sim.reasons.get(i, "")
-        out.append(Rollout(scenario=scenario.key, seed=seed, episode=episode, states=xs[: n + 1, i],
-                           u_pi=up[:n, i].reshape(n, 2), u_app=ua[:n, i].reshape(n, 2),
-                           status="aborted" if reason else "completed", reason=reason))
+        out.append(
+            Rollout(
+                scenario=scenario.key,
+                seed=seed,
+                episode=episode,
+                states=xs[: n + 1, i],
+                u_pi=up[:n, i].reshape(n, 2),
+                u_app=ua[:n, i].reshape(n, 2),
+                status="aborted" if reason else "completed",
+                reason=reason,
+            )
+        )
     return out
 
 
@@ -174,12 +183,10 @@ def main(argv: list[str] | None = None) -> int:
         "mean_final_state_norm": float(np.mean(final)),
     }
     if args.out:
-        np.savez(
-            args.out,
-            **{f"states_{r.episode}": r.states for r in runs},
-            **{f"u_pi_{r.episode}": r.u_pi for r in runs},
-            **{f"u_app_{r.episode}": r.u_app for r in runs},
-        )
+        arrays: dict[str, Any] = {f"states_{r.episode}": r.states for r in runs}
+        arrays.update({f"u_pi_{r.episode}": r.u_pi for r in runs})
+        arrays.update({f"u_app_{r.episode}": r.u_app for r in runs})
+        np.savez(args.out, **arrays)
         summary["out"] = args.out
     print(json.dumps(summary))
     return 0

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planar_quad_common.seeding import STREAM_INITIAL_STATE, episode_rng
 from quad_sim.model import ACTION_DIM, STATE_DIM, QuadParams
-from quad_sim.seeding import STREAM_INITIAL_STATE, episode_rng
 
 #: Control period [s] of every scenario (50 Hz); one command per period, RK4 over it.
 DEFAULT_DT = 0.02
@@ -114,6 +114,15 @@ def get_scenario(name: str) -> Scenario:
     raise ValueError(f"unknown scenario {name!r}; expected one of: {valid}")
 
 
+def scenario_name(v: object) -> str | None:
+    """Parameter check: the reason ``v`` is refused as a scenario name, or None."""
+    try:
+        get_scenario(str(v))
+    except ValueError:
+        return f"expected one of {', '.join(SCENARIO_KEYS)}"
+    return None
+
+
 def scenario_table_markdown() -> str:
     """The scenario table as Markdown (printed by ``ros2 run quad_sim scenarios``)."""
     rows = [
@@ -134,6 +143,8 @@ def scenario_table_markdown() -> str:
 def main() -> int:
     """CLI: print the scenario table."""
     print(scenario_table_markdown())
-    print(f"\nAll scenarios: dt = {DEFAULT_DT} s, g = {NOMINAL_PARAMS.gravity} m/s^2, "
-          "operating point hover at the origin with u = 0.")
+    print(
+        f"\nAll scenarios: dt = {DEFAULT_DT} s, g = {NOMINAL_PARAMS.gravity} m/s^2, "
+        "operating point hover at the origin with u = 0."
+    )
     return 0

@@ -132,7 +132,9 @@ class FleetSimulator:
         bad = self.active & ~np.all(np.isfinite(u), axis=1)
         for i in np.flatnonzero(bad):
             self._end(i, f"refused command for step {self.step}: command {u[i].tolist()} is not finite")
-        nxt = rk4_step(self.states, np.where(self.active[:, None], u, 0.0), self.scenario.plant, self.scenario.dt)
+        nxt = rk4_step(
+            self.states, np.where(self.active[:, None], u, 0.0), self.scenario.plant, self.scenario.dt
+        )
         self.states = np.where(self.active[:, None], nxt, self.states)
         self.step += 1
         finite = np.all(np.isfinite(self.states), axis=1)
@@ -141,11 +143,14 @@ class FleetSimulator:
             self._end(i, f"state became non-finite at step {self.step}: {self.states[i].tolist()}")
         if self.state_limit > 0:
             for i in np.flatnonzero(self.active & (big > self.state_limit)):
-                self._end(i, f"state left the bound |x_i| <= {self.state_limit:g} at step {self.step}: "
-                             f"{np.round(self.states[i], 4).tolist()}")
+                self._end(
+                    i,
+                    f"state left the bound |x_i| <= {self.state_limit:g} at step {self.step}: "
+                    f"{np.round(self.states[i], 4).tolist()}",
+                )
         return self.states.copy()
 
-    def _end(self, i: int, reason: str) -> None:
+    def _end(self, i: int | np.integer, reason: str) -> None:
         self.active[i] = False
         self.ended_at[i] = self.step
         self.reasons[int(i)] = reason
@@ -165,4 +170,4 @@ def fleet_slots(seeds: list[int], episodes: range, fleet_size: int) -> list[list
     if fleet_size < 1:
         raise ValueError(f"fleet_size must be >= 1, got {fleet_size!r}")
     slots = [(int(s), int(e)) for s in seeds for e in episodes]
-    return [slots[i:i + fleet_size] for i in range(0, len(slots), fleet_size)]
+    return [slots[i : i + fleet_size] for i in range(0, len(slots), fleet_size)]

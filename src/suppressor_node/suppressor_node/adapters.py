@@ -3,7 +3,7 @@
 Each adapter unpacks a message to ``(vector, counters)``, where counters are the message's
 ``(episode, step)`` when it carries them, and packs a vector back into a message of the same
 type (header and counters copied from the input). RotorCommand, the lockstep chain's type, is
-taken and sent as serialized CDR (``raw``, :mod:`quad_sim.cdr`): the same message on the
+taken and sent as serialized CDR (``raw``, :mod:`planar_quad_common.cdr`): the same message on the
 wire without building message objects on the critical path.
 """
 
@@ -16,8 +16,8 @@ import numpy as np
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
+from planar_quad_common import cdr
 from planar_quad_msgs.msg import RotorCommand
-from quad_sim import cdr
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,9 @@ class Adapter:
 
     def pack(self, vec: np.ndarray, template: Any | None, counters: tuple[int, int] | None) -> Any:
         if self.raw:  # RotorCommand: counters always known
-            return cdr.encode_command(self.header_bytes(template), *(counters or (0, 0)),
-                                      np.asarray(vec, dtype=float).tolist())
+            return cdr.encode_command(
+                self.header_bytes(template), *(counters or (0, 0)), np.asarray(vec, dtype=float).tolist()
+            )
         vec = np.asarray(vec, dtype=float)
         if self.msg_type is Twist:
             out = Twist()

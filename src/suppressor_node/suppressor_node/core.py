@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from quad_sim.seeding import STREAM_NOISE, episode_rng
+from planar_quad_common.seeding import STREAM_NOISE, episode_rng
 
 MODES = ("command", "injection")
 NOISE_KINDS = ("none", "white", "ou")
@@ -267,6 +267,10 @@ def config_from_params(params: dict, dim: int = 2) -> SuppressorConfig:
         correlation=float(params.get("noise_correlation", 0.0)),
     )
     return SuppressorConfig(
-        beta=float(params.get("beta", 1.0)), mode=params.get("mode", "command"), noise=noise,
-        seed=int(params.get("seed", 0)), dim=dim, enabled=bool(params.get("enabled", True)),
+        beta=float(params.get("beta", 1.0)),
+        mode=params.get("mode", "command"),
+        noise=noise,
+        seed=int(params.get("seed", 0)),
+        dim=dim,
+        enabled=bool(params.get("enabled", True)),
     )

@@ -6,15 +6,17 @@ stand-in when a stack wants the same topic layout without suppression.
 
 from __future__ import annotations
 
+from planar_quad_common import protocol
+from planar_quad_common.node import ManagedNode, run_node
+from planar_quad_common.qos import STREAM_QOS
 from planar_quad_msgs.msg import RotorCommand
-from quad_sim.ros_util import STREAM_QOS, ManagedNode, run_node
 
 
 class RelayNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("relay")
-        self.pub = self.create_publisher(RotorCommand, "quad/cmd", STREAM_QOS)
-        self.sub = self.create_subscription(RotorCommand, "quad/cmd_raw", self.pub.publish, STREAM_QOS)
+        self.pub = self.create_publisher(RotorCommand, protocol.COMMAND, STREAM_QOS)
+        self.sub = self.create_subscription(RotorCommand, protocol.RAW_COMMAND, self.pub.publish, STREAM_QOS)
 
 
 def main(args: list[str] | None = None) -> int:

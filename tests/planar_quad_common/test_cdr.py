@@ -1,4 +1,5 @@
-"""quad_sim.cdr against rclpy's own serialisation: every field, every frame_id length, both byte orders."""
+"""planar_quad_common.cdr against rclpy's own serialisation: every field, every frame_id length,
+both byte orders."""
 
 import struct
 
@@ -7,16 +8,18 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
+from planar_quad_common import cdr
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand, SuppressorStatus
-from quad_sim import cdr
 
 FRAME_IDS = ["", "a", "ab", "abc", "abcd", "nominal_hover", "x" * 17, "größe"]
 
 
 def _state(frame_id: str, rng) -> PlanarQuadState:
-    m = PlanarQuadState(episode=int(rng.integers(2**32)), step=int(rng.integers(2**32)), terminal=bool(rng.integers(2)))
+    m = PlanarQuadState(
+        episode=int(rng.integers(2**32)), step=int(rng.integers(2**32)), terminal=bool(rng.integers(2))
+    )
     m.header.frame_id = frame_id
-    m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(-2**31, 2**31)), int(rng.integers(10**9))
+    m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(-(2**31), 2**31)), int(rng.integers(10**9))
     m.state = rng.normal(size=6)
     return m
 
@@ -36,7 +39,9 @@ def test_encoders_give_what_rclpy_reads_and_decoders_read_what_rclpy_writes(fram
         raw_c = serialize_message(c)
         assert cdr.decode_command_tuple(raw_c) == (c.episode, c.step, tuple(c.u))
         assert cdr.header_bytes(raw_c) == hdr
-        enc_c = cdr.encode_command(cdr.header_bytes(raw), c.episode, c.step, c.u.tolist())  # answer copies the header
+        enc_c = cdr.encode_command(
+            cdr.header_bytes(raw), c.episode, c.step, c.u.tolist()
+        )  # answer copies the header
         assert len(enc_c) == len(raw_c) and deserialize_message(enc_c, RotorCommand) == c
 
 
@@ -46,13 +51,20 @@ def test_status_encoder_matches_rclpy(frame_id, dim):
     rng = np.random.default_rng(dim)
     vs = [rng.normal(size=dim).tolist() for _ in range(4)]
     for watchdog in (False, True):
-        st = SuppressorStatus(episode=7, step=8, mode=SuppressorStatus.MODE_INJECTION, beta=0.37,
-                              watchdog_active=watchdog, rejected_count=123456)
+        st = SuppressorStatus(
+            episode=7,
+            step=8,
+            mode=SuppressorStatus.MODE_INJECTION,
+            beta=0.37,
+            watchdog_active=watchdog,
+            rejected_count=123456,
+        )
         st.header.frame_id = frame_id
         st.header.stamp.sec = 9
         st.u_pi, st.eta, st.u_raw, st.u_app = vs
-        enc = cdr.encode_status(cdr.header(9, 0, frame_id), 7, 8, SuppressorStatus.MODE_INJECTION, 0.37, vs,
-                                watchdog, 123456)
+        enc = cdr.encode_status(
+            cdr.header(9, 0, frame_id), 7, 8, SuppressorStatus.MODE_INJECTION, 0.37, vs, watchdog, 123456
+        )
         assert len(enc) == len(serialize_message(st)) and deserialize_message(enc, SuppressorStatus) == st
 
 
@@ -80,12 +92,15 @@ def test_big_endian_messages_are_read_and_answered_little_endian():
     assert (out.header.stamp.sec, out.header.stamp.nanosec, out.header.frame_id) == (-3, 999, "frame")
 
 
-@pytest.mark.parametrize("raw, words", [
-    (b"\x00\x07\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0007"),  # XCDR2
-    (b"\x00\x03\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0003"),  # parameter list
-    (b"\x00\x01\x00\x00\x00", "too short for a std_msgs/Header"),
-    (b"", "0 bytes is too short for a CDR encapsulation header"),
-])
+@pytest.mark.parametrize(
+    "raw, words",
+    [
+        (b"\x00\x07\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0007"),  # XCDR2
+        (b"\x00\x03\x00\x00" + b"\0" * 60, "unsupported CDR encapsulation 0003"),  # parameter list
+        (b"\x00\x01\x00\x00\x00", "too short for a std_msgs/Header"),
+        (b"", "0 bytes is too short for a CDR encapsulation header"),
+    ],
+)
 def test_what_cannot_be_read_is_refused_by_name(raw, words):
     with pytest.raises(ValueError, match=words):
         cdr.decode_command_tuple(raw)

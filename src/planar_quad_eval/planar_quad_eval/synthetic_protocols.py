@@ -88,8 +88,13 @@ def _pearson_ci(x: np.ndarray, y: np.ndarray, n_boot: int, seed: int) -> tuple[f
     return r, (float(np.quantile(boots, 0.025)), float(np.quantile(boots, 0.975)))
 
 
-def run_ci1(seed: int = 0, rollouts: int = ROLLOUTS, horizon: int = HORIZON, alphas: np.ndarray = ALPHAS,
-            n_boot: int = 2000) -> CI1Result:
+def run_ci1(
+    seed: int = 0,
+    rollouts: int = ROLLOUTS,
+    horizon: int = HORIZON,
+    alphas: np.ndarray = ALPHAS,
+    n_boot: int = 2000,
+) -> CI1Result:
     """The sweep: same noise realisation for every alpha (common random numbers)."""
     mats = np.stack([family(a) for a in alphas])
     w = SIGMA * np.random.default_rng(seed).standard_normal((1, rollouts, horizon))
@@ -100,11 +105,19 @@ def run_ci1(seed: int = 0, rollouts: int = ROLLOUTS, horizon: int = HORIZON, alp
     gp = np.array([peak_gain(m).value for m in mats])
     c1, ci1 = _pearson_ci(kv, tr, n_boot, seed)
     c2, ci2 = _pearson_ci(kv, gp, n_boot, seed)
-    return CI1Result(np.asarray(alphas), ev, np.array([spectral_radius(m) for m in mats]), kv, gp, tr, c1, ci1, c2, ci2)
+    return CI1Result(
+        np.asarray(alphas), ev, np.array([spectral_radius(m) for m in mats]), kv, gp, tr, c1, ci1, c2, ci2
+    )
 
 
-def run_ci2(beta: float, seed: int = 0, alpha: float = CI2_ALPHA, rollouts: int = ROLLOUTS,
-            horizon: int = HORIZON, n_boot: int = 2000) -> dict:
+def run_ci2(
+    beta: float,
+    seed: int = 0,
+    alpha: float = CI2_ALPHA,
+    rollouts: int = ROLLOUTS,
+    horizon: int = HORIZON,
+    n_boot: int = 2000,
+) -> dict:
     """White vs beta-filtered applied input on the fixed strongly non-normal ``A_cl(alpha)``."""
     a = family(alpha)
     w = SIGMA * np.random.default_rng(seed).standard_normal((1, rollouts, horizon))
@@ -114,10 +127,15 @@ def run_ci2(beta: float, seed: int = 0, alpha: float = CI2_ALPHA, rollouts: int 
         tr = metrics.trace_state_covariance(x)
         pk = metrics.peak_state_norm(x)
         av = u[0].var(axis=1)
-        out[name] = {"action_var": float(av.mean()), "trace_sigma_x": float(tr.mean()),
-                     "trace_sigma_x_ci95": bootstrap_ci(tr, n_boot, seed), "j_peak": float(pk.mean()),
-                     "j_peak_ci95": bootstrap_ci(pk, n_boot, seed), "g_peak": peak_gain(a).value,
-                     "lyapunov_trace_sigma_x": _lyapunov_trace(a, beta if name == "filtered" else 1.0)}
+        out[name] = {
+            "action_var": float(av.mean()),
+            "trace_sigma_x": float(tr.mean()),
+            "trace_sigma_x_ci95": bootstrap_ci(tr, n_boot, seed),
+            "j_peak": float(pk.mean()),
+            "j_peak_ci95": bootstrap_ci(pk, n_boot, seed),
+            "g_peak": peak_gain(a).value,
+            "lyapunov_trace_sigma_x": _lyapunov_trace(a, beta if name == "filtered" else 1.0),
+        }
     for m in ("action_var", "trace_sigma_x", "j_peak"):
         out[f"{m}_reduction_pct"] = float(metrics.reduction_pct(out["white"][m], out["filtered"][m]))
     return out

@@ -142,8 +142,12 @@ class Graph:
         log_path = self.log_dir / f"{name}.log"
         with open(log_path, "w") as log:
             proc = subprocess.Popen(
-                argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                env=self.env(), start_new_session=True,
+                argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=self.env(),
+                start_new_session=True,
             )
         node = NodeProcess(name, argv, proc, log_path)
         self.nodes.append(node)
@@ -153,12 +157,20 @@ class Graph:
         """Start an exited node again with the same command line (log appended); the new
         process takes the old one's place in :attr:`nodes`."""
         if node.proc.poll() is None:
-            raise RuntimeError(f"node {node.name!r} (pid {node.pid}) is still running; stop it before a restart")
+            raise RuntimeError(
+                f"node {node.name!r} (pid {node.pid}) is still running; stop it before a restart"
+            )
         with open(node.log_path, "a") as log:
             log.write(f"\n--- restarted after exit code {node.proc.returncode} ---\n")
             log.flush()
-            proc = subprocess.Popen(node.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                    env=self.env(), start_new_session=True)
+            proc = subprocess.Popen(
+                node.argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=self.env(),
+                start_new_session=True,
+            )
         new = NodeProcess(node.name, node.argv, proc, node.log_path)
         self.nodes[self.nodes.index(node)] = new
         return new

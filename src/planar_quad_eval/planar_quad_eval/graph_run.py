@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from analyzer_node.launcher import Graph, domain_lease, stop_all, wait_all
 from analyzer_node.records import RunRecord, load_run
+from planar_quad_common import protocol
+from planar_quad_common.protocol import bag_topic
+from planar_quad_eval.launcher import Graph, domain_lease, stop_all, wait_all
 
 
 @dataclass
@@ -57,9 +59,13 @@ class GraphRunSpec:
         if self.suppressor is None:
             return {"condition": self.condition}
         s = self.suppressor
-        return {"condition": self.condition, "beta": float(s.get("beta", 1.0)),
-                "noise_kind": s.get("noise_kind", "none"), "noise_level": float(s.get("noise_std", 0.0)),
-                "suppressor_mode": s.get("mode", "command")}
+        return {
+            "condition": self.condition,
+            "beta": float(s.get("beta", 1.0)),
+            "noise_kind": s.get("noise_kind", "none"),
+            "noise_level": float(s.get("noise_std", 0.0)),
+            "suppressor_mode": s.get("mode", "command"),
+        }
 
 
 @dataclass
@@ -86,47 +92,96 @@ class GraphRunResult:
         return load_run(self.bag)
 
 
-def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
-              on_started: Callable[[dict[str, Any], int], None] | None = None) -> GraphRunResult:
+def _chain_topics(spec: GraphRunSpec) -> tuple[tuple[str, str, str], list[str]]:
+    """The chain's (state, command, raw command) topics, relative, and what the recorder records."""
+    fleet = spec.fleet_size > 0
+    vehicle = (
+        (protocol.FLEET_STATE, protocol.FLEET_COMMAND, protocol.FLEET_RAW_COMMAND)
+        if fleet
+        else (protocol.STATE, protocol.COMMAND, protocol.RAW_COMMAND)
+    )
+    state, cmd, cmd_raw = (bag_topic(t) for t in vehicle)
+    topics = [state, cmd, bag_topic(protocol.EPISODE)] + ([protocol.CLOCK] if spec.record_all else [])
+    if spec.suppressor is not None:
+        topics += [cmd_raw] + (
+            [] if fleet or not spec.record_all else [bag_topic(protocol.SUPPRESSOR_STATUS)]
+        )
+    return vehicle, topics
+
+
+def _start_nodes(graph: Graph, spec: GraphRunSpec, bag: Path, domain: int) -> tuple[Any, Any, list[Any], Any]:
+    """Recorder, policy, suppressor (when asked for) and simulator, in that order."""
+    fleet = spec.fleet_size > 0
+    vehicle, topics = _chain_topics(spec)
+    chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
+    config = {"spec": asdict(spec), "domain": domain, "graph": chain}
+    recorder = graph.start(
+        "analyzer_node",
+        "recorder",
+        "recorder",
+        params={
+            "output": str(bag),
+            "stop_on_run_end": True,
+            "metadata_json": json.dumps(config),
+            "topics": topics,
+            "expected_publishers": [f"{t}=1" for t in topics],
+        },
+    )
+    policy = graph.start(
+        "policy_node",
+        "policy",
+        "policy",
+        params={"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
+        remaps=None if spec.suppressor is not None else {vehicle[2]: vehicle[1]},
+    )
+    others = []
+    if spec.suppressor is not None:
+        sup = {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
+        others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=sup))
+    fleet_params = {"fleet_size": spec.fleet_size, "seeds": list(spec.seeds or [spec.seed])} if fleet else {}
+    chain_topics = tuple(bag_topic(t) for t in vehicle)
+    sim = graph.start(
+        "quad_sim",
+        "sim",
+        "quad_sim",
+        params={
+            "scenario": spec.scenario,
+            "seed": spec.seed,
+            "n_episodes": spec.n_episodes,
+            "horizon": spec.horizon,
+            "timing_mode": spec.timing_mode,
+            "cmd_timeout": spec.cmd_timeout,
+            "wait_for_subscribers": 2,
+            "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, chain_topics),
+            "wait_for_ready": [protocol.RECORDER_READY],
+            **fleet_params,
+            **spec.labels(),
+            **spec.sim_params,
+        },
+    )
+    return recorder, policy, others, sim
+
+
+def run_graph(
+    spec: GraphRunSpec,
+    out_dir: Path,
+    timeout: float = 300.0,
+    on_started: Callable[[dict[str, Any], int], None] | None = None,
+) -> GraphRunResult:
     """Run the graph for ``spec`` and record it into ``out_dir/bag``. ``on_started(nodes,
     domain)`` is called once every process is started (fault-injection tests use it)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / "bag"
-    fleet = spec.fleet_size > 0
-    pre = "/quad/fleet" if fleet else "/quad"
     with domain_lease() as domain, Graph(domain, out_dir / "logs") as graph:
-        chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
-        config = {"spec": asdict(spec), "domain": domain, "graph": chain}
-        topics = [f"{pre}/state", f"{pre}/cmd", "/quad/episode"] + (["/clock"] if spec.record_all else [])
-        if spec.suppressor is not None:
-            topics += [f"{pre}/cmd_raw"] + ([] if fleet or not spec.record_all else ["/quad/suppressor/status"])
         t0 = time.monotonic()
-        recorder = graph.start("analyzer_node", "recorder", "recorder", params={
-            "output": str(bag), "stop_on_run_end": True, "metadata_json": json.dumps(config), "topics": topics,
-            "expected_publishers": [f"{t}=1" for t in topics],
-        })
-        rel = pre.lstrip("/")
-        policy = graph.start("policy_node", "policy", "policy",
-                             params={"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
-                             remaps=None if spec.suppressor is not None else {f"{rel}/cmd_raw": f"{rel}/cmd"})
-        others = []
-        if spec.suppressor is not None:
-            sup = {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
-            others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=sup))
-        fleet_params = {"fleet_size": spec.fleet_size, "seeds": list(spec.seeds or [spec.seed])} if fleet else {}
-        sim = graph.start("quad_sim", "sim", "quad_sim", params={
-            "scenario": spec.scenario, "seed": spec.seed, "n_episodes": spec.n_episodes,
-            "horizon": spec.horizon, "timing_mode": spec.timing_mode, "cmd_timeout": spec.cmd_timeout,
-            "wait_for_subscribers": 2,
-            "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, pre),
-            "wait_for_ready": ["recorder/ready"],
-            **fleet_params, **spec.labels(), **spec.sim_params,
-        })
+        recorder, policy, others, sim = _start_nodes(graph, spec, bag, domain)
         if on_started is not None:
             on_started({n.name: n for n in graph.nodes}, domain)
         peaks: dict[str, float] = {}
-        chain_nodes, events = _supervise(graph, sim, recorder, [policy, *others], spec.respawn, timeout, t0, peaks)
+        chain_nodes, events = _supervise(
+            graph, sim, recorder, [policy, *others], spec.respawn, timeout, t0, peaks
+        )
         codes = {"quad_sim": sim.proc.poll()}
         if codes["quad_sim"] is None:
             events.append({"node": "quad_sim", "event": "timeout", "t": round(time.monotonic() - t0, 3)})
@@ -140,8 +195,9 @@ def run_graph(spec: GraphRunSpec, out_dir: Path, timeout: float = 300.0,
             codes["recorder"] = recorder.stop()  # SIGINT: it drains and closes the bag
         wall = time.monotonic() - t0
         logs = {n.name: n.log() for n in graph.nodes}
-    result = GraphRunResult(bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events,
-                            peak_rss_mb=peaks)
+    result = GraphRunResult(
+        bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events, peak_rss_mb=peaks
+    )
     result.problems = _problems(result, codes)
     return result
 
@@ -156,8 +212,9 @@ def _peak_rss_mb(pid: int) -> float | None:
     return None
 
 
-def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: float,
-               t0: float, peaks: dict[str, float]) -> tuple[list, list[dict[str, Any]]]:
+def _supervise(
+    graph: Graph, sim, recorder, chain: list, respawn: int, timeout: float, t0: float, peaks: dict[str, float]
+) -> tuple[list, list[dict[str, Any]]]:
     """Wait for the simulator to end; restart chain nodes that die on the way (up to
     ``respawn`` times in all) and note every death; keep each node's peak RSS in ``peaks``.
     Returns the chain and the events."""
@@ -170,8 +227,13 @@ def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: 
             code = node.proc.poll()
             if code is None or node.name in dead:
                 continue
-            ev = {"node": node.name, "event": "exited", "exit_code": code, "t": round(time.monotonic() - t0, 3),
-                  "restarted": restarts < respawn}
+            ev = {
+                "node": node.name,
+                "event": "exited",
+                "exit_code": code,
+                "t": round(time.monotonic() - t0, 3),
+                "restarted": restarts < respawn,
+            }
             if ev["restarted"]:
                 chain[i] = graph.restart(node)
                 restarts += 1
@@ -183,8 +245,15 @@ def _supervise(graph: Graph, sim, recorder, chain: list, respawn: int, timeout: 
                 peaks[node.name] = max(peaks.get(node.name, 0.0), mb)
         if recorder.proc.poll() not in (None, 0) and "recorder" not in dead:  # 0: it saw the run end
             dead.add("recorder")
-            events.append({"node": "recorder", "event": "exited", "exit_code": recorder.proc.returncode,
-                           "t": round(time.monotonic() - t0, 3), "restarted": False})
+            events.append(
+                {
+                    "node": "recorder",
+                    "event": "exited",
+                    "exit_code": recorder.proc.returncode,
+                    "t": round(time.monotonic() - t0, 3),
+                    "restarted": False,
+                }
+            )
         time.sleep(0.05)
     return chain, events
 
@@ -211,39 +280,58 @@ def _problems(result: GraphRunResult, codes: dict[str, int | None]) -> list[str]
             what = "restarted, the run carried on" if ev.get("restarted") else "not restarted"
             out.append(f"{ev['node']} {_describe_exit(ev['exit_code'])} at t = {ev['t']} s mid-run ({what})")
     if codes.get("quad_sim") not in (0, None) and not any(e["event"] == "timeout" for e in result.events):
-        out.append(f"quad_sim {_describe_exit(codes['quad_sim'])} before the run ended; the bag holds what was "
-                   "recorded up to then")
+        out.append(
+            f"quad_sim {_describe_exit(codes['quad_sim'])} before the run ended; the bag holds what was "
+            "recorded up to then"
+        )
     bad = {n: c for n, c in codes.items() if c not in (0, None) and n != "quad_sim"}
     for n, c in bad.items():
         if not any(ev["node"] == n for ev in result.events):
             out.append(f"{n} {_describe_exit(c)} on stop")
-    if result.bag.joinpath("metadata.yaml").exists():
-        try:
-            from analyzer_node.analysis import BagScan, iter_episodes
+    return out + _bag_problems(result.bag)
 
-            scan = BagScan(str(result.bag))
-            aborted = [(ep.run["seed"], ep.episode) for ep in iter_episodes(result.bag, scan)
-                       if ep.status != "completed"]
-        except Exception as exc:  # a damaged bag is a problem of its own, said as such
-            out.append(f"the bag could not be read: {exc}")
-        else:
-            if aborted:
-                out.append(f"{len(aborted)} episode(s) aborted: (seed, episode) {aborted[:10]}"
-                           + (" ..." if len(aborted) > 10 else ""))
-            if scan.incomplete_episodes:
-                out.append(f"episode(s) {scan.incomplete_episodes[:10]} incomplete in the bag: a message of theirs "
-                           "never reached the recorder (e.g. sent by a node killed before delivering it)")
-            if scan.error:
-                out.append(f"bag: {scan.error}")
-    else:
-        out.append(f"no bag was written at {result.bag}")
+
+def _bag_problems(bag: Path) -> list[str]:
+    """What the bag of a run says went wrong: aborted or incomplete episodes, damage."""
+    if not bag.joinpath("metadata.yaml").exists():
+        return [f"no bag was written at {bag}"]
+    from analyzer_node.episodes import BagScan, iter_episodes
+
+    out = []
+    try:
+        scan = BagScan(str(bag))
+        aborted = [
+            (ep.run["seed"], ep.episode) for ep in iter_episodes(bag, scan) if ep.status != "completed"
+        ]
+    except Exception as exc:  # a damaged bag is a problem of its own, said as such
+        return [f"the bag could not be read: {exc}"]
+    if aborted:
+        out.append(
+            f"{len(aborted)} episode(s) aborted: (seed, episode) {aborted[:10]}"
+            + (" ..." if len(aborted) > 10 else "")
+        )
+    if scan.incomplete_episodes:
+        out.append(
+            f"episode(s) {scan.incomplete_episodes[:10]} incomplete in the bag: a message of theirs "
+            "never reached the recorder (e.g. sent by a node killed before delivering it)"
+        )
+    if scan.error:
+        out.append(f"bag: {scan.error}")
     return out
 
 
-def _expected_subscriptions(recorded: list[str], suppressed: bool, pre: str = "/quad") -> list[str]:
-    """'topic=N' for the simulator's start-up check: the chain's own subscriber plus the recorder."""
-    regular = {f"{pre}/state": 1, f"{pre}/cmd": 1, f"{pre}/cmd_raw": 1 if suppressed else 0,
-               "/quad/suppressor/status": 0, "/quad/episode": 1 if suppressed else 0, "/clock": 0}
+def _expected_subscriptions(recorded: list[str], suppressed: bool, chain: tuple[str, str, str]) -> list[str]:
+    """'topic=N' for the simulator's start-up check: the chain's own subscriber plus the recorder;
+    ``chain`` is the (state, command, raw command) topics as recorded."""
+    state, cmd, cmd_raw = chain
+    regular = {
+        state: 1,
+        cmd: 1,
+        cmd_raw: 1 if suppressed else 0,
+        bag_topic(protocol.SUPPRESSOR_STATUS): 0,
+        bag_topic(protocol.EPISODE): 1 if suppressed else 0,
+        protocol.CLOCK: 0,
+    }
     return [f"{t}={regular.get(t, 0) + 1}" for t in recorded]
 
 

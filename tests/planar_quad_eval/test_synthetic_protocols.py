@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from analyzer_node.synthetic_protocols import (
+from planar_quad_eval.synthetic_protocols import (
     ALPHAS,
     LAMBDA,
     beta_filter,
@@ -29,7 +29,9 @@ def test_ci2_changes_only_the_input_not_the_structure():
     assert out["white"]["g_peak"] == out["filtered"]["g_peak"]
     assert out["rho"] == pytest.approx(0.93)
     # the action-variance reduction is the filter's white-noise ratio (within sampling error)
-    assert out["action_var_reduction_pct"] == pytest.approx(100 * (1 - stationary_variance_ratio(0.85)), abs=3.0)
+    assert out["action_var_reduction_pct"] == pytest.approx(
+        100 * (1 - stationary_variance_ratio(0.85)), abs=3.0
+    )
 
 
 def test_batched_filter_is_the_suppressor_recursion():
@@ -46,7 +48,7 @@ def test_batched_filter_is_the_suppressor_recursion():
 def test_synthetic_command_writes_both_protocols(tmp_path):
     import json
 
-    from analyzer_node.synthetic_cli import main
+    from planar_quad_eval.synthetic_cli import main
 
     assert main(["--out", str(tmp_path), "--quick"]) == 0
     ci1 = json.loads((tmp_path / "ci1.json").read_text())

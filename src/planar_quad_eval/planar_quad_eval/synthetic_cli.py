@@ -1,6 +1,6 @@
 """``synthetic``: CI-1 and CI-2 on the synthetic family, with the paper's figures beside ours.
 
-    ros2 run analyzer_node synthetic --out DIR [--quick] [--seed 0]
+    ros2 run planar_quad_eval synthetic --out DIR [--quick] [--seed 0]
 
 Writes ci1.json, ci2.json, ci1.png (tr Sigma_x and G_peak against kappa(V)), ci2.png and
 prints Markdown tables. CI-2 runs at beta = 0.85 (the paper's equation) and at the beta that
@@ -17,42 +17,60 @@ from pathlib import Path
 
 import numpy as np
 
-from analyzer_node.synthetic_protocols import ALPHAS, beta_for_variance_ratio, run_ci1, run_ci2
-
-PAPER = {"ci1_corr_trace": 0.970, "ci1_corr_trace_ci": (0.958, 0.985), "ci1_corr_gpeak": 0.996,
-         "ci2_action_var": (0.0399, 0.00317), "ci2_trace": (15.85, 12.39), "ci2_jpeak": (7.42, 5.56),
-         "ci2_gpeak": (5.55, 5.55)}
+from planar_quad_eval import paper
+from planar_quad_eval.synthetic_protocols import ALPHAS, beta_for_variance_ratio, run_ci1, run_ci2
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="synthetic", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="64 rollouts instead of 512, 200 bootstrap resamples")
+    ap.add_argument(
+        "--quick", action="store_true", help="64 rollouts instead of 512, 200 bootstrap resamples"
+    )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     rollouts, n_boot = (64, 200) if args.quick else (512, 2000)
     args.out.mkdir(parents=True, exist_ok=True)
     ci1 = run_ci1(args.seed, rollouts=rollouts, alphas=ALPHAS, n_boot=n_boot)
-    implied = beta_for_variance_ratio(PAPER["ci2_action_var"][1] / PAPER["ci2_action_var"][0])
-    ci2 = {f"{b:.4f}": run_ci2(b, args.seed, rollouts=rollouts, n_boot=n_boot) for b in (0.85, implied)}
-    (args.out / "ci1.json").write_text(json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                                   for k, v in asdict(ci1).items()}, indent=1))
+    implied = beta_for_variance_ratio(paper.CI2_ACTION_VAR[1] / paper.CI2_ACTION_VAR[0])
+    ci2 = {f"{b:.4f}": run_ci2(b, args.seed, rollouts=rollouts, n_boot=n_boot) for b in (paper.BETA, implied)}
+    (args.out / "ci1.json").write_text(
+        json.dumps(
+            {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(ci1).items()}, indent=1
+        )
+    )
     (args.out / "ci2.json").write_text(json.dumps(ci2, indent=1))
     print("| CI-1 | ours | paper |\n|---|---|---|")
-    print(f"| corr(kappa, tr Sigma) | {ci1.corr_trace:.3f} [{ci1.corr_trace_ci[0]:.3f}, {ci1.corr_trace_ci[1]:.3f}] | "
-          f"{PAPER['ci1_corr_trace']} [{PAPER['ci1_corr_trace_ci'][0]}, {PAPER['ci1_corr_trace_ci'][1]}] |")
-    print(f"| corr(kappa, G_peak) | {ci1.corr_gpeak:.3f} [{ci1.corr_gpeak_ci[0]:.3f}, {ci1.corr_gpeak_ci[1]:.3f}] | "
-          f"{PAPER['ci1_corr_gpeak']} |")
+    print(
+        f"| corr(kappa, tr Sigma) | {ci1.corr_trace:.3f} [{ci1.corr_trace_ci[0]:.3f}, "
+        f"{ci1.corr_trace_ci[1]:.3f}] | "
+        f"{paper.CI1_CORR_TRACE} [{paper.CI1_CORR_TRACE_CI[0]}, {paper.CI1_CORR_TRACE_CI[1]}] |"
+    )
+    print(
+        f"| corr(kappa, G_peak) | {ci1.corr_gpeak:.3f} [{ci1.corr_gpeak_ci[0]:.3f}, "
+        f"{ci1.corr_gpeak_ci[1]:.3f}] | "
+        f"{paper.CI1_CORR_GPEAK} |"
+    )
     print(f"| rho over the sweep | {ci1.rho.min():.6f} .. {ci1.rho.max():.6f} | 0.93 |\n")
-    print("| CI-2 (white -> filtered) | beta | action var | tr Sigma_x | J_peak | G_peak |\n|---|---|---|---|---|---|")
-    p = PAPER
-    print(f"| paper | 0.85 (stated) | {p['ci2_action_var'][0]} -> {p['ci2_action_var'][1]} | {p['ci2_trace'][0]} -> "
-          f"{p['ci2_trace'][1]} | {p['ci2_jpeak'][0]} -> {p['ci2_jpeak'][1]} | {p['ci2_gpeak'][0]} -> {p['ci2_gpeak'][1]} |")
+    print(
+        "| CI-2 (white -> filtered) | beta | action var | tr Sigma_x | J_peak | G_peak "
+        "|\n|---|---|---|---|---|---|"
+    )
+    print(
+        f"| paper | 0.85 (stated) | {paper.CI2_ACTION_VAR[0]} -> {paper.CI2_ACTION_VAR[1]} | "
+        f"{paper.CI2_TRACE_SIGMA_X[0]} -> "
+        f"{paper.CI2_TRACE_SIGMA_X[1]} | {paper.CI2_J_PEAK[0]} -> {paper.CI2_J_PEAK[1]} | "
+        f"{paper.CI2_G_PEAK[0]} -> {paper.CI2_G_PEAK[1]} |"
+    )
     for key, r in ci2.items():
         w, f = r["white"], r["filtered"]
-        print(f"| ours | {key} | {w['action_var']:.4g} -> {f['action_var']:.4g} ({r['action_var_reduction_pct']:.1f}%) | "
-              f"{w['trace_sigma_x']:.4g} -> {f['trace_sigma_x']:.4g} ({r['trace_sigma_x_reduction_pct']:.1f}%) | "
-              f"{w['j_peak']:.4g} -> {f['j_peak']:.4g} | {w['g_peak']:.3f} -> {f['g_peak']:.3f} |")
+        print(
+            f"| ours | {key} | {w['action_var']:.4g} -> {f['action_var']:.4g} "
+            f"({r['action_var_reduction_pct']:.1f}%) | "
+            f"{w['trace_sigma_x']:.4g} -> {f['trace_sigma_x']:.4g} "
+            f"({r['trace_sigma_x_reduction_pct']:.1f}%) | "
+            f"{w['j_peak']:.4g} -> {f['j_peak']:.4g} | {w['g_peak']:.3f} -> {f['g_peak']:.3f} |"
+        )
     figures(ci1, ci2, args.out)
     return 0
 

@@ -18,4 +18,6 @@ def episode_rng(seed: int, episode: int, stream: int) -> np.random.Generator:
     for name, value in (("seed", seed), ("episode", episode), ("stream", stream)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(stream), int(seed), int(episode)])))
+    return np.random.Generator(
+        np.random.PCG64(np.random.SeedSequence([int(stream), int(seed), int(episode)]))
+    )

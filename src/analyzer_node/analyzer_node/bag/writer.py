@@ -1,0 +1,76 @@
+"""Incremental rosbag2/MCAP writing of raw CDR messages, with rosbags' writer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from analyzer_node.bag.errors import BagError
+from analyzer_node.bag.types import make_typestore
+
+
+class BagWriter:
+    """Incremental rosbag2/MCAP writer of raw CDR messages for a fixed set of topics.
+
+    A chunk is closed and handed to the OS every ``chunk_messages`` messages and on
+    :meth:`flush`, so a crash loses at most the pending chunk; :meth:`close` writes the MCAP
+    summary and metadata.yaml.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        topics: dict[str, str],
+        msgdefs: dict[str, str] | None = None,
+        custom_data: dict[str, str] | None = None,
+        chunk_messages: int = 256,
+    ) -> None:
+        self.path = Path(path)
+        if chunk_messages < 0:
+            raise BagError(
+                f"chunk_messages must be >= 0 (0: only rosbags' 1 MiB chunks), got {chunk_messages}"
+            )
+        self.chunk_messages = int(chunk_messages)
+        if self.path.exists():
+            raise BagError(f"bag output {str(self.path)!r} already exists; choose a new directory")
+        store = make_typestore(msgdefs)
+        unknown = sorted(t for t in set(topics.values()) if t not in store.types)
+        if unknown:
+            raise BagError(
+                f"unknown message types {unknown}; expected standard Kilted types or given .msg definitions"
+            )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._conns = {t: self._writer.add_connection(t, ty, typestore=store) for t, ty in topics.items()}
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(key, value)
+        self.counts = dict.fromkeys(topics, 0)
+        self._unflushed = 0
+        self.closed = False
+
+    def write(self, topic: str, t_ns: int, raw: bytes) -> None:
+        """Append one serialized message received at ``t_ns``."""
+        self._writer.write(self._conns[topic], t_ns, bytes(raw))
+        self.counts[topic] += 1
+        self._unflushed += 1
+        if self.chunk_messages and self._unflushed >= self.chunk_messages:
+            self.flush()
+
+    def flush(self) -> int:
+        """Close the pending MCAP chunk and hand it to the OS, so a crash after this call
+        loses nothing written before it; returns the number of messages flushed."""
+        storage: Any = self._writer.storage  # rosbags' MCAP storage writer (its chunk API is not typed)
+        n, self._unflushed = self._unflushed, 0
+        if n and storage is not None:
+            storage.close_chunk()  # rosbags' MCAP writer: one complete chunk record per call
+            storage.bio.flush()
+        return n
+
+    def close(self) -> None:
+        """Finish the MCAP file and write metadata.yaml."""
+        if not self.closed:
+            self.closed = True
+            self._writer.close()

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>planar_quad_common</name>
+  <version>0.1.0</version>
+  <description>What every node of the planar-quadrotor graph shares: node glue (parameter specs, run loop, QoS profiles), CDR codecs, seeding and the protocol constants. Knows no simulator, policy or suppressor.</description>
+  <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

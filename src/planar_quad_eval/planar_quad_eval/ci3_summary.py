@@ -1,0 +1,293 @@
+"""CI-3 from its bags: per-seed reductions, the Fig. 4 aggregate, Table IV, each scenario's
+linearised structure and the Lyapunov prediction beside every measured covariance.
+
+Rows are typed (TypedDicts: the report's JSON shape, with names a type checker can follow).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, TypedDict
+
+import numpy as np
+
+from analyzer_node.analysis import analyze
+from analyzer_node.results import Group
+from planar_quad_eval import paper
+from planar_quad_eval.ci3 import CI3Plan
+
+
+class CI3Row(TypedDict):
+    """One (scenario, noise, seed, mode, beta) condition against its white run."""
+
+    scenario: str
+    abbrev: str
+    noise_level: float
+    seed: int
+    mode: str
+    beta_tag: str
+    beta: float
+    paired_episodes: int
+    aborted_episodes: int
+    action_var_reduction_pct: float
+    perturbation_var_reduction_pct: float | None
+    cov_reduction_pct: float
+    j_peak_reduction_pct: float
+    white: dict[str, float]
+    filtered: dict[str, float]
+
+
+class SeedStats(TypedDict):
+    """Mean and standard deviation across seeds of per-seed values."""
+
+    mean: float
+    std: float
+    per_seed: list[float]
+
+
+class AggregateRow(TypedDict, total=False):
+    """Fig. 4: for one (mode, beta, noise), every reduction's mean and std across seeds."""
+
+    mode: str
+    beta_tag: str
+    beta: float
+    noise_level: float
+    paper: tuple[float, float] | None
+    action_var_reduction_pct: SeedStats
+    perturbation_var_reduction_pct: SeedStats
+    cov_reduction_pct: SeedStats
+    j_peak_reduction_pct: SeedStats
+
+
+class Table4Row(TypedDict):
+    """Table IV: one (mode, beta, noise, scenario), (mean, std) across seeds."""
+
+    mode: str
+    beta_tag: str
+    noise_level: float
+    abbrev: str
+    action_var_reduction_pct: tuple[float, float]
+    cov_reduction_pct: tuple[float, float]
+    paper: tuple[float, ...] | None
+
+
+class LyapunovRow(TypedDict):
+    """A measured covariance beside the stationary prediction of the linearised loop."""
+
+    scenario: str
+    abbrev: str
+    noise_level: float
+    mode: str
+    condition: str
+    beta: float
+    seed: int
+    measured_trace_sigma_x: float
+    measured_noise_part: float | None
+    lyapunov_trace_sigma_x: float
+
+
+def _mean_std(v: list[float]) -> tuple[float, float]:
+    a = np.asarray(v, dtype=float)
+    return (
+        (float(a.mean()), float(a.std(ddof=1)) if a.size > 1 else 0.0)
+        if a.size
+        else (float("nan"), float("nan"))
+    )
+
+
+def summarise(plan: CI3Plan, runs: list[dict[str, Any]], n_boot: int = 1000) -> dict[str, Any]:
+    """CI-3 from the bags: per (scenario, noise, seed, mode, beta) rows, the Fig. 4 aggregate and
+    Table IV, the structure of every scenario's loop and the Lyapunov predictions."""
+    from quad_sim.scenarios import get_scenario
+
+    bags = [r["bag"] for r in runs if Path(r["bag"]).joinpath("metadata.yaml").exists()]
+    data = analyze(bags, n_boot=n_boot)
+    tag_of = {(r["scenario"], r["noise_level"], r["mode"], round(r["beta"], 12)): r["beta_tag"] for r in runs}
+    groups = {
+        (g.scenario, g.noise_level, g.suppressor_mode, round(g.beta, 12), g.seed): g for g in data.groups
+    }
+    rows: list[CI3Row] = []
+    for red in data.reductions:
+        m = red.metrics
+        cond = (red.scenario, red.noise_level, red.suppressor_mode, round(red.beta, 12))
+        rows.append(
+            CI3Row(
+                scenario=red.scenario,
+                abbrev=get_scenario(red.scenario).abbrev,
+                noise_level=red.noise_level,
+                seed=red.seed,
+                mode=red.suppressor_mode,
+                beta_tag=tag_of.get(cond, "?"),
+                beta=red.beta,
+                paired_episodes=red.paired_episodes,
+                aborted_episodes=len(groups[(*cond, red.seed)].aborted_episodes),
+                action_var_reduction_pct=m["action_var"].pooled_pct,
+                perturbation_var_reduction_pct=m["perturbation_var"].pooled_pct
+                if "perturbation_var" in m
+                else None,
+                cov_reduction_pct=m["trace_sigma_x"].pooled_pct,
+                j_peak_reduction_pct=m["peak_state_norm"].pooled_pct,
+                white={k: v.white_mean for k, v in m.items()},
+                filtered={k: v.filtered_mean for k, v in m.items()},
+            )
+        )
+    rows.sort(key=lambda r: (r["mode"], r["beta_tag"], r["scenario"], r["noise_level"], r["seed"]))
+    return {
+        "plan": asdict(plan),
+        "runs": runs,
+        "rows": rows,
+        "aggregate": aggregate(rows, plan),
+        "table4": table4(rows),
+        "structure": structure(plan),
+        "lyapunov": lyapunov(plan, data.groups),
+        "bags": data.bags,
+        "groups": data.groups,
+    }
+
+
+def aggregate(rows: list[CI3Row], plan: CI3Plan) -> list[AggregateRow]:
+    """Fig. 4: for each seed, the mean reduction over the scenarios; then mean +- std over seeds."""
+    out: list[AggregateRow] = []
+    for mode in plan.modes:
+        for tag in plan.betas:
+            for nl in plan.noise_levels:
+                sel = [
+                    r for r in rows if r["mode"] == mode and r["beta_tag"] == tag and r["noise_level"] == nl
+                ]
+                if not sel:
+                    continue
+                entry = AggregateRow(
+                    mode=mode,
+                    beta_tag=tag,
+                    beta=sel[0]["beta"],
+                    noise_level=nl,
+                    paper=paper.CI3_REDUCTIONS.get(nl, (0.0, 0.0) if nl == 0 else None),
+                )
+                for metric in (
+                    "action_var_reduction_pct",
+                    "perturbation_var_reduction_pct",
+                    "cov_reduction_pct",
+                    "j_peak_reduction_pct",
+                ):
+                    per_seed = [
+                        float(np.mean([r[metric] for r in sel if r["seed"] == s and r[metric] is not None]))
+                        for s in plan.seeds
+                        if any(r["seed"] == s and r[metric] is not None for r in sel)
+                    ]
+                    mean, std = _mean_std(per_seed)
+                    entry[metric] = SeedStats(mean=mean, std=std, per_seed=per_seed)
+                out.append(entry)
+    return out
+
+
+def table4(rows: list[CI3Row]) -> list[Table4Row]:
+    """Per (mode, beta, noise, scenario): mean +- std across seeds (Table IV is noise 0.20)."""
+    keys = sorted({(r["mode"], r["beta_tag"], r["noise_level"], r["abbrev"]) for r in rows})
+    out: list[Table4Row] = []
+    for mode, tag, nl, ab in keys:
+        sel = [
+            r
+            for r in rows
+            if (r["mode"], r["beta_tag"], r["noise_level"], r["abbrev"]) == (mode, tag, nl, ab)
+        ]
+        out.append(
+            Table4Row(
+                mode=mode,
+                beta_tag=tag,
+                noise_level=nl,
+                abbrev=ab,
+                action_var_reduction_pct=_mean_std([r["action_var_reduction_pct"] for r in sel]),
+                cov_reduction_pct=_mean_std([r["cov_reduction_pct"] for r in sel]),
+                paper=paper.TABLE4.get(ab) if nl == paper.TABLE4_NOISE else None,
+            )
+        )
+    return out
+
+
+def structure(plan: CI3Plan) -> dict[str, Any]:
+    """Each scenario's linearised closed loop (plant + policy), and the command-mode augmented
+    loop (plant, policy, filter state) at every beta run, so the filter's effect is shown."""
+    from analyzer_node.structure import eigvec_condition, peak_gain
+    from policy_node.linearise import closed_loop, command_mode_closed_loop
+    from policy_node.policies import load_policy
+    from quad_sim.scenarios import get_scenario
+
+    out = {}
+    for key in plan.scenarios:
+        sc = get_scenario(key)
+        loop = closed_loop(sc, load_policy(plan.policy, sc))
+        pk = peak_gain(loop.a_cl)
+        entry = {
+            "abbrev": sc.abbrev,
+            "a_cl": loop.a_cl.tolist(),
+            "b": loop.b.tolist(),
+            "rho": loop.rho,
+            "g_peak": pk.value,
+            "k_peak": pk.k_peak,
+            "kappa_v": eigvec_condition(loop.a_cl),
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in np.linalg.eigvals(loop.a_cl)],
+            "paper_g_peak": paper.TABLE4.get(sc.abbrev, (None,))[0],
+            "command_mode": [],
+        }
+        betas = sorted({round(plan.beta(t, nl), 12) for t in plan.betas for nl in plan.noise_levels})
+        if "command" in plan.modes:
+            for b in betas:
+                aug = command_mode_closed_loop(loop, b)
+                apk = peak_gain(aug)
+                entry["command_mode"].append(
+                    {
+                        "beta": b,
+                        "rho": float(np.max(np.abs(np.linalg.eigvals(aug)))),
+                        "g_peak": apk.value,
+                        "kappa_v": eigvec_condition(aug),
+                    }
+                )
+        out[sc.abbrev] = entry
+    return out
+
+
+def lyapunov(plan: CI3Plan, groups: list[Group]) -> list[LyapunovRow]:
+    """Beside each measured covariance: the stationary Lyapunov prediction of the noise-driven
+    Sigma_x of the linearised loop, and the measured noise-driven part, tr Sigma_x(noise) -
+    tr Sigma_x(noise 0) of the same condition and rollouts (the initial-state transient, common
+    to both, cancels in expectation for a linear loop)."""
+    from analyzer_node.structure import predicted_state_covariance
+    from policy_node.linearise import closed_loop, command_mode_closed_loop
+    from policy_node.policies import load_policy
+    from quad_sim.scenarios import get_scenario
+
+    loops = {
+        k: closed_loop(get_scenario(k), load_policy(plan.policy, get_scenario(k))) for k in plan.scenarios
+    }
+    by = {
+        (g.scenario, g.noise_level, g.suppressor_mode, g.condition, round(g.beta, 12), g.seed): g
+        for g in groups
+    }
+    out: list[LyapunovRow] = []
+    for (sc, nl, mode, cond, beta, seed), g in sorted(by.items(), key=lambda kv: tuple(map(str, kv[0]))):
+        if nl == 0:
+            continue
+        if mode == "command" and cond != "white":  # the filter is in the loop: its own noise-0 run
+            base = by.get((sc, 0.0, "command", "filtered", beta, seed))
+        else:  # the raw loop: noise 0 is the same for every injection-mode condition
+            base = by.get((sc, 0.0, "injection", "white", 1.0, seed))
+        loop = loops[sc]
+        aug = command_mode_closed_loop(loop, beta) if mode == "command" and beta != 1.0 else None
+        pred = float(np.trace(predicted_state_covariance(loop.a_cl, loop.b, nl, beta, mode, aug)))
+        meas = g.metrics["trace_sigma_x"].mean
+        out.append(
+            LyapunovRow(
+                scenario=sc,
+                abbrev=get_scenario(sc).abbrev,
+                noise_level=nl,
+                mode=mode,
+                condition=cond,
+                beta=beta,
+                seed=seed,
+                measured_trace_sigma_x=meas,
+                measured_noise_part=meas - base.metrics["trace_sigma_x"].mean if base else None,
+                lyapunov_trace_sigma_x=pred,
+            )
+        )
+    return out

@@ -1,0 +1,284 @@
+"""The suppressor node's command channels, one per message family, chosen once at start-up.
+
+A channel owns its topics and its filter state: :class:`VehicleChannel` takes one command per
+message (RotorCommand, Float64MultiArray, Twist, through :mod:`suppressor_node.adapters`);
+:class:`FleetChannel` takes a FleetCommand with many rollouts, each slot filtered with its own
+state and noise stream. The node (:mod:`suppressor_node.node`) owns parameters, QoS, the
+watchdog and the safe command, and calls :meth:`Channel.publish_safe` when one is due.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from rclpy.qos import QoSProfile
+
+from planar_quad_common import cdr, protocol
+from planar_quad_common.node import ManagedNode
+from planar_quad_common.qos import LATCHED_QOS, latched_qos
+from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, SuppressorStatus
+from suppressor_node.adapters import Adapter
+from suppressor_node.core import FleetSuppressor, Suppressor, SuppressorConfig
+from suppressor_node.watchdog import Watchdog
+
+#: Latched history of the fleet's episode info: every slot's record of several batches.
+FLEET_EPISODE_DEPTH = 1000
+
+
+class SuppressorHost(ManagedNode):
+    """What a channel uses of the suppressor node (:class:`suppressor_node.node.SuppressorNode`):
+    its parameters, configuration, safe command and watchdog."""
+
+    p: dict[str, Any]
+    watchdog: Watchdog
+
+    def config(self) -> SuppressorConfig:
+        raise NotImplementedError
+
+    def safe_command(self) -> np.ndarray:
+        raise NotImplementedError
+
+
+class Channel:
+    """What both channels share: the node, refusal counters and the last valid command."""
+
+    core: Suppressor | FleetSuppressor
+
+    def __init__(self, node: SuppressorHost) -> None:
+        self.node = node
+        self.last_step: int | None = None
+        self.last_valid: np.ndarray | None = None
+        self.rejected = 0
+        self.duplicates = 0
+
+    def can_publish_safe(self) -> bool:
+        """True once a command was answered, so a safe command has counters to carry."""
+        return True
+
+    def publish_safe(self, safe: np.ndarray) -> None:
+        """The watchdog is active: send ``safe`` in place of the missing command."""
+        raise NotImplementedError
+
+
+class VehicleChannel(Channel):
+    """One command per message on ``quad/cmd_raw`` -> ``quad/cmd``, with a status per step."""
+
+    def __init__(self, node: SuppressorHost, adapter: Adapter, dim: int, qos: QoSProfile) -> None:
+        super().__init__(node)
+        self.adapter = adapter
+        self.dim = dim
+        self.core = Suppressor(node.config())
+        self.pub = node.create_publisher(adapter.msg_type, protocol.COMMAND, qos)
+        self.pub_status = node.create_publisher(SuppressorStatus, protocol.SUPPRESSOR_STATUS, qos)
+        self.sub = node.create_subscription(
+            adapter.msg_type, protocol.RAW_COMMAND, self._on_raw, qos, raw=adapter.raw
+        )
+        self.sub_info = node.create_subscription(EpisodeInfo, protocol.EPISODE, self._on_episode, LATCHED_QOS)
+        self.last_counters: tuple[int, int] | None = None
+        self.last_template: Any = None
+        self.burst = 0
+        self.core.reset(0)
+
+    def _start_episode(self, episode: int) -> None:
+        self.core.reset(episode)
+        self.last_step = None
+        self.last_valid = None
+
+    def _on_episode(self, msg: EpisodeInfo) -> None:
+        if msg.status == protocol.STATUS_STARTED:
+            self.node.watchdog.episode_started(self.last_template is not None)
+            # Commands with counters say their episode themselves, and they are authoritative:
+            # episode info on another topic can arrive early or late relative to them (executor
+            # order, DDS repair). Only uncounted types (Float64MultiArray, Twist) reset from it,
+            # and only forward, so a late STARTED of an earlier episode never restarts the filter.
+            if self.adapter.counted:
+                return
+            if msg.episode > self.core.episode or self.core.episode == protocol.HANDSHAKE_EPISODE:
+                self._start_episode(int(msg.episode))
+        elif msg.episode == self.core.episode:
+            self.node.watchdog.rest()  # between episodes no command is due: the watchdog rests
+
+    def _on_raw(self, msg: Any) -> None:
+        self.node.watchdog.raw_arrived()
+        try:
+            vec, counters = self.adapter.unpack(msg)
+        except ValueError as exc:
+            self._refused(f"refused raw command message: {exc}")
+            return
+        if counters is not None:
+            episode, step = counters
+            # The simulator repeats its start-up probe (same counters) until one answer gets
+            # through: every repeat is answered afresh, never dropped as a duplicate step.
+            if episode != self.core.episode or episode == protocol.HANDSHAKE_EPISODE:
+                self._start_episode(episode)
+            if self.last_step is not None and step <= self.last_step:
+                self.duplicates += 1  # a repeat or out-of-order step is not filtered twice
+                return
+        else:
+            step = self.core.next_step
+            counters = (self.core.episode, step)
+        reason = self._bad_vector(vec)
+        if reason is not None:
+            self._hold(msg, counters, step, reason)
+            return
+        if self.burst:
+            self.node.get_logger().info(f"valid raw commands again after {self.burst} refused")
+            self.burst = 0
+        res = self.core.step(vec, step)
+        self.last_step = step
+        self.last_valid = res.u_app
+        self._publish(res.u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
+        if counters[0] == protocol.HANDSHAKE_EPISODE:
+            self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
+
+    def _bad_vector(self, vec: np.ndarray) -> str | None:
+        if vec.shape != (self.dim,):
+            return f"length {vec.size}, expected {self.dim}"
+        if not all(map(math.isfinite, vec.tolist())):
+            return f"non-finite values {vec.tolist()}"
+        return None
+
+    def _hold(self, msg: Any, counters: tuple[int, int], step: int, reason: str) -> None:
+        """A refused vector: the last valid applied command (or the safe one) goes out instead."""
+        self._refused(
+            f"refused raw command (episode {counters[0]}, step {step}): {reason}; "
+            "holding the last valid applied command"
+        )
+        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
+        nan = np.full(self.dim, np.nan)
+        self._publish(held, msg, counters, nan, nan, nan)
+        self.last_step = step
+        self.core.next_step = step + 1
+
+    def _refused(self, warning: str) -> None:
+        """Count a refused raw command; the first of a burst is logged."""
+        self.rejected += 1
+        self.burst += 1
+        if self.burst == 1:
+            self.node.get_logger().warning(warning)
+
+    def _publish(
+        self,
+        u_app: np.ndarray,
+        template: Any,
+        counters: tuple[int, int],
+        u_pi: np.ndarray,
+        eta: np.ndarray,
+        u_raw: np.ndarray,
+        watchdog: bool = False,
+    ) -> None:
+        self.last_counters = counters
+        self.last_template = template
+        self.pub.publish(self.adapter.pack(u_app, template, counters))
+        if self.node.p["publish_status"]:
+            mode = protocol.MODE_COMMAND if self.core.config.mode == "command" else protocol.MODE_INJECTION
+            vectors = [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)]
+            self.pub_status.publish(
+                cdr.encode_status(
+                    self.adapter.header_bytes(template),
+                    int(counters[0]),
+                    int(counters[1]),
+                    mode,
+                    float(self.core.config.beta),
+                    vectors,
+                    watchdog,
+                    self.rejected,
+                )
+            )
+
+    def publish_safe(self, safe: np.ndarray) -> None:
+        nan = np.full(self.dim, np.nan)
+        self._publish(
+            safe,
+            self.last_template,
+            self.last_counters or (self.core.episode, 0),
+            nan,
+            nan,
+            nan,
+            watchdog=True,
+        )
+
+
+class FleetChannel(Channel):
+    """FleetCommand on ``quad/fleet/cmd_raw`` -> ``quad/fleet/cmd``; no status topic."""
+
+    def __init__(self, node: SuppressorHost, qos: QoSProfile) -> None:
+        super().__init__(node)
+        self.core = self.fleet = FleetSuppressor(node.config())
+        self.pub = node.create_publisher(FleetCommand, protocol.FLEET_COMMAND, qos)
+        self.sub = node.create_subscription(FleetCommand, protocol.FLEET_RAW_COMMAND, self._on_raw, qos)
+        self.sub_info = node.create_subscription(
+            EpisodeInfo, protocol.EPISODE, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH)
+        )
+        self.batch: int | None = None
+        self.last_fleet: FleetCommand | None = None
+        self.ended: set[tuple[int, int]] = set()
+
+    def _on_episode(self, msg: EpisodeInfo) -> None:
+        """Once every rollout of the current batch has ended no command is due: the watchdog rests."""
+        if msg.status == protocol.STATUS_STARTED:
+            self.node.watchdog.episode_started(self.last_fleet is not None)
+            return
+        self.ended.add((int(msg.seed), int(msg.episode)))
+        if self.fleet.slots and all(slot in self.ended for slot in self.fleet.slots):
+            self.node.watchdog.rest()
+
+    def _on_raw(self, msg: FleetCommand) -> None:
+        self.node.watchdog.raw_arrived()
+        n = len(msg.seed)
+        slots = list(zip(msg.seed, msg.episode, strict=False))
+        u = np.asarray(msg.u, dtype=float)
+        if len(msg.episode) != n or u.size != 2 * n:
+            self.rejected += 1
+            self.node.get_logger().warning(
+                f"refused fleet command (batch {msg.batch}, step {msg.step}): {n} seeds, "
+                f"{len(msg.episode)} episodes and {u.size} values (expected 2 per slot)"
+            )
+            return
+        if msg.batch != self.batch or slots != self.fleet.slots or msg.batch == protocol.HANDSHAKE_BATCH:
+            self.batch = msg.batch
+            self.fleet.reset(slots)
+            self.ended.difference_update(slots)
+            self.last_step = None
+            self.last_valid = None
+        if self.last_step is not None and msg.step <= self.last_step:
+            self.duplicates += 1
+            return
+        u = u.reshape(n, 2)
+        bad = ~np.all(np.isfinite(u), axis=1)
+        if bad.any():
+            # A slot whose rollout ended (or whose policy failed) is held; the others go on.
+            self.rejected += int(bad.sum())
+            held = (
+                self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
+            )
+            u = np.where(bad[:, None], held, u)
+        res = self.fleet.step(u, msg.step)
+        u_app = np.where(bad[:, None], u, res.u_app)
+        self.last_step = msg.step
+        self.last_valid = u_app
+        self._publish(msg, u_app)
+        if msg.batch == protocol.HANDSHAKE_BATCH:
+            self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
+
+    def _publish(self, template: FleetCommand, u_app: np.ndarray) -> None:
+        out = FleetCommand()
+        out.header = template.header
+        out.batch, out.step, out.seed, out.episode = (
+            template.batch,
+            template.step,
+            template.seed,
+            template.episode,
+        )
+        out.u = np.asarray(u_app, dtype=float).ravel().tolist()
+        self.last_fleet = out
+        self.pub.publish(out)
+
+    def can_publish_safe(self) -> bool:
+        return self.last_fleet is not None
+
+    def publish_safe(self, safe: np.ndarray) -> None:
+        assert self.last_fleet is not None
+        self._publish(self.last_fleet, np.tile(safe, (len(self.last_fleet.seed), 1)))
