@@ -11,6 +11,7 @@ import importlib
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from ament_index_python.packages import get_package_share_directory
 from rclpy.parameter import Parameter
@@ -32,9 +33,9 @@ from planar_quad_common.qos import LATCHED_QOS, latched_qos, stream_qos
 from planar_quad_msgs.msg import EpisodeInfo
 
 
-def _topic_list_check(v: object) -> str | None:
+def _topic_list_check(v: Any) -> str | None:
     try:
-        parse_topics(list(v))  # type: ignore[arg-type]
+        parse_topics(list(v))
     except ValueError as exc:
         return str(exc)
     return None

@@ -85,18 +85,18 @@ def parse_topic_counts(entries: list[str]) -> dict[str, int]:
     return out
 
 
-def topic_counts_check(v: object) -> str | None:
+def topic_counts_check(v: Any) -> str | None:
     """ParamSpec check for a 'topic=N' list."""
     try:
-        parse_topic_counts(list(v))  # type: ignore[call-overload]
+        parse_topic_counts(list(v))
     except ValueError as exc:
         return str(exc)
     return None
 
 
-def string_list_check(v: object) -> str | None:
+def string_list_check(v: Any) -> str | None:
     """ParamSpec check for a list of non-empty strings."""
-    ok = not isinstance(v, str) and all(isinstance(x, str) and x.strip() for x in v)  # type: ignore[attr-defined]
+    ok = not isinstance(v, str) and all(isinstance(x, str) and x.strip() for x in v)
     return None if ok else "expected a list of non-empty strings"
 
 

@@ -78,6 +78,7 @@ class VehicleChannel(Channel):
         self.sub_info = node.create_subscription(EpisodeInfo, protocol.EPISODE, self._on_episode, LATCHED_QOS)
         self.last_counters: tuple[int, int] | None = None
         self.last_template: Any = None
+        self.started = -1  # the newest episode the plant said it started
         self.burst = 0
         self.core.reset(0)
 
@@ -88,6 +89,7 @@ class VehicleChannel(Channel):
 
     def _on_episode(self, msg: EpisodeInfo) -> None:
         if msg.status == protocol.STATUS_STARTED:
+            self.started = max(self.started, int(msg.episode))
             self.node.watchdog.episode_started(self.last_template is not None)
             # Commands with counters say their episode themselves, and they are authoritative:
             # episode info on another topic can arrive early or late relative to them (executor
@@ -97,8 +99,10 @@ class VehicleChannel(Channel):
                 return
             if msg.episode > self.core.episode or self.core.episode == protocol.HANDSHAKE_EPISODE:
                 self._start_episode(int(msg.episode))
-        elif msg.episode == self.core.episode:
-            self.node.watchdog.rest()  # between episodes no command is due: the watchdog rests
+        elif msg.episode in (self.core.episode, self.started):
+            # Between episodes no command is due: the watchdog rests. The newest episode the plant
+            # started counts too: with the policy dead, the filter's episode is an older one.
+            self.node.watchdog.rest()
 
     def _on_raw(self, msg: Any) -> None:
         self.node.watchdog.raw_arrived()
@@ -116,6 +120,10 @@ class VehicleChannel(Channel):
             if self.last_step is not None and step <= self.last_step:
                 self.duplicates += 1  # a repeat or out-of-order step is not filtered twice
                 return
+            jump = step - self.core.next_step
+            if jump > self.node.p["max_step_skip"]:
+                self._refuse_jump(msg, counters, jump)
+                return
         else:
             step = self.core.next_step
             counters = (self.core.episode, step)
@@ -128,10 +136,37 @@ class VehicleChannel(Channel):
             self.burst = 0
         res = self.core.step(vec, step)
         self.last_step = step
-        self.last_valid = res.u_app
-        self._publish(res.u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
+        u_app = self._finite_or_held(res.u_app, counters)
+        self.last_valid = u_app
+        self._publish(u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
         if counters[0] == protocol.HANDSHAKE_EPISODE:
             self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
+
+    def _refuse_jump(self, msg: Any, counters: tuple[int, int], jump: int) -> None:
+        """A step counter far ahead of the episode: refused, the held command answers it, and the
+        filter and noise stream stay where they were (the next valid step goes on from there)."""
+        self._refused(
+            f"refused raw command (episode {counters[0]}, step {counters[1]}): it jumps {jump} steps past "
+            f"the next expected step {self.core.next_step}; expected at most max_step_skip="
+            f"{self.node.p['max_step_skip']}"
+        )
+        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
+        nan = np.full(self.dim, np.nan)
+        self._publish(held, msg, counters, nan, nan, nan)
+
+    def _finite_or_held(self, u_app: np.ndarray, counters: tuple[int, int]) -> np.ndarray:
+        """The boundary check: whatever the stages before it did (a huge noise, an overflowing
+        filter), a non-finite command never goes out; the last valid one (or the safe one) does,
+        and the filter continues from it."""
+        if all(map(math.isfinite, u_app.tolist())):
+            return u_app
+        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
+        self._refused(
+            f"non-finite applied command {u_app.tolist()} for (episode {counters[0]}, step "
+            f"{counters[1]}); holding the last valid applied command"
+        )
+        self.core.sent_instead(held)
+        return held
 
     def _bad_vector(self, vec: np.ndarray) -> str | None:
         if vec.shape != (self.dim,):
@@ -189,6 +224,8 @@ class VehicleChannel(Channel):
             )
 
     def publish_safe(self, safe: np.ndarray) -> None:
+        self.core.sent_instead(safe)
+        self.last_valid = safe.copy()
         nan = np.full(self.dim, np.nan)
         self._publish(
             safe,
@@ -246,6 +283,14 @@ class FleetChannel(Channel):
         if self.last_step is not None and msg.step <= self.last_step:
             self.duplicates += 1
             return
+        jump = msg.step - (0 if self.last_step is None else self.last_step + 1)
+        if jump > self.node.p["max_step_skip"]:
+            self.rejected += 1
+            self.node.get_logger().warning(
+                f"refused fleet command (batch {msg.batch}, step {msg.step}): it jumps {jump} steps past the "
+                f"next expected step; expected at most max_step_skip={self.node.p['max_step_skip']}"
+            )
+            return
         u = u.reshape(n, 2)
         bad = ~np.all(np.isfinite(u), axis=1)
         if bad.any():
@@ -257,6 +302,18 @@ class FleetChannel(Channel):
             u = np.where(bad[:, None], held, u)
         res = self.fleet.step(u, msg.step)
         u_app = np.where(bad[:, None], u, res.u_app)
+        bad_out = ~np.all(np.isfinite(u_app), axis=1)
+        if bad_out.any():  # the boundary check, per slot (see VehicleChannel._finite_or_held)
+            self.rejected += int(bad_out.sum())
+            self.node.get_logger().warning(
+                f"non-finite applied command for {int(bad_out.sum())} slot(s) of batch {msg.batch} step "
+                f"{msg.step}; holding their last valid applied command"
+            )
+            held = (
+                self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
+            )
+            u_app = np.where(bad_out[:, None], held, u_app)
+            self.fleet.sent_instead(u_app)
         self.last_step = msg.step
         self.last_valid = u_app
         self._publish(msg, u_app)
@@ -281,4 +338,8 @@ class FleetChannel(Channel):
 
     def publish_safe(self, safe: np.ndarray) -> None:
         assert self.last_fleet is not None
-        self._publish(self.last_fleet, np.tile(safe, (len(self.last_fleet.seed), 1)))
+        u = np.tile(safe, (len(self.last_fleet.seed), 1))
+        if len(self.fleet.slots) == len(u):
+            self.fleet.sent_instead(u)
+            self.last_valid = u
+        self._publish(self.last_fleet, u)

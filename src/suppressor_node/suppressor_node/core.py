@@ -16,6 +16,7 @@ step, so paired conditions (white vs filtered, command vs injection) share the r
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +103,9 @@ class NoiseSource:
         step = self._next if step is None else int(step)
         if step < self._next:
             raise ValueError(f"noise for step {step} was already drawn (next is {self._next})")
+        if self.config.kind == "none" or self.config.std == 0.0:
+            self._next = step + 1  # no noise: nothing to draw, however far the step jumps
+            return np.zeros(self.dim)
         while True:
             w = self._rng.standard_normal(self.dim)  # drawn for every kind: common random numbers
             c = self.config
@@ -154,11 +158,19 @@ class _Path:
     _pending: SuppressorConfig
     smoother: BetaSmoother
 
-    def reconfigure(self, **changes: object) -> None:
+    def reconfigure(self, **changes: Any) -> None:
         """Validate and stage changes (see the class docstring for when each applies)."""
-        self._pending = replace(self._pending, **changes)  # type: ignore[arg-type]
+        self._pending = replace(self._pending, **changes)
         self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
         self.smoother.beta = self.config.beta
+
+    def sent_instead(self, u_sent: np.ndarray) -> None:
+        """Another command than the filter's output went out (the watchdog's safe command): in
+        command mode the filter continues from what was sent, so resumed input starts from it
+        instead of jumping back to the pre-timeout output. In injection mode the filter shapes
+        the noise alone, which the safe command did not touch: its state is kept."""
+        if self.config.enabled and self.config.mode == "command":
+            self.smoother.state = np.array(u_sent, dtype=float)
 
     def _mix(self, u_pi: np.ndarray, eta: np.ndarray) -> StepResult:
         """``u_raw = u_pi + eta``, and ``u_app`` by mode: the smoothed command, or ``u_pi``

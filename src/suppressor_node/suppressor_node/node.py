@@ -11,6 +11,8 @@ its status.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
@@ -25,12 +27,16 @@ from suppressor_node.watchdog import Watchdog
 
 #: message_type of fleet mode: FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd.
 FLEET = "fleet_command"
+#: Largest noise_std: beyond it the noise is no perturbation, and its draws overflow the filter.
+MAX_NOISE_STD = 1e6
+#: Shortest safe_command_period (its timer also runs the watchdog check).
+MIN_SAFE_PERIOD = 0.001
 
 
-def _floats(v: object) -> str | None:
+def _floats(v: Any) -> str | None:
     if isinstance(v, str):
         return "expected a list of finite floats"
-    ok = all(isinstance(x, float) and np.isfinite(x) for x in v)  # type: ignore[attr-defined]
+    ok = all(isinstance(x, float) and np.isfinite(x) for x in v)
     return None if ok else "expected a list of finite floats"
 
 
@@ -56,8 +62,9 @@ PARAMS = [
     ParamSpec(
         "noise_std",
         0.0,
-        "Noise standard deviation in command units (>= 0). Next episode.",
-        number_in(0.0, None),
+        "Noise standard deviation in command units, in [0, 1e6] (larger is no longer a perturbation, "
+        "and its draws overflow the filter). Next episode.",
+        number_in(0.0, MAX_NOISE_STD),
     ),
     ParamSpec(
         "noise_correlation",
@@ -88,8 +95,9 @@ PARAMS = [
     ParamSpec(
         "safe_command_period",
         0.02,
-        "Seconds between safe commands while the watchdog is active.",
-        number_in(0.0, None, lo_open=True),
+        "Seconds between safe commands while the watchdog is active, at least 0.001 (the timer also "
+        "checks the watchdog; a shorter period only burns CPU).",
+        number_in(MIN_SAFE_PERIOD, None),
         True,
     ),
     ParamSpec(
@@ -117,6 +125,13 @@ PARAMS = [
         "KEEP_LAST depth of the command topics (the graph's STREAM_QOS depth).",
         int_at_least(1),
         True,
+    ),
+    ParamSpec(
+        "max_step_skip",
+        1000,
+        "Most steps a counted command may jump past the next expected step; a larger jump is refused "
+        "as a bad counter (the noise stream would have to draw every skipped step).",
+        int_at_least(0),
     ),
     ParamSpec("publish_status", True, "Publish SuppressorStatus for every step."),
 ]

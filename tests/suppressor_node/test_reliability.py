@@ -1,0 +1,118 @@
+"""The suppressor's defects found by trying to break it (docs/RELIABILITY.md), one test each."""
+
+import time
+
+import numpy as np
+import pytest
+from conftest import run_refused
+from geometry_msgs.msg import Twist
+
+from planar_quad_common.qos import LATCHED_QOS
+from planar_quad_msgs.msg import EpisodeInfo, RotorCommand, SuppressorStatus
+
+pytestmark = pytest.mark.graph
+U32_MAX = 2**32 - 1
+
+
+def _start(graph, params):
+    return graph.start("suppressor_node", "suppressor", "suppressor", params=params)
+
+
+def _cmd(e, k, u):
+    m = RotorCommand(episode=e, step=k)
+    m.u = np.asarray(u, dtype=float)
+    return m
+
+
+def _matched(probe, *pubs):
+    for pub in pubs:
+        assert probe.spin_until(lambda pub=pub: pub.get_subscription_count() >= 1, 20), "not subscribed"
+    probe.spin_for(0.3)
+
+
+@pytest.mark.parametrize("noise", ["none", "white"])
+def test_a_huge_step_counter_is_refused_and_the_next_step_answered_at_once(graph, probe, noise):
+    """Step 0 then step 2**32 - 1: the noise stream drew every skipped step (an hour's stall)."""
+    node = _start(graph, {"beta": 0.5, "noise_kind": noise, "noise_std": 0.1})
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    _matched(probe, pub)
+    for i, k in enumerate((0, U32_MAX, 1)):
+        pub.publish(_cmd(0, k, [0.1 * i, 0.0]))
+        assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 10), node.log()
+    assert [m.step for m in out] == [0, U32_MAX, 1]
+    assert np.array_equal(out[1].u, out[0].u)  # the refused jump is answered with the held command
+    assert [s.rejected_count for s in status] == [0, 1, 1]
+    assert "jumps 4294967294 steps past the next expected step 1" in node.log()
+    # step 1 went on from step 0's filter state and noise draw (nothing was drawn for the jump)
+    from suppressor_node.core import Suppressor, config_from_params
+
+    core = Suppressor(config_from_params({"beta": 0.5, "noise_kind": noise, "noise_std": 0.1}))
+    assert np.array_equal(out[0].u, core([0.0, 0.0], 0, 0)) and np.array_equal(
+        out[2].u, core([0.2, 0.0], 0, 1)
+    )
+
+
+def test_after_a_safe_command_the_filter_continues_from_what_was_sent(graph, probe):
+    """Twist, beta 0.2: input 1.0, a pause the watchdog answers with 0.0, input 0.0 again. The
+    output used to jump back to 0.8 (the filter's pre-timeout state): the robot lurched."""
+    params = {"message_type": "twist", "beta": 0.2, "watchdog_timeout": 0.3, "safe_command_period": 0.02}
+    node = _start(graph, params)
+    out = probe.collect(Twist, "/quad/cmd")
+    pub = probe.publisher(Twist, "/quad/cmd_raw")
+    _matched(probe, pub)
+    for i, x in enumerate((0.0, 1.0, 1.0, 1.0, 1.0, 1.0)):  # from rest, the input goes to 1.0
+        t = Twist()
+        t.linear.x = x
+        pub.publish(t)
+        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+    assert out[-1].linear.x == pytest.approx(1 - 0.8**5)
+    assert probe.spin_until(lambda: len(out) > 8, 5), node.log()  # the watchdog's safe commands
+    assert out[-1].linear.x == 0.0
+    n = len(out)
+    for _ in range(3):
+        pub.publish(Twist())  # 0.0 again
+        probe.spin_for(0.1)
+    assert probe.spin_until(lambda: "raw commands are back" in node.log(), 5), node.log()
+    resumed = [m.linear.x for m in out[n:]]
+    assert resumed and all(x == 0.0 for x in resumed), resumed  # (1 - 0.2) * 0.0 + 0.2 * 0.0, never 0.8 * 0.67
+
+
+def test_noise_std_is_bounded_at_start_up_and_at_runtime(graph, probe):
+    out = run_refused(graph, "suppressor_node", "suppressor", "-p", "noise_std:=1e308")
+    assert (
+        out.returncode == 2 and "noise_std=1e+308 refused: expected a value in [0.0, 1000000.0]" in out.stderr
+    )
+    node = _start(graph, {"noise_kind": "white", "noise_std": 0.1})
+    (res,) = probe.set_params("suppressor", {"noise_std": 1e308})
+    assert not res.successful and "expected a value in [0.0, 1000000.0]" in res.reason, node.log()
+
+
+def test_watchdog_rests_at_every_episode_end_even_with_the_policy_dead(graph, probe):
+    """The policy died in episode 0; episodes 1 and 2 started and were aborted by the plant. The
+    watchdog used to send stale safe commands through every later episode and after the run."""
+    params = {"watchdog_timeout": 0.2, "safe_command_period": 0.02}
+    node = _start(graph, params)
+    out = probe.collect(RotorCommand, "/quad/cmd")
+    pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
+    info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
+    _matched(probe, pub, info)
+
+    def episode(e, status):
+        info.publish(EpisodeInfo(episode=e, status=status, n_episodes=3))
+
+    episode(0, EpisodeInfo.STATUS_STARTED)
+    pub.publish(_cmd(0, 0, [0.3, 0.3]))
+    assert probe.spin_until(lambda: len(out) > 1, 5), node.log()  # the answer, then safe commands
+    for e in (0, 1, 2):
+        if e:
+            episode(e, EpisodeInfo.STATUS_STARTED)
+            n = len(out)
+            assert probe.spin_until(lambda n=n: len(out) > n, 3), node.log()  # due from the start
+        episode(e, EpisodeInfo.STATUS_ABORTED)
+        probe.spin_for(0.1)
+        n = len(out)
+        t0 = time.monotonic()
+        probe.spin_for(0.6)
+        assert len(out) == n, (e, len(out) - n, time.monotonic() - t0)  # rests once the episode ended
