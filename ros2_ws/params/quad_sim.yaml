@@ -18,6 +18,7 @@ quad_sim:
     state_limit: 100.0             # abort when any |state component| exceeds this (0 disables)
     realtime_factor: 1.0           # (R) realtime mode: wall-clock speed-up of the control timer
     publish_clock: true            # publish /clock with the simulation time
+    ack_timeout: 3.0               # s in all for reliable readers to acknowledge the last messages
     sched_priority: 0              # (R) realtime mode: SCHED_FIFO priority 1-99 (needs CAP_SYS_NICE); 0 = normal
     # labels copied into EpisodeInfo, so a bag describes its run
     condition: ""

@@ -6,15 +6,16 @@ suppressor:
     beta: 0.85                     # (0, 1]; 1 = unsuppressed path
     mode: command                  # command (smooth u_pi + eta) | injection (smooth only eta)
     noise_kind: none               # none | white | ou
-    noise_std: 0.0                 # >= 0, in command units
+    noise_std: 0.0                 # [0, 1e6], in command units
     noise_correlation: 0.0         # ou: per-step correlation in [0, 1)
     seed: 0                        # noise stream of (seed, episode)
     enabled: true                  # false: pass the policy command through untouched
     watchdog_timeout: 0.5          # s without a raw command before safe_command (0 = off)
     # safe_command: [0.0, 0.0]     # action_dim values; unset = zeros
-    safe_command_period: 0.02      # (R) s between safe commands while the watchdog is active
+    safe_command_period: 0.02      # (R) s between safe commands while the watchdog is active (>= 0.001)
     message_type: rotor_command    # (R) rotor_command | float64_multi_array | twist | fleet_command
     action_dim: 2                  # (R) command length (rotor_command 2, twist 6)
     qos_reliability: reliable      # (R) reliable | best_effort (match your stack's publisher)
     qos_depth: 100                 # (R)
+    max_step_skip: 1000            # most steps a counted command may jump ahead (more is refused)
     publish_status: true

@@ -76,7 +76,9 @@ def test_after_a_safe_command_the_filter_continues_from_what_was_sent(graph, pro
         probe.spin_for(0.1)
     assert probe.spin_until(lambda: "raw commands are back" in node.log(), 5), node.log()
     resumed = [m.linear.x for m in out[n:]]
-    assert resumed and all(x == 0.0 for x in resumed), resumed  # (1 - 0.2) * 0.0 + 0.2 * 0.0, never 0.8 * 0.67
+    assert resumed and all(x == 0.0 for x in resumed), (
+        resumed
+    )  # (1 - 0.2) * 0.0 + 0.2 * 0.0, never 0.8 * 0.67
 
 
 def test_noise_std_is_bounded_at_start_up_and_at_runtime(graph, probe):

@@ -7,19 +7,25 @@ into a clean stop.
 
 from __future__ import annotations
 
+import difflib
 import gc
 import os
+import re
 import signal
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+RCLError = rclpy_implementation.RCLError
 
 
 class ManagedNode(Node):
@@ -71,13 +77,85 @@ def make_executor(kind: str | None = None, context: Context | None = None) -> Ex
     )
 
 
+def _rcl_error_text(exc: Exception) -> str:
+    """rcl's argument error without its C source locations, and what is wrong with a params file."""
+    text = re.sub(r"(, at /\S+:\d+)+", "", str(exc)).replace("failed to initialize rcl: ", "").strip()
+    text = text.replace(". Error: error not set", "")
+    m = re.search(r"params file: '--params-file (.+?)'", text)
+    if m:
+        path = Path(m.group(1))
+        if not path.exists():
+            text += f" ({path} does not exist)"
+        elif path.is_dir():
+            text += f" ({path} is a directory, not a YAML file)"
+    return f"invalid ROS arguments: {text}"
+
+
+def undeclared_overrides(node: Node) -> str:
+    """Why start-up values for parameters the node does not declare are refused (a typo such as
+    ``betta`` would otherwise be ignored without a word), or "" when there are none."""
+    # rclpy keeps the overrides given for this node (command line, params files) here; it has
+    # no public accessor for them.
+    given = set(getattr(node, "_parameter_overrides", {}))
+    unknown = sorted(given - set(node._parameters) - {"use_sim_time"})  # (no public accessor either)
+    if not unknown:
+        return ""
+    declared = sorted(node._parameters)
+    hints = [
+        f"{u} (did you mean {m[0]}?)" if (m := difflib.get_close_matches(u, declared, 1)) else u
+        for u in unknown
+    ]
+    return f"unknown parameter(s) {', '.join(hints)}; {node.get_name()} has: {', '.join(declared)}"
+
+
+def _startup_refusal(exc: Exception) -> str:
+    """The reason of a refused start-up value, without rclpy's wrapping."""
+    text = str(exc)
+    # rclpy wraps a refusal of ours as
+    # "Invalid parameter value (...) for parameter. Reason: <ours>: <name>"
+    if "Reason: parameter " in text:
+        text = text.split("Reason: ", 1)[1].rsplit(": ", 1)[0]
+    return text
+
+
+def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: str) -> None:
+    """Spin until the node finishes or a stop is requested; deadlines are kept by the loop."""
+    profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
+    profiler = None
+    if profile_dir:
+        import cProfile
+
+        profiler = cProfile.Profile()
+        profiler.enable()
+    try:
+        while rclpy.ok() and not node.finished and not stop["requested"]:
+            if node.deadline is None:
+                executor.spin_once(timeout_sec=0.05)
+                continue
+            wait = node.deadline - time.monotonic()
+            if wait > 0:
+                executor.spin_once(timeout_sec=min(wait, 0.05))
+            else:
+                node.on_deadline()
+    except ExternalShutdownException:
+        pass
+    if profiler is not None and profile_dir:
+        profiler.disable()
+        profiler.dump_stats(os.path.join(profile_dir, f"{prog}-{os.getpid()}.prof"))
+
+
 def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, prog: str = "node") -> int:
     """Create the node, spin until it finishes or SIGINT/SIGTERM, then stop it cleanly.
 
-    A start-up parameter refused by validation (or a ValueError from the node's set-up)
-    prints ``prog: error: ...`` and returns 2 instead of a traceback.
+    A start-up parameter refused by validation (or a ValueError from the node's set-up), ROS
+    arguments rcl cannot parse, and a parameter the node does not declare print
+    ``prog: error: ...`` and return 2 instead of a traceback.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        print(f"{prog}: error: {_rcl_error_text(exc)}", file=sys.stderr, flush=True)
+        return 2
     stop = {"requested": False}
 
     def request_stop(signum: int, _frame: object) -> None:
@@ -89,42 +167,20 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
         try:
             executor = make_executor()
             node = factory()
+            refused = undeclared_overrides(node)
         except (ParameterException, ValueError) as exc:
-            text = str(exc)
-            # rclpy wraps a refusal of ours as
-            # "Invalid parameter value (...) for parameter. Reason: <ours>: <name>"
-            if "Reason: parameter " in text:
-                text = text.split("Reason: ", 1)[1].rsplit(": ", 1)[0]
-            print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
+            refused = _startup_refusal(exc)
+        if refused:
+            print(f"{prog}: error: {refused}", file=sys.stderr, flush=True)
             return 2
+        assert node is not None
         executor.add_node(node)
         # Everything allocated during start-up (modules, type support, the node) is long-lived:
         # freezing it keeps the collector's full passes, a pause of several ms otherwise, off
         # the control loop (bench/realtime_rate.py).
         gc.collect()
         gc.freeze()
-        profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
-        profiler = None
-        if profile_dir:
-            import cProfile
-
-            profiler = cProfile.Profile()
-            profiler.enable()
-        try:
-            while rclpy.ok() and not node.finished and not stop["requested"]:
-                if node.deadline is None:
-                    executor.spin_once(timeout_sec=0.05)
-                    continue
-                wait = node.deadline - time.monotonic()
-                if wait > 0:
-                    executor.spin_once(timeout_sec=min(wait, 0.05))
-                else:
-                    node.on_deadline()
-        except ExternalShutdownException:
-            pass
-        if profiler is not None and profile_dir:
-            profiler.disable()
-            profiler.dump_stats(os.path.join(profile_dir, f"{prog}-{os.getpid()}.prof"))
+        _spin(node, executor, stop, prog)
         node.on_stop(executor)
         return node.exit_code
     finally:

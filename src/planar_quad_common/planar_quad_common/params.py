@@ -47,6 +47,15 @@ def int_at_least(lo: int) -> Check:
     )
 
 
+def int_in(lo: int, hi: int) -> Check:
+    """Refuse anything but integers in [lo, hi] (e.g. what a message's uint32 field can carry)."""
+    return lambda v: (
+        None
+        if isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
+        else f"expected an integer in [{lo}, {hi}]"
+    )
+
+
 def number_in(
     lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False
 ) -> Check:

@@ -24,16 +24,24 @@ from typing import Any
 
 import yaml
 
-#: Domains handed out by :func:`domain_lease` (0 is left to the user's own graph; 233+ fail).
-DOMAIN_RANGE = range(1, 233)
+#: Domains handed out by :func:`domain_lease`: the IDs the ROS 2 docs ("About domain ID") call
+#: safe on Linux. The RTPS ports of domains 102-214 (7400 + 250 d + ...) fall inside the
+#: ephemeral port range (32768-60999) every other socket draws from; 233+ fail; 0 is left to the
+#: user's own graph.
+SAFE_DOMAINS = (*range(1, 102), *range(215, 233))
 _LOCK_DIR = Path(tempfile.gettempdir()) / "planar_quad_domains"
 
 
+class NoFreeDomain(RuntimeError):
+    """Every safe ROS_DOMAIN_ID is held by another run on this machine."""
+
+
 @contextmanager
-def domain_lease() -> Iterator[int]:
-    """Hold a ROS_DOMAIN_ID no other run on this machine holds (flock on a file per domain)."""
+def domain_lease(domains: tuple[int, ...] = SAFE_DOMAINS) -> Iterator[int]:
+    """Hold a ROS_DOMAIN_ID no other run on this machine holds (flock on a file per domain),
+    from ``domains``; :class:`NoFreeDomain` says so when all of them are held."""
     _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    candidates = list(DOMAIN_RANGE)
+    candidates = list(domains)
     random.shuffle(candidates)
     for domain in candidates:
         fh = open(_LOCK_DIR / f"{domain}.lock", "w")
@@ -48,7 +56,12 @@ def domain_lease() -> Iterator[int]:
             fcntl.flock(fh, fcntl.LOCK_UN)
             fh.close()
         return
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}")
+    raise NoFreeDomain(
+        f"no free ROS_DOMAIN_ID: all {len(candidates)} safe domains "
+        f"({'1-101, 215-232' if domains == SAFE_DOMAINS else ', '.join(map(str, sorted(domains)))}) are held "
+        f"by other runs on this machine (lock files in {_LOCK_DIR}); wait for one to end or run fewer "
+        "at a time"
+    )
 
 
 def ros2_executable() -> str:

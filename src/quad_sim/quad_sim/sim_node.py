@@ -19,16 +19,19 @@ from planar_quad_common.params import (
     ParamSpec,
     declare_params,
     int_at_least,
+    int_in,
     number_in,
     one_of,
     parse_topic_counts,
     string_list_check,
     topic_counts_check,
 )
+from planar_quad_common.protocol import U32_MAX
 from planar_quad_common.qos import CLOCK_QOS, LATCHED_QOS
 from planar_quad_msgs.msg import EpisodeInfo
 from quad_sim.fleet_driver import FleetDriver
 from quad_sim.scenarios import get_scenario, scenario_name
+from quad_sim.sim_core import sim_time
 from quad_sim.sim_drivers import Driver, LockstepDriver, RealtimeDriver, SimHost
 
 PARAMS = [
@@ -39,8 +42,10 @@ PARAMS = [
         scenario_name,
         True,
     ),
-    ParamSpec("seed", 0, "Run seed; initial states derive from (seed, episode).", int_at_least(0), True),
-    ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run.", int_at_least(1), True),
+    ParamSpec(
+        "seed", 0, "Run seed (uint32); initial states derive from (seed, episode).", int_in(0, U32_MAX), True
+    ),
+    ParamSpec("n_episodes", 48, "Episodes (rollouts) in the run (uint32).", int_in(1, U32_MAX), True),
     ParamSpec(
         "fleet_size",
         0,
@@ -55,14 +60,20 @@ PARAMS = [
         "Fleet mode: run seeds; the rollouts are every (seed, episode), "
         "seed-major, in batches of fleet_size (unset = [seed]).",
         lambda v: (
-            None if all(isinstance(x, int) and x >= 0 for x in v) else "expected a list of integers >= 0"
+            None
+            if all(isinstance(x, int) and 0 <= x <= U32_MAX for x in v)
+            else f"expected a list of integers in [0, {U32_MAX}]"
         ),
         True,
     ),
     ParamSpec(
-        "first_episode", 0, "Index of the first episode (to resume or split a run).", int_at_least(0), True
+        "first_episode",
+        0,
+        "Index of the first episode (to resume or split a run); episodes are uint32 below the handshake's.",
+        int_in(0, U32_MAX - 1),
+        True,
     ),
-    ParamSpec("horizon", 80, "Commands per episode (T).", int_at_least(1), True),
+    ParamSpec("horizon", 80, "Commands per episode (T, uint32).", int_in(1, U32_MAX), True),
     ParamSpec(
         "timing_mode",
         "lockstep",
@@ -135,6 +146,13 @@ PARAMS = [
     ),
     ParamSpec("publish_clock", True, "Publish /clock with the simulation time."),
     ParamSpec(
+        "ack_timeout",
+        3.0,
+        "At the end, wall seconds to wait in all for reliable subscribers (a recorder) to acknowledge "
+        "the last messages; a reader that died without leaving the graph never does.",
+        number_in(0.0, 60.0),
+    ),
+    ParamSpec(
         "sched_priority",
         0,
         "Realtime mode: run the simulator under SCHED_FIFO with this priority (1-99; "
@@ -162,8 +180,27 @@ PARAMS = [
 ]
 
 
+def check_counters(p: dict, dt: float) -> None:
+    """ValueError naming the values when the run's counters or stamps do not fit the messages:
+    episode numbers are uint32 below the handshake's, stamps' seconds int32."""
+    last = p["first_episode"] + p["n_episodes"] - 1
+    if last >= U32_MAX:
+        raise ValueError(
+            f"parameters first_episode={p['first_episode']} and n_episodes={p['n_episodes']} refused: the "
+            f"last episode {last} must be below {U32_MAX} (uint32, the handshake's episode)"
+        )
+    t_last = sim_time(last, p["horizon"], p["horizon"], dt)
+    if t_last >= 2**31:
+        raise ValueError(
+            f"parameters first_episode={p['first_episode']}, n_episodes={p['n_episodes']} and horizon="
+            f"{p['horizon']} refused: the last state's simulation time {t_last:.6g} s does not fit a "
+            "builtin_interfaces/Time (int32 seconds)"
+        )
+
+
 def make_driver(node: SimHost) -> Driver:
     """The driver the node's parameters ask for; ValueError for a combination that cannot run."""
+    check_counters(node.p, node.scenario.dt)
     if node.p["fleet_size"]:
         if node.p["timing_mode"] != "lockstep":
             raise ValueError(
@@ -279,9 +316,18 @@ class SimNode(SimHost):
         self.finished = True
 
     def on_stop(self, executor) -> None:
-        # Let reliable subscribers (recorder) acknowledge the last messages before exit.
+        """Let reliable subscribers (a recorder) acknowledge the last messages before exit, for at
+        most ``ack_timeout`` in all: a reader SIGKILLed mid-run stays matched until its lease
+        expires and would hold every publisher's wait for seconds."""
+        deadline = time.monotonic() + self.p["ack_timeout"]
         for pub in (self.driver.pub_state, self.pub_info):
-            pub.wait_for_all_acked(Duration(seconds=10.0))  # returns at once when all is acknowledged
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=left)):  # at once when all is acknowledged
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged the last messages within "
+                    f"ack_timeout={self.p['ack_timeout']} s (a reader that died?); exiting"
+                )
+                return
 
 
 def main(args: list[str] | None = None) -> int:
