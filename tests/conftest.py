@@ -12,6 +12,36 @@ from planar_quad_eval.launcher import Graph, domain_lease
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
 
 
+@pytest.fixture(scope="session", autouse=True)
+def load() -> Iterator[None]:
+    """``PLANAR_QUAD_LOAD=N``: the whole session runs beside N busy processes at normal priority
+    (bench/cpu_hog.py; 2 loads both cores of these machines), stopped at the end; they also end
+    by themselves after ``PLANAR_QUAD_LOAD_SECONDS`` (default 3600)."""
+    n = int(os.environ.get("PLANAR_QUAD_LOAD", "0") or 0)
+    if n <= 0:
+        yield
+        return
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    hog = Path(__file__).resolve().parents[1] / "bench" / "cpu_hog.py"
+    seconds = os.environ.get("PLANAR_QUAD_LOAD_SECONDS", "3600")
+    proc = subprocess.Popen(
+        [sys.executable, str(hog), "--procs", str(n), "--seconds", seconds], start_new_session=True
+    )
+    try:
+        yield
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
 @pytest.fixture
 def graph(tmp_path) -> Iterator[Graph]:
     """A :class:`Graph` with a leased ROS_DOMAIN_ID; every process it started is stopped after the test."""

@@ -25,7 +25,7 @@ def _group() -> Group:
         ["b"],
         {"action_var": MetricStats(float("nan"), [0.1, np.float64(0.2)])},
         {"rho": np.float32(0.5)},
-        per_episode={0: {"action_var": 1.0}},
+        per_episode={(0, 0): {"action_var": 1.0}},
     )
 
 

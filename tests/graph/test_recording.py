@@ -87,7 +87,8 @@ def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path
     written = sum(1 for t in times if t <= t_kill - 250_000_000)
     assert written > 3000, written  # the kill happened mid-run, with thousands of messages recorded
     assert res["recovered"] >= 0.99 * written, (res, written)
-    assert res["recovered"] <= sum(1 for t in times if t <= t_kill) + 200  # nothing from after the kill
+    # Nothing from after the kill: the victim stamps each message when it receives it.
+    assert max(t for _, t, _ in read_messages(tmp_path / "a_recovered")) <= t_kill
 
 
 def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_commands(tmp_path, graph, probe):

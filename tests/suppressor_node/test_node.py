@@ -80,7 +80,9 @@ def test_nan_and_wrong_length_are_never_forwarded(graph, probe):
 def test_undecodable_command_bytes_are_refused_by_name_and_never_forwarded(graph, probe):
     """RotorCommands are taken serialized: bytes that are none are counted and logged, and
     nothing is sent for them (they carry no step to answer)."""
-    node = _start(graph, probe, {"beta": 1.0})
+    # watchdog off: a loaded machine may delay the answer past its timeout (safe commands then
+    # follow, which is not what this test is about)
+    node = _start(graph, probe, {"beta": 1.0, "watchdog_timeout": 0.0})
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")

@@ -122,20 +122,30 @@ class _GroupTally:
 
     run: dict[str, Any]
     horizon: int
-    episodes: dict[int, dict[str, float]] = field(default_factory=dict)
+    #: (episode, repeat) -> metrics; repeat > 0 for an episode another bag of the condition had
+    episodes: dict[tuple[int, int], dict[str, float]] = field(default_factory=dict)
     aborted: list[int] = field(default_factory=list)
     bags: set[str] = field(default_factory=set)
     koopman: KoopmanAccumulator = field(default_factory=KoopmanAccumulator)
 
-    def add(self, blk: Block, bag: str) -> None:
+    def add(self, blk: Block, bag: str) -> list[int]:
+        """Take a block's episodes; returns those this condition already had from another bag
+        (two bags of the same labels and seed): both are kept, the later one as a repeat."""
         self.bags.add(bag)
         if blk.status[0] != "completed":
             self.aborted.extend(blk.episodes)
-            return
+            return []
         m = metrics.block_metrics(blk.states, blk.u_app, blk.u_pi)
+        repeated = []
         for i, e in enumerate(blk.episodes):
-            self.episodes[e] = {k: float(v[i]) for k, v in m.items()}
+            key = (e, 0)
+            while key in self.episodes:
+                key = (e, key[1] + 1)
+            if key[1]:
+                repeated.append(e)
+            self.episodes[key] = {k: float(v[i]) for k, v in m.items()}
         self.koopman.add_many(blk.states)
+        return repeated
 
     def group(self, n_boot: int, seed: int) -> Group:
         eps = self.episodes
@@ -161,15 +171,22 @@ def _read_bag(bag: str | Path, tallies: dict[tuple, _GroupTally]) -> BagRecord:
     """Stream one bag's episodes into the tallies of their conditions."""
     scan = BagScan(str(bag))
     n_ep = 0
+    repeated: list[int] = []
     try:
         for blk in iter_blocks(bag, scan):
             n_ep += len(blk.episodes)
             key = tuple(blk.run[f] for f in RUN_FIELDS)
             if key not in tallies:
                 tallies[key] = _GroupTally({f: blk.run[f] for f in RUN_FIELDS}, blk.run["horizon"])
-            tallies[key].add(blk, str(bag))
+            repeated += tallies[key].add(blk, str(bag))
     except BagError as exc:
         scan.error = str(exc)
+    if repeated:
+        note = (
+            f"episodes {sorted(set(repeated))[:10]} of the same labels and seed are also in another bag: "
+            "both kept, as separate episodes"
+        )
+        scan.error = f"{scan.error}; {note}" if scan.error else note
     return BagRecord(scan.path, n_ep, scan.messages, scan.recovered, scan.error, scan.incomplete_episodes)
 
 

@@ -31,6 +31,8 @@ FLEET_STATE, FLEET_APPLIED, FLEET_RAW = (
     bag_topic(t) for t in (protocol.FLEET_STATE, protocol.FLEET_COMMAND, protocol.FLEET_RAW_COMMAND)
 )
 FLEET_TOPICS = (FLEET_STATE, FLEET_APPLIED, FLEET_RAW)
+#: Every topic the analysis reads from a bag.
+READ_TOPICS = (STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC, *FLEET_TOPICS)
 #: The fields that identify a run condition; episodes are grouped and paired by them.
 RUN_FIELDS = (
     "scenario",
@@ -330,7 +332,7 @@ def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
     """``(topic, raw, episode_info_or_None)`` straight from the MCAP stream, in file order,
     which is the recorder's receive order. A bag without metadata.yaml, or whose stream ends
     early, is read up to the damage and marked ``recovered``."""
-    wanted = {STATE_TOPIC, APPLIED_TOPIC, RAW_TOPIC, EPISODE_TOPIC, *FLEET_TOPICS}
+    wanted = set(READ_TOPICS)
     if not (bag / "metadata.yaml").exists():
         scan.recovered = True
     raw_scan = RawScan()
@@ -357,7 +359,10 @@ def _policy_of(path: Path, scan: BagScan) -> str:
             config = read_config(path)
         except (BagError, ValueError) as exc:
             scan.error = f"metadata unreadable: {exc}"
-    return ((config.get("spec") or {}).get("policy_params") or {}).get("policy", "lqr")
+    spec = config.get("spec")
+    params = spec.get("policy_params") if isinstance(spec, dict) else None
+    policy = params.get("policy") if isinstance(params, dict) else None
+    return str(policy) if policy else "lqr"
 
 
 def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]:

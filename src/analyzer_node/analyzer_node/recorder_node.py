@@ -43,10 +43,20 @@ def _topic_list_check(v: Any) -> str | None:
 
 def _json_check(v: object) -> str | None:
     try:
-        json.loads(str(v) or "{}")
+        value = json.loads(str(v) or "{}")
     except json.JSONDecodeError as exc:
         return f"expected a JSON object: {exc}"
-    return None
+    return None if isinstance(value, dict) else f"expected a JSON object, got {_json_kind(value)}"
+
+
+def _json_kind(value: object) -> str:
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, str):
+        return "a string"
+    if value is None:
+        return "null"
+    return "a boolean" if isinstance(value, bool) else "a number"
 
 
 def parse_topics(entries: list[str]) -> dict[str, str]:

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from analyzer_node.bag import BagError, read_metadata, scan_raw
+from analyzer_node.bag import BagError, RawScan, read_metadata, scan_raw
 from planar_quad_common.cdr import decode_command_tuple
 from planar_quad_common.protocol import HANDSHAKE_EPISODE
 
@@ -117,6 +117,7 @@ class _Replayer:
                 _msg_class(pace_type_name), args.pace_by, on_answer, STREAM_QOS, raw=True
             )
         self.paced = next((t for t in topics if t != args.pace_by and types[t] not in LATCHED_TYPES), None)
+        self.sent = 0
 
     def close(self) -> None:
         import rclpy
@@ -163,15 +164,16 @@ class _Replayer:
         from rclpy.duration import Duration
 
         args, types = self.args, self.types
-        sent, t0_wall, t0_bag, max_wait = 0, 0.0, 0, 0.0
+        t0_wall, t0_bag, max_wait = 0.0, 0, 0.0
         warmed: set[str] = set()
-        for topic, _, _, t_ns, raw in scan_raw(args.bag):
+        scan = RawScan()
+        for topic, _, _, t_ns, raw in scan_raw(args.bag, scan):
             if topic not in self.pubs or (
                 types[topic] in COUNTED_TYPES and decode_command_tuple(raw)[0] == HANDSHAKE_EPISODE
             ):
                 continue  # start-up handshake traffic belongs to the recorded run, not to its data
             if args.rate is not None:
-                if not sent:
+                if not self.sent:
                     t0_wall, t0_bag = time.monotonic(), t_ns
                 self._wait_until(t0_wall + (t_ns - t0_bag) / 1e9 / args.rate)
             paced = bool(args.pace_by) and topic == self.paced
@@ -181,7 +183,7 @@ class _Replayer:
                 else None
             )
             self.pubs[topic].publish(bytes(raw))
-            sent += 1
+            self.sent += 1
             if topic not in warmed and topic != self.paced:
                 # The first sample on a fresh channel can be dropped while the subscriber is still
                 # discovering this writer; in-order reliable delivery would then hold back every
@@ -189,21 +191,33 @@ class _Replayer:
                 self.pubs[topic].wait_for_all_acked(Duration(seconds=args.timeout))
                 warmed.add(topic)
             if paced:
-                waited = self._await_answer(want, sent)
+                waited = self._await_answer(want, self.sent)
                 if waited is None:
                     return 1
                 max_wait = max(max_wait, waited)
         for p in self.pubs.values():
             p.wait_for_all_acked(Duration(seconds=5.0))
+        if not scan.complete:
+            print(
+                f"replay: error: {args.bag} is damaged ({scan.error}); replayed the {self.sent} messages "
+                "before the damage",
+                file=sys.stderr,
+            )
+            return 1
         paced_note = f", longest wait for a paced answer {1e3 * max_wait:.1f} ms" if args.pace_by else ""
-        print(f"replay: {sent} messages from {args.bag}{paced_note}")
+        print(f"replay: {self.sent} messages from {args.bag}{paced_note}")
         return 0
 
 
 def _replay(args: argparse.Namespace, topics: list[str], types: dict[str, str], remap: dict[str, str]) -> int:
+    from rclpy.executors import ExternalShutdownException
+
     replayer = _Replayer(args, topics, types, remap)
     try:
         return replayer.run() if replayer.wait_for_peers() else 1
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C: rclpy's handler shuts down
+        print(f"replay: interrupted after {replayer.sent} messages", file=sys.stderr)
+        return 130
     finally:
         replayer.close()
 

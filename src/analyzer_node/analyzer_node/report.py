@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from analyzer_node.analysis import analyze
+from analyzer_node.episodes import READ_TOPICS
 from analyzer_node.jsonio import write_json
 from analyzer_node.markdown import table_section
 from analyzer_node.results import BagRecord, Group, MetricStats, Reduction
@@ -251,6 +252,14 @@ def main(argv: list[str] | None = None) -> int:
     for b in report.bags:
         if b.error:
             print(f"analyze: {'error' if b in failed else 'warning'}: {b.bag}: {b.error}", file=sys.stderr)
+    if not any(b.episodes for b in report.bags):
+        print(
+            f"analyze: error: no complete episode in {len(report.bags)} bag(s): the analysis reads the "
+            f"graph's state and command topics ({', '.join(READ_TOPICS)}) with its EpisodeInfo; a replay or "
+            "another stack's bag lacks them",
+            file=sys.stderr,
+        )
+        return 1
     print(
         f"analyze: {sum(g.n_episodes for g in report.groups)} episodes in {len(report.groups)} conditions "
         f"from {len(report.bags)} bags -> {args.out / 'report.json'}"

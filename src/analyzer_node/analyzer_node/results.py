@@ -54,7 +54,8 @@ class Group:
     koopman: dict[str, Any]
     #: The stationary dlyap prediction, when a report adds the linearised structure.
     lyapunov: dict[str, Any] | None = None
-    per_episode: dict[int, dict[str, float]] = field(default_factory=dict, metadata=INTERNAL)
+    #: (episode, repeat) -> metrics; repeat > 0 for an episode another bag of the condition had too
+    per_episode: dict[tuple[int, int], dict[str, float]] = field(default_factory=dict, metadata=INTERNAL)
 
 
 @dataclass

@@ -143,6 +143,21 @@ def declare_params(
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)
+    # A parameter without a default is declared with its type fixed, and rclpy checks that type
+    # before any callback of ours ("Wrong parameter type, expected '8' got '7'"): an integer list
+    # for a list of floats is taken as the floats it means, [1, 2] as [1.0, 2.0].
+    float_lists = {s.name for s in specs if s.default is Parameter.Type.DOUBLE_ARRAY}
+
+    def widen(params: list[Parameter[Any]]) -> list[Parameter[Any]]:
+        return [
+            Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
+            if p.name in float_lists and p.type_ == Parameter.Type.INTEGER_ARRAY
+            else p
+            for p in params
+        ]
+
+    if float_lists:
+        node.add_pre_set_parameters_callback(widen)
     for s in specs:
         # Types are checked in ``validate`` (dynamic typing on), so a value of the wrong type is
         # refused naming the parameter, the value and the type expected, like any bad value.

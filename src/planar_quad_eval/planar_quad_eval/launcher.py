@@ -24,6 +24,8 @@ from typing import Any
 
 import yaml
 
+from planar_quad_eval.shm import remove_stale_segments
+
 #: Domains handed out by :func:`domain_lease`: the IDs the ROS 2 docs ("About domain ID") call
 #: safe on Linux. The RTPS ports of domains 102-214 (7400 + 250 d + ...) fall inside the
 #: ephemeral port range (32768-60999) every other socket draws from; 233+ fail; 0 is left to the
@@ -122,6 +124,9 @@ class Graph:
     log_dir: Path
     extra_env: dict[str, str] = field(default_factory=dict)
     nodes: list[NodeProcess] = field(default_factory=list)
+    #: Wall time the graph was made: shared-memory segments its killed processes left after it
+    #: are removed when it ends (:mod:`planar_quad_eval.shm`).
+    t_created: float = field(default_factory=time.time)
 
     def env(self) -> dict[str, str]:
         env = dict(os.environ)
@@ -197,6 +202,7 @@ class Graph:
 
     def __exit__(self, *exc: object) -> None:
         self.stop_all()
+        remove_stale_segments(self.t_created)
 
 
 def stop_all(nodes: list[NodeProcess], grace: float = 5.0) -> dict[str, int]:

@@ -15,6 +15,7 @@ from planar_quad_common.node import ManagedNode, run_node
 from planar_quad_common.params import ParamSpec, declare_params, one_of
 from planar_quad_common.qos import STREAM_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
+from policy_node.errors import error_reason
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
 from quad_sim.scenarios import get_scenario, scenario_name
@@ -87,6 +88,7 @@ class PolicyNode(ManagedNode):
             self.sub = self.create_subscription(
                 PlanarQuadState, protocol.STATE, self._on_state, STREAM_QOS, raw=True
             )
+        self.policy_errors = 0
         self.get_logger().info(
             f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}"
         )
@@ -105,8 +107,14 @@ class PolicyNode(ManagedNode):
                 f"slots (expected {6 * n}); not answered"
             )
             return
-        out.u = policy_batch(self.policy, xs.reshape(n, 6)).ravel().tolist()
-        self.pub.publish(out)
+        u = self._evaluate(
+            lambda x: policy_batch(self.policy, x),
+            xs.reshape(n, 6),
+            f"fleet batch {msg.batch} step {msg.step}",
+        )
+        if u is not None:
+            out.u = u.ravel().tolist()
+            self.pub.publish(out)
 
     def _on_state(self, raw: bytes) -> None:
         try:
@@ -116,8 +124,25 @@ class PolicyNode(ManagedNode):
             return
         if terminal:
             return
-        u = self.policy(np.array(state))
-        self.pub.publish(cdr.encode_command(cdr.header_bytes(raw), episode, step, u))
+        u = self._evaluate(self.policy, np.array(state), f"episode {episode} step {step}")
+        if u is not None:
+            self.pub.publish(cdr.encode_command(cdr.header_bytes(raw), episode, step, u))
+
+    def _evaluate(self, fn, x: np.ndarray, what: str) -> np.ndarray | None:
+        """The policy's answer, or None when it raised: the error is counted and logged (the
+        first of a burst), nothing is sent, and the suppressor's watchdog or the plant's own
+        timeout takes over; the next state is evaluated afresh."""
+        try:
+            u = fn(x)
+        except Exception as exc:  # a TorchScript module raises RuntimeError, ValueError, ...
+            self.policy_errors += 1
+            if self.policy_errors == 1 or self.policy_errors % 1000 == 0:
+                reason = error_reason(exc)
+                self.get_logger().error(
+                    f"the policy raised for {what} ({self.policy_errors} so far), no command sent: {reason}"
+                )
+            return None
+        return u
 
 
 def main(args: list[str] | None = None) -> int:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from policy_node.errors import error_reason
 from quad_sim.model import ACTION_DIM, STATE_DIM
 
 
@@ -25,6 +26,10 @@ class TorchPolicy:
     def __init__(self, path: str | Path) -> None:
         torch.set_num_threads(1)
         self.path = Path(path)
+        if self.path.is_dir():
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} is a directory; expected a TorchScript actor file (.pt)"
+            )
         if not self.path.is_file():
             raise PolicyFileError(
                 f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt)"
@@ -42,7 +47,7 @@ class TorchPolicy:
         except Exception as exc:
             raise PolicyFileError(
                 f"policy_file {str(self.path)!r} does not accept a batch of {STATE_DIM}-dim states "
-                f"[x, z, theta, vx, vz, omega]: {str(exc).splitlines()[0]}"
+                f"[x, z, theta, vx, vz, omega]: {error_reason(exc)}"
             ) from exc
         if not isinstance(out, torch.Tensor) or tuple(out.shape) != (1, ACTION_DIM):
             shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -25,7 +26,16 @@ def read_metadata(bag: str | Path) -> dict:
         raise BagError(f"{str(path)!r} is not valid rosbag2 metadata: {exc}") from exc
 
 
-def read_config(bag: str | Path) -> dict:
-    """The run configuration stored in a bag's metadata custom_data (empty when absent)."""
+def read_config(bag: str | Path) -> dict[str, Any]:
+    """The run configuration stored in a bag's metadata custom_data (empty when absent);
+    BagError when it is not a JSON object."""
     raw = (read_metadata(bag).get("custom_data") or {}).get(CONFIG_KEY)
-    return json.loads(raw) if raw else {}
+    if not raw:
+        return {}
+    try:
+        config = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise BagError(f"{str(bag)!r}: the run configuration ({CONFIG_KEY}) is not JSON: {exc}") from exc
+    if not isinstance(config, dict):
+        raise BagError(f"{str(bag)!r}: the run configuration ({CONFIG_KEY}) is not a JSON object: {raw[:80]}")
+    return config

@@ -41,9 +41,12 @@ class BagWriter:
             raise BagError(
                 f"unknown message types {unknown}; expected standard Kilted types or given .msg definitions"
             )
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+            self._writer.open()
+        except OSError as exc:  # under a file, unwritable, a full disk: said with the path
+            raise BagError(f"cannot create bag {str(self.path)!r}: {exc.strerror or exc}") from exc
         self._conns = {t: self._writer.add_connection(t, ty, typestore=store) for t, ty in topics.items()}
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
