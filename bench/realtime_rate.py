@@ -8,13 +8,22 @@ the simulator itself (EpisodeInfo.period_jitter_p99: the ticks the plant really 
 episode); late commands are the simulator's own count.
 
     source ros2_ws/env.sh && python bench/realtime_rate.py [--seconds 60] [--factors 1 2 4 8 16]
+        [--priority 50] [--hog 2] [--threshold 10]
+
+``--hog N`` runs the whole measurement beside N busy processes at normal priority
+(bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of
+the period, a rate must stay under to count as held.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
+import signal
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -78,15 +87,36 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--factors", type=float, nargs="+", default=[1, 2, 4, 8, 16])
     ap.add_argument("--priority", type=int, default=0, help="simulator SCHED_FIFO priority (0 = normal)")
+    ap.add_argument("--hog", type=int, default=0, help="busy processes beside the graph (0 = none)")
+    ap.add_argument("--threshold", type=float, default=10.0, help="p99 jitter limit, %% of the period")
     args = ap.parse_args()
     print(
         f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
-        f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}"
+        f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}, "
+        f"{args.hog or 'no'} busy processes beside it, held = p99 jitter < {args.threshold:g}%"
     )
+    hog = None
+    if args.hog:
+        script = Path(__file__).with_name("cpu_hog.py")
+        total = len(args.factors) * (3 * args.seconds + 150)
+        hog = subprocess.Popen(
+            [sys.executable, str(script), "--procs", str(args.hog), "--seconds", str(total)],
+            start_new_session=True,
+        )
+    try:
+        best = _measure(args)
+    finally:
+        if hog is not None:
+            os.killpg(hog.pid, signal.SIGTERM)
+            hog.wait(timeout=10)
+    print(f"highest control rate held for {args.seconds:.0f} s: {best} Hz")
+
+
+def _measure(args: argparse.Namespace) -> float | None:
     best = None
     for f in args.factors:
         r = one_rate(f, args.seconds, args.priority)
-        held = r["ok"] and r["p99_jitter_pct"] < 10 and r["late"] == 0 and r["aborted"] == 0
+        held = r["ok"] and r["p99_jitter_pct"] < args.threshold and r["late"] == 0 and r["aborted"] == 0
         print(
             f"{r['rate_hz']:6.0f} Hz: {r['steps']} periods, median {r['median_period_ms']:.3f} ms, p99 "
             "jitter "
@@ -98,7 +128,7 @@ def main() -> None:
         if not held:
             break
         best = r["rate_hz"]
-    print(f"highest control rate held for {args.seconds:.0f} s: {best} Hz")
+    return best
 
 
 if __name__ == "__main__":

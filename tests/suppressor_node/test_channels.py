@@ -46,6 +46,10 @@ class _Host:
     def create_subscription(self, *_args, **_kw) -> None:
         return None
 
+    def publish(self, pub, msg) -> bool:
+        pub.publish(msg)
+        return True
+
     def config(self):
         return config_from_params({"beta": 0.5})
 

@@ -118,3 +118,52 @@ def test_watchdog_rests_at_every_episode_end_even_with_the_policy_dead(graph, pr
         t0 = time.monotonic()
         probe.spin_for(0.6)
         assert len(out) == n, (e, len(out) - n, time.monotonic() - t0)  # rests once the episode ended
+
+
+def _rss_mb(pid: int) -> float:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError(f"no VmRSS for pid {pid}: {open(f'/proc/{pid}/status').read()[:300]}")
+
+
+def _flood(pub, seconds: float = 8.0, limit: int = 1_000_000) -> int:
+    """Publish as fast as this process can, bounded in time and count; returns the count."""
+    t0, sent, m = time.monotonic(), 0, Twist()
+    while time.monotonic() - t0 < seconds and sent < limit:
+        for _ in range(1000):
+            pub.publish(m)
+        sent += 1000
+    return sent
+
+
+def test_memory_stays_bounded_under_a_twist_flood(graph, probe):
+    """A Twist flood (tens of kHz for 12 s) grew the suppressor's RSS linearly, never released:
+    the EventsExecutor queues one event per arrived message when the callbacks fall behind. The
+    suppressor spins with the wait-set executor, whose backlog is the QoS history's."""
+    node = _start(graph, {"message_type": "twist", "beta": 0.5})
+    pub = probe.publisher(Twist, "/quad/cmd_raw")
+    _matched(probe, pub)
+    before = _rss_mb(node.pid)
+    sent = _flood(pub)
+    grown = _rss_mb(node.pid) - before
+    # The EventsExecutor grew ~6.5 MB per second of flood here (78 MB in 12 s at 68 kHz)
+    assert grown < 10.0, (grown, sent, node.log()[-1000:])
+    assert node.proc.poll() is None and "Traceback" not in node.log()
+
+
+def test_a_refused_publish_does_not_end_the_suppressor(graph, probe):
+    """Found by the flood: a reliable reader that does not read (here the probe, not spinning)
+    fills the writer's history, rmw refuses the publish ("cannot publish data"), and the
+    exception used to end the node in the middle of a robot's command stream."""
+    node = _start(graph, {"message_type": "twist", "beta": 0.5})
+    out = probe.collect(Twist, "/quad/cmd")  # reliable, never read during the flood
+    pub = probe.publisher(Twist, "/quad/cmd_raw")
+    _matched(probe, pub)
+    _flood(pub, seconds=6.0)
+    assert node.proc.poll() is None, node.log()[-2000:]
+    n = len(out)
+    probe.spin_for(0.5)
+    pub.publish(Twist())
+    assert probe.spin_until(lambda: len(out) > n, 10), node.log()[-2000:]  # still answering
+    assert "Traceback" not in node.log()

@@ -16,6 +16,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -39,6 +40,12 @@ class ManagedNode(Node):
     #: precision instead of an rclpy timer's (bench/realtime_rate.py).
     deadline: float | None = None
 
+    #: The executor this node spins with unless ``PLANAR_QUAD_EXECUTOR`` says otherwise (None:
+    #: :data:`DEFAULT_EXECUTOR`). A node taking input from foreign stacks at any rate wants
+    #: ``single``: the EventsExecutor queues one event per arrived message, unbounded, when the
+    #: callbacks fall behind (rclcpp #3213), the wait-set executor only what the QoS history keeps.
+    executor_kind: str | None = None
+
     #: Messages refused as undecodable (see :meth:`refuse_message`).
     refused_messages: int = 0
 
@@ -48,6 +55,25 @@ class ManagedNode(Node):
         self.refused_messages += 1
         if self.refused_messages == 1 or self.refused_messages % 1000 == 0:
             self.get_logger().error(f"refused {what} message ({self.refused_messages} so far): {exc}")
+
+    #: Publishes the middleware refused (see :meth:`publish`).
+    failed_publishes: int = 0
+
+    def publish(self, pub: Any, msg: Any) -> bool:
+        """``pub.publish(msg)``, surviving a publish the middleware refuses (a reliable reader that
+        does not keep up fills the writer's history: "Failed to publish: cannot publish data"):
+        counted and logged, the first then every 1000th, instead of ending the node. False then."""
+        try:
+            pub.publish(msg)
+        except RCLError as exc:
+            self.failed_publishes += 1
+            if self.failed_publishes == 1 or self.failed_publishes % 1000 == 0:
+                reason = re.sub(r"(, at /\S+:\d+)+", "", str(exc))
+                self.get_logger().error(
+                    f"{pub.topic_name}: publish failed ({self.failed_publishes} so far): {reason}"
+                )
+            return False
+        return True
 
     def on_deadline(self) -> None:
         """Called by the spin loop once ``deadline`` has passed; set the next one here."""
@@ -61,11 +87,13 @@ EXECUTORS = ("single", "events")
 DEFAULT_EXECUTOR = "events"  # 1.5x the lockstep cycle rate of "single" (bench/graph_cycle_rate.py)
 
 
-def make_executor(kind: str | None = None, context: Context | None = None) -> Executor:
+def make_executor(
+    kind: str | None = None, context: Context | None = None, fallback: str | None = None
+) -> Executor:
     """``single``: rclpy's SingleThreadedExecutor; ``events``: rclpy.experimental.EventsExecutor
     (driven by ``spin_once`` loops: its ``spin()`` was seen to busy-loop). ``None`` reads
-    ``PLANAR_QUAD_EXECUTOR`` (default :data:`DEFAULT_EXECUTOR`)."""
-    kind = kind or os.environ.get("PLANAR_QUAD_EXECUTOR", DEFAULT_EXECUTOR)
+    ``PLANAR_QUAD_EXECUTOR``, then ``fallback``, then :data:`DEFAULT_EXECUTOR`."""
+    kind = kind or os.environ.get("PLANAR_QUAD_EXECUTOR") or fallback or DEFAULT_EXECUTOR
     if kind == "single":
         return SingleThreadedExecutor(context=context)
     if kind == "events":
@@ -165,8 +193,8 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
     node: ManagedNode | None = None
     try:
         try:
-            executor = make_executor()
             node = factory()
+            executor = make_executor(fallback=node.executor_kind)
             refused = undeclared_overrides(node)
         except (ParameterException, ValueError) as exc:
             refused = _startup_refusal(exc)

@@ -281,14 +281,22 @@ class RealtimeDriver(EpisodeDriver):
 
     def start(self) -> None:
         priority = self.p["sched_priority"]
+        applied = False
         if priority:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
                 self.node.get_logger().info(f"SCHED_FIFO priority {priority}")
+                applied = True
             except OSError as exc:
                 self.node.get_logger().warning(
                     f"sched_priority={priority} not applied ({exc}); running with normal scheduling"
                 )
+        if not applied:
+            self.node.get_logger().warning(
+                "realtime mode with normal scheduling: the ticks' jitter follows the machine's load, and "
+                "a busy machine takes the period out of bounds; sched_priority:=50 (SCHED_FIFO, needs "
+                "CAP_SYS_NICE or root) holds it (docs/operations.md, bench/realtime_rate.py)"
+            )
         self.start_next_episode()
         self.node.deadline = time.monotonic() + self.period  # ticks on an absolute schedule
 

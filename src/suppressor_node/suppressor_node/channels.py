@@ -78,7 +78,7 @@ class VehicleChannel(Channel):
         self.sub_info = node.create_subscription(EpisodeInfo, protocol.EPISODE, self._on_episode, LATCHED_QOS)
         self.last_counters: tuple[int, int] | None = None
         self.last_template: Any = None
-        self.started = -1  # the newest episode the plant said it started
+        self.started = -1  # the episode the plant last said it started
         self.burst = 0
         self.core.reset(0)
 
@@ -89,7 +89,7 @@ class VehicleChannel(Channel):
 
     def _on_episode(self, msg: EpisodeInfo) -> None:
         if msg.status == protocol.STATUS_STARTED:
-            self.started = max(self.started, int(msg.episode))
+            self.started = int(msg.episode)
             self.node.watchdog.episode_started(self.last_template is not None)
             # Commands with counters say their episode themselves, and they are authoritative:
             # episode info on another topic can arrive early or late relative to them (executor
@@ -100,7 +100,7 @@ class VehicleChannel(Channel):
             if msg.episode > self.core.episode or self.core.episode == protocol.HANDSHAKE_EPISODE:
                 self._start_episode(int(msg.episode))
         elif msg.episode in (self.core.episode, self.started):
-            # Between episodes no command is due: the watchdog rests. The newest episode the plant
+            # Between episodes no command is due: the watchdog rests. The episode the plant last
             # started counts too: with the policy dead, the filter's episode is an older one.
             self.node.watchdog.rest()
 
@@ -206,11 +206,12 @@ class VehicleChannel(Channel):
     ) -> None:
         self.last_counters = counters
         self.last_template = template
-        self.pub.publish(self.adapter.pack(u_app, template, counters))
+        self.node.publish(self.pub, self.adapter.pack(u_app, template, counters))
         if self.node.p["publish_status"]:
             mode = protocol.MODE_COMMAND if self.core.config.mode == "command" else protocol.MODE_INJECTION
             vectors = [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)]
-            self.pub_status.publish(
+            self.node.publish(
+                self.pub_status,
                 cdr.encode_status(
                     self.adapter.header_bytes(template),
                     int(counters[0]),
@@ -220,7 +221,7 @@ class VehicleChannel(Channel):
                     vectors,
                     watchdog,
                     self.rejected,
-                )
+                ),
             )
 
     def publish_safe(self, safe: np.ndarray) -> None:
@@ -331,7 +332,7 @@ class FleetChannel(Channel):
         )
         out.u = np.asarray(u_app, dtype=float).ravel().tolist()
         self.last_fleet = out
-        self.pub.publish(out)
+        self.node.publish(self.pub, out)
 
     def can_publish_safe(self) -> bool:
         return self.last_fleet is not None

@@ -140,6 +140,9 @@ PARAMS = [
 class SuppressorNode(SuppressorHost):
     """Input-side suppressor between any policy and any plant (see the module docstring)."""
 
+    #: In front of a robot, flooded by a foreign stack: memory bounded by the QoS depth.
+    executor_kind = "single"
+
     def __init__(self) -> None:
         super().__init__("suppressor")
         self.p = declare_params(self, PARAMS, self._on_change)
