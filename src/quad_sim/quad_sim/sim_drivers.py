@@ -293,9 +293,9 @@ class RealtimeDriver(EpisodeDriver):
                 )
         if not applied:
             self.node.get_logger().warning(
-                "realtime mode with normal scheduling: the ticks' jitter follows the machine's load, and "
-                "a busy machine takes the period out of bounds; sched_priority:=50 (SCHED_FIFO, needs "
-                "CAP_SYS_NICE or root) holds it (docs/operations.md, bench/realtime_rate.py)"
+                "realtime mode with normal scheduling: the ticks' period jitter follows the machine's "
+                "load (measured figures, and sched_priority for SCHED_FIFO with CAP_SYS_NICE or root: "
+                "docs/operations.md, bench/realtime_rate.py)"
             )
         self.start_next_episode()
         self.node.deadline = time.monotonic() + self.period  # ticks on an absolute schedule
