@@ -62,6 +62,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
+        self._subs: dict[int, object] = {}
 
     def publisher(self, msg_type, topic: str, qos=None):
         from planar_quad_common.qos import STREAM_QOS
@@ -74,8 +75,21 @@ class Probe:
 
         box = self.received.setdefault(topic, [])
         deep = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(msg_type, topic, box.append, qos or deep)
+        self._subs[id(box)] = self.node.create_subscription(msg_type, topic, box.append, qos or deep)
         return box
+
+    def wait_matched(self, *pubs, outputs: tuple = (), timeout: float = 30.0) -> bool:
+        """Until each of the probe's publishers ``pubs`` has a reader and each collecting list in
+        ``outputs`` (from :meth:`collect`) a writer: discovery runs both ways, and an answer
+        published before its reader matched is lost (volatile), which a loaded machine shows."""
+        subs = [self._subs[id(box)] for box in outputs]
+        return self.spin_until(
+            lambda: (
+                all(p.get_subscription_count() >= 1 for p in pubs)
+                and all(s.get_publisher_count() >= 1 for s in subs)
+            ),
+            timeout,
+        )
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
         import time

@@ -76,8 +76,7 @@ def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
     try:
         out = probe.collect(Twist, "/base/cmd_vel")
         pub = probe.publisher(Twist, "/teleop/cmd_vel")
-        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30)
-        probe.spin_for(0.3)
+        assert probe.wait_matched(pub, outputs=(out,))
         for i, wz in enumerate((2.0, 0.0, 0.0)):
             t = Twist()
             t.angular.z = wz

@@ -76,8 +76,7 @@ def test_undecodable_state_bytes_are_refused_and_the_next_state_answered(graph, 
     node = graph.start("policy_node", "policy", "policy")
     out = probe.collect(RotorCommand, "/quad/cmd_raw")
     pub = probe.publisher(PlanarQuadState, "/quad/state")
-    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), node.log()
-    probe.spin_for(0.3)
+    assert probe.wait_matched(pub, outputs=(out,)), node.log()
     pub.publish(b"\x00\x07\x00\x00" + bytes(76))  # XCDR2: not what the graph sends
     pub.publish(b"\x00\x01\x00\x00\x00\x00")  # truncated
     x = np.array([0.1, -0.2, 0.05, 0.0, 0.3, -0.1])

@@ -48,8 +48,7 @@ def test_a_policy_that_raises_at_run_time_is_logged_and_the_next_state_answered(
     )
     out = probe.collect(RotorCommand, "/quad/cmd_raw")
     pub = probe.publisher(PlanarQuadState, "/quad/state")
-    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), node.log()
-    probe.spin_for(0.3)
+    assert probe.wait_matched(pub, outputs=(out,)), node.log()
     for k, x in enumerate((-1.0, -2.0, 0.5)):
         msg = PlanarQuadState(episode=0, step=k)
         msg.state = np.array([x, 0, 0, 0, 0, 0], dtype=float)

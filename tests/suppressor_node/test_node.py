@@ -17,11 +17,8 @@ def _start(graph, probe, params=None, remaps=None):
     return graph.start("suppressor_node", "suppressor", "suppressor", params=params, remaps=remaps)
 
 
-def _wait_matched(probe, pub, timeout=20):
-    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, timeout), (
-        "suppressor did not subscribe"
-    )
-    probe.spin_for(0.3)
+def _wait_matched(probe, pub, *outputs, timeout=30):
+    assert probe.wait_matched(pub, outputs=outputs, timeout=timeout), "suppressor and probe did not match"
 
 
 def _cmd(e, k, u):
@@ -36,7 +33,7 @@ def test_output_equals_the_core_and_resets_on_episode_counter(graph, probe):
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, status)
     rng = np.random.default_rng(0)
     sent = [(e, k, rng.normal(size=2)) for e in (0, 1) for k in range(20)]
     for i, (e, k, u) in enumerate(sent):
@@ -58,7 +55,7 @@ def test_nan_and_wrong_length_are_never_forwarded(graph, probe):
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, status)
     seq = [[0.2, 0.2], [np.nan, 0.0], [np.inf, 1.0], [-np.inf, np.nan], [0.4, 0.0]]
     for k, u in enumerate(seq):
         pub.publish(_cmd(0, k, u))
@@ -86,7 +83,7 @@ def test_undecodable_command_bytes_are_refused_by_name_and_never_forwarded(graph
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, status)
     pub.publish(b"\x00\x07\x00\x00" + bytes(36))  # XCDR2
     pub.publish(b"\x00\x01\x00\x00" + bytes(14))  # truncated
     pub.publish(_cmd(0, 0, [0.25, -0.5]))
@@ -103,7 +100,7 @@ def test_wrong_length_is_refused_for_variable_length_types(graph, probe):
     out = probe.collect(Float64MultiArray, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, status)
     for i, v in enumerate(([1.0, 2.0, 3.0], [1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [4.0, 5.0, 6.0])):
         pub.publish(Float64MultiArray(data=v))
         assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 5), node.log()
@@ -119,7 +116,7 @@ def test_watchdog_publishes_the_safe_command_and_releases(graph, probe):
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, status)
     pub.publish(_cmd(0, 0, [0.3, 0.3]))
     assert probe.spin_until(lambda: len(out) >= 1, 5)
     assert probe.spin_until(lambda: any(s.watchdog_active for s in status), 3), node.log()
@@ -140,7 +137,7 @@ def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
     out = probe.collect(Float64MultiArray, "/quad/cmd")
     pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
     info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out)
     for i, v in enumerate(([1.0, 1.0, 1.0], [0.0, 0.0, 0.0])):
         pub.publish(Float64MultiArray(data=v))
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
@@ -179,7 +176,7 @@ def test_watchdog_counts_from_the_episode_start_when_the_policy_died_between_epi
     started = EpisodeInfo(seed=seed, episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2)
     info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out, *(() if fleet else (status,)))  # a fleet suppressor has no status
     assert probe.spin_until(lambda: info.get_subscription_count() >= 1, 10)
     for i, m in enumerate(raws):
         pub.publish(m)
@@ -209,7 +206,7 @@ def test_twist_drop_in_between_remapped_topics(graph, probe):
     )
     out = probe.collect(Twist, "/base/cmd_vel")
     pub = probe.publisher(Twist, "/teleop/cmd_vel")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out)
     for i, vx in enumerate((1.0, 0.0)):
         t = Twist()
         t.linear.x, t.angular.z = vx, -vx
@@ -240,7 +237,7 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
     node = _start(graph, probe, {"beta": 1.0})
     out = probe.collect(RotorCommand, "/quad/cmd")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out)
     bad = probe.set_params("suppressor", {"beta": 0.0})[0]
     assert not bad.successful and "beta=0.0 refused" in bad.reason
     bad_len = probe.set_params("suppressor", {"safe_command": [1.0]})[0]
@@ -268,7 +265,7 @@ def test_episode_info_out_of_order_with_counted_commands_does_not_reset_the_filt
     out = probe.collect(RotorCommand, "/quad/cmd")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
     info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out)
     pub.publish(_cmd(2, 0, [1.0, 1.0]))
     assert probe.spin_until(lambda: len(out) == 1, 5)
     info.publish(EpisodeInfo(episode=stale_episode, status=EpisodeInfo.STATUS_STARTED, n_episodes=4))
@@ -294,7 +291,7 @@ def test_every_repeat_of_the_start_up_handshake_is_answered(graph, probe, fleet)
         out = probe.collect(RotorCommand, "/quad/cmd")
         pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
         msg = _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [0.0, 0.0])
-    _wait_matched(probe, pub)
+    _wait_matched(probe, pub, out)
     for i in range(3):
         pub.publish(msg)
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()

@@ -24,10 +24,8 @@ def _cmd(e, k, u):
     return m
 
 
-def _matched(probe, *pubs):
-    for pub in pubs:
-        assert probe.spin_until(lambda pub=pub: pub.get_subscription_count() >= 1, 20), "not subscribed"
-    probe.spin_for(0.3)
+def _matched(probe, *pubs, outputs=()):
+    assert probe.wait_matched(*pubs, outputs=outputs), "suppressor and probe did not match"
 
 
 @pytest.mark.parametrize("noise", ["none", "white"])
@@ -37,7 +35,14 @@ def test_a_huge_step_counter_is_refused_and_the_next_step_answered_at_once(graph
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _matched(probe, pub)
+    _matched(
+        probe,
+        pub,
+        outputs=(
+            out,
+            status,
+        ),
+    )
     for i, k in enumerate((0, U32_MAX, 1)):
         pub.publish(_cmd(0, k, [0.1 * i, 0.0]))
         assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 10), node.log()
@@ -61,7 +66,7 @@ def test_after_a_safe_command_the_filter_continues_from_what_was_sent(graph, pro
     node = _start(graph, params)
     out = probe.collect(Twist, "/quad/cmd")
     pub = probe.publisher(Twist, "/quad/cmd_raw")
-    _matched(probe, pub)
+    _matched(probe, pub, outputs=(out,))
     for i, x in enumerate((0.0, 1.0, 1.0, 1.0, 1.0, 1.0)):  # from rest, the input goes to 1.0
         t = Twist()
         t.linear.x = x
@@ -99,7 +104,7 @@ def test_watchdog_rests_at_every_episode_end_even_with_the_policy_dead(graph, pr
     out = probe.collect(RotorCommand, "/quad/cmd")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
     info = probe.publisher(EpisodeInfo, "/quad/episode", LATCHED_QOS)
-    _matched(probe, pub, info)
+    _matched(probe, pub, info, outputs=(out,))
 
     def episode(e, status):
         info.publish(EpisodeInfo(episode=e, status=status, n_episodes=3))
@@ -159,7 +164,7 @@ def test_a_refused_publish_does_not_end_the_suppressor(graph, probe):
     node = _start(graph, {"message_type": "twist", "beta": 0.5})
     out = probe.collect(Twist, "/quad/cmd")  # reliable, never read during the flood
     pub = probe.publisher(Twist, "/quad/cmd_raw")
-    _matched(probe, pub)
+    _matched(probe, pub, outputs=(out,))
     _flood(pub, seconds=6.0)
     assert node.proc.poll() is None, node.log()[-2000:]
     n = len(out)
