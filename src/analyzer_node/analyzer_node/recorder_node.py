@@ -11,7 +11,6 @@ import importlib
 import json
 import time
 from pathlib import Path
-from typing import Any
 
 from ament_index_python.packages import get_package_share_directory
 from rclpy.parameter import Parameter
@@ -27,18 +26,11 @@ from planar_quad_common.params import (
     int_at_least,
     number_in,
     parse_topic_counts,
+    parsed_by,
     topic_counts_check,
 )
 from planar_quad_common.qos import LATCHED_QOS, latched_qos, stream_qos
 from planar_quad_msgs.msg import EpisodeInfo
-
-
-def _topic_list_check(v: Any) -> str | None:
-    try:
-        parse_topics(list(v))
-    except ValueError as exc:
-        return str(exc)
-    return None
 
 
 def _json_check(v: object) -> str | None:
@@ -86,7 +78,7 @@ PARAMS = [
         "topics",
         sorted(protocol.GRAPH_TOPICS),
         "Topics to record: '/topic' (graph type) or '/topic=pkg/msg/Type'.",
-        _topic_list_check,
+        parsed_by(parse_topics),
         True,
     ),
     ParamSpec(

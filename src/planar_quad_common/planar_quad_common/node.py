@@ -68,7 +68,7 @@ class ManagedNode(Node):
         except RCLError as exc:
             self.failed_publishes += 1
             if self.failed_publishes == 1 or self.failed_publishes % 1000 == 0:
-                reason = re.sub(r"(, at /\S+:\d+)+", "", str(exc))
+                reason = _without_c_locations(str(exc))
                 self.get_logger().error(
                     f"{pub.topic_name}: publish failed ({self.failed_publishes} so far): {reason}"
                 )
@@ -105,9 +105,14 @@ def make_executor(
     )
 
 
+def _without_c_locations(text: str) -> str:
+    """An rcl/rmw error message without the C source locations it appends (", at /x.c:12")."""
+    return re.sub(r"(, at /\S+:\d+)+", "", text)
+
+
 def _rcl_error_text(exc: Exception) -> str:
     """rcl's argument error without its C source locations, and what is wrong with a params file."""
-    text = re.sub(r"(, at /\S+:\d+)+", "", str(exc)).replace("failed to initialize rcl: ", "").strip()
+    text = _without_c_locations(str(exc)).replace("failed to initialize rcl: ", "").strip()
     text = text.replace(". Error: error not set", "")
     m = re.search(r"params file: '--params-file (.+?)'", text)
     if m:

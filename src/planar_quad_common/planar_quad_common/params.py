@@ -94,13 +94,21 @@ def parse_topic_counts(entries: list[str]) -> dict[str, int]:
     return out
 
 
-def topic_counts_check(v: Any) -> str | None:
-    """ParamSpec check for a 'topic=N' list."""
-    try:
-        parse_topic_counts(list(v))
-    except ValueError as exc:
-        return str(exc)
-    return None
+def parsed_by(parse: Callable[[list[str]], object]) -> Check:
+    """A ParamSpec check for a list ``parse`` reads: its ValueError's message is the reason."""
+
+    def check(v: Any) -> str | None:
+        try:
+            parse(list(v))
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    return check
+
+
+#: ParamSpec check for a 'topic=N' list.
+topic_counts_check = parsed_by(parse_topic_counts)
 
 
 def string_list_check(v: Any) -> str | None:

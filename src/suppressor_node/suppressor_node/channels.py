@@ -150,9 +150,15 @@ class VehicleChannel(Channel):
             f"the next expected step {self.core.next_step}; expected at most max_step_skip="
             f"{self.node.p['max_step_skip']}"
         )
-        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
+        self._send_held(msg, counters)
+
+    def _held(self) -> np.ndarray:
+        """What goes out in place of a refused command: the last valid one, or the safe one."""
+        return self.last_valid if self.last_valid is not None else self.node.safe_command()
+
+    def _send_held(self, msg: Any, counters: tuple[int, int]) -> None:
         nan = np.full(self.dim, np.nan)
-        self._publish(held, msg, counters, nan, nan, nan)
+        self._publish(self._held(), msg, counters, nan, nan, nan)
 
     def _finite_or_held(self, u_app: np.ndarray, counters: tuple[int, int]) -> np.ndarray:
         """The boundary check: whatever the stages before it did (a huge noise, an overflowing
@@ -160,7 +166,7 @@ class VehicleChannel(Channel):
         and the filter continues from it."""
         if all(map(math.isfinite, u_app.tolist())):
             return u_app
-        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
+        held = self._held()
         self._refused(
             f"non-finite applied command {u_app.tolist()} for (episode {counters[0]}, step "
             f"{counters[1]}); holding the last valid applied command"
@@ -181,9 +187,7 @@ class VehicleChannel(Channel):
             f"refused raw command (episode {counters[0]}, step {step}): {reason}; "
             "holding the last valid applied command"
         )
-        held = self.last_valid if self.last_valid is not None else self.node.safe_command()
-        nan = np.full(self.dim, np.nan)
-        self._publish(held, msg, counters, nan, nan, nan)
+        self._send_held(msg, counters)
         self.last_step = step
         self.core.next_step = step + 1
 
@@ -284,7 +288,7 @@ class FleetChannel(Channel):
         if self.last_step is not None and msg.step <= self.last_step:
             self.duplicates += 1
             return
-        jump = msg.step - (0 if self.last_step is None else self.last_step + 1)
+        jump = msg.step - self.fleet.next_step
         if jump > self.node.p["max_step_skip"]:
             self.rejected += 1
             self.node.get_logger().warning(
@@ -297,9 +301,7 @@ class FleetChannel(Channel):
         if bad.any():
             # A slot whose rollout ended (or whose policy failed) is held; the others go on.
             self.rejected += int(bad.sum())
-            held = (
-                self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
-            )
+            held = self._held(n)
             u = np.where(bad[:, None], held, u)
         res = self.fleet.step(u, msg.step)
         u_app = np.where(bad[:, None], u, res.u_app)
@@ -310,9 +312,7 @@ class FleetChannel(Channel):
                 f"non-finite applied command for {int(bad_out.sum())} slot(s) of batch {msg.batch} step "
                 f"{msg.step}; holding their last valid applied command"
             )
-            held = (
-                self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
-            )
+            held = self._held(n)
             u_app = np.where(bad_out[:, None], held, u_app)
             self.fleet.sent_instead(u_app)
         self.last_step = msg.step
@@ -320,6 +320,10 @@ class FleetChannel(Channel):
         self._publish(msg, u_app)
         if msg.batch == protocol.HANDSHAKE_BATCH:
             self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
+
+    def _held(self, n: int) -> np.ndarray:
+        """Per slot, what goes out in place of a refused command: the last valid, or the safe one."""
+        return self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
 
     def _publish(self, template: FleetCommand, u_app: np.ndarray) -> None:
         out = FleetCommand()
