@@ -15,13 +15,12 @@ pytestmark = pytest.mark.graph
 FAST = {"startup_settle": 0.0, "handshake": False}
 
 
-def _recorder(graph, tmp_path, topics=("/quad/state", "/quad/episode", "/quad/cmd")):
-    return graph.start(
-        "analyzer_node",
-        "recorder",
-        "recorder",
-        params={"output": str(tmp_path / "bag"), "stop_on_run_end": True, "topics": list(topics)},
-    )
+def _recorder(graph, tmp_path, topics=("/quad/state", "/quad/episode", "/quad/cmd"), ready=False):
+    """A recorder; ``ready``: it announces recorder/ready once it matched a writer on every topic."""
+    params = {"output": str(tmp_path / "bag"), "stop_on_run_end": True, "topics": list(topics)}
+    if ready:
+        params["expected_publishers"] = [f"{t}=1" for t in topics]
+    return graph.start("analyzer_node", "recorder", "recorder", params=params)
 
 
 def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
@@ -120,7 +119,10 @@ def test_runtime_parameter_changes_are_validated(graph):
 
 
 def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
-    rec = _recorder(graph, tmp_path)
+    # The recorder says when it has matched every writer, and the simulator waits for it: at a
+    # 0.1 ms period the run is over in ~50 ms, before a late-discovered policy command writer
+    # would be matched (a fresh-clone CI run recorded 0 commands that way).
+    rec = _recorder(graph, tmp_path, ready=True)
     graph.start("policy_node", "policy", "policy", remaps={"quad/cmd_raw": "quad/cmd"})
     t0 = time.monotonic()
     sim = graph.start(
@@ -135,6 +137,7 @@ def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
             "n_episodes": 2,
             "horizon": horizon,
             "wait_for_subscribers": 2,
+            "wait_for_ready": ["recorder/ready"],
         },
     )
     assert sim.wait(60) == 0, sim.log()
