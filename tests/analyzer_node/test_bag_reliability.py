@@ -5,6 +5,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -144,6 +145,28 @@ def test_replay_interrupted_by_ctrl_c_says_how_far_it_got(graph, probe, tmp_path
     assert p.returncode == 130 and "replay: interrupted after 1 messages" in err and "Traceback" not in err, (
         err
     )
+
+
+def test_ctrl_c_between_a_publish_and_its_count_waits_for_the_count():
+    """Loaded, Ctrl-C landed after a message went out and before it was counted: "interrupted
+    after 0 messages" while the subscriber had 1."""
+    import os
+
+    from analyzer_node.replay import _Interrupts
+
+    interrupts, sent = _Interrupts(), 0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.deferred():
+                os.kill(os.getpid(), signal.SIGINT)  # delivered here, mid-"publish"
+                time.sleep(0.05)
+                sent += 1
+        assert sent == 1
+        with pytest.raises(KeyboardInterrupt):  # outside a publish it interrupts at once
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+    finally:
+        interrupts.restore()
 
 
 def test_two_bags_of_the_same_labels_and_seed_keep_every_episode(tmp_path):

@@ -35,6 +35,7 @@ class Killer:
         self.status: list[tuple[float, SuppressorStatus]] = []
         self.thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self.stop = threading.Event()  # set by the test once it has seen what it waits for
 
     def __call__(self, nodes: dict, domain: int) -> None:
         self.thread = threading.Thread(target=self._run, args=(nodes, domain), daemon=True)
@@ -50,26 +51,32 @@ class Killer:
                     if m.episode != PlanarQuadState.HANDSHAKE_EPISODE:
                         last[0] = (m.episode, m.step)
 
-                probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1000)
+                # The newest state only (depth 1): the kill point follows the chain, not a
+                # backlog. Every status, in publish order (a deep reliable queue): the probe may
+                # lag the chain by seconds under load, so the test goes by their order, never by
+                # when they arrived.
+                probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1)
                 probe.node.create_subscription(
                     SuppressorStatus,
                     "/quad/suppressor/status",
                     lambda m: self.status.append((time.monotonic(), m)),
-                    10_000,
+                    100_000,
                 )
                 assert probe.spin_until(lambda: last[0] >= self.at, 60), (
                     "the run never reached the kill point"
                 )
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
                 self.t_kill, self.t_kill_wall = time.monotonic(), time.time()
-                probe.spin_for(3.0)
+                # The reader keeps what arrived after its writers ended: spin until the test
+                # has what it waits for (bounded).
+                probe.spin_until(self.stop.is_set, 120)
             finally:
                 probe.close()
         except BaseException as exc:  # reported by the test, not lost in the thread
             self.error = exc
 
 
-def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
+def _run(tmp_path, killer: Killer, n_episodes: int = 8, wait_for=None, **spec_kw) -> tuple:
     # The simulator also waits for the killer's probe (a third state subscriber), so the probe
     # watches the run from its first step and kills at the point asked for. 400-step episodes
     # (~0.3 s at the lockstep rate): the probe, lagging the chain under load, still kills in
@@ -84,45 +91,70 @@ def _run(tmp_path, killer: Killer, n_episodes: int = 8, **spec_kw) -> tuple:
         **spec_kw,
     )
     t0 = time.monotonic()
-    result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
-    killer.thread.join(10)
+    try:
+        result = run_graph(spec, tmp_path, timeout=120, on_started=killer)
+        wall = time.monotonic() - t0
+        if wait_for is not None:
+            deadline = time.monotonic() + 60
+            while not wait_for(result) and time.monotonic() < deadline and killer.thread.is_alive():
+                time.sleep(0.05)
+    finally:
+        killer.stop.set()
+        if killer.thread is not None:
+            killer.thread.join(30)
     assert killer.error is None, killer.error
-    return result, time.monotonic() - t0
+    return result, wall
+
+
+def _bursts(status: list) -> list[int]:
+    """Indices of the statuses that start a watchdog burst (inactive -> active), in publish order."""
+    active = [m.watchdog_active for _, m in status]
+    return [i for i, a in enumerate(active) if a and (i == 0 or not active[i - 1])]
+
+
+def _fired(log: str) -> list[float]:
+    """Wall stamps of the suppressor's "no raw command" lines: one per burst, in order."""
+    pattern = r"\[WARN\] \[(\d+\.\d+)\] \[suppressor\]: no raw command"
+    return [float(m.group(1)) for m in re.finditer(pattern, log)]
 
 
 def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
     killer = Killer("policy", episode=1, step=20)
-    result, wall = _run(tmp_path, killer, n_episodes=14, respawn=1)
+
+    def kill_response_received(result) -> bool:
+        fired = _fired(result.logs.get("suppressor", ""))
+        k = sum(t <= killer.t_kill_wall for t in fired) if killer.t_kill_wall else 0
+        return len(_bursts(list(killer.status))) > k
+
+    result, wall = _run(tmp_path, killer, n_episodes=14, wait_for=kill_response_received, respawn=1)
     # The suppressor turns to the safe command within the watchdog timeout plus two safe-command
     # periods of the last raw command, so of the kill (its log line's stamp against the kill's).
     # (A stall of the loaded machine may trip the watchdog before the kill too: that is the
     # watchdog doing its job, and its old counters keep the plant from taking it as a step.)
     log = result.logs["suppressor"]
-    fired = [
-        float(m.group(1)) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\] \[suppressor\]: no raw command", log)
-    ]
-    fired = [t - killer.t_kill_wall for t in fired if t > killer.t_kill_wall]
-    assert fired and fired[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (
-        fired,
+    fired = _fired(log)
+    k = sum(t <= killer.t_kill_wall for t in fired)  # the bursts before the kill
+    after = [t - killer.t_kill_wall for t in fired[k:]]
+    assert after and after[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (
+        after,
         log,
     )
-    # Its safe commands reach the subscribers: at once as a rule, but Fast DDS was seen to hold
-    # every send of the graph for 1.0 s after a peer's SIGKILL (docs/RELIABILITY.md).
-    raw = [t for t, m in killer.status if not m.watchdog_active and t <= killer.t_kill]
-    safe = [(t, m) for t, m in killer.status if m.watchdog_active and t > killer.t_kill]
-    assert raw and safe, (
-        "no watchdog status seen",
-        len(raw),
-        [(m.episode, m.step, m.watchdog_active) for _, m in killer.status[-3:]],
+    # Its safe commands reach the subscribers (Fast DDS was seen to hold every send of the graph
+    # for 1.0 s after a peer's SIGKILL, docs/RELIABILITY.md). Each burst of active statuses is
+    # one "no raw command" line, so the kill's response is burst k in publish order, however
+    # far the probe lagged; the killed episode is the one the last raw status before it answered.
+    status = [m for _, m in killer.status]
+    bursts = _bursts(killer.status)
+    assert len(bursts) > k and bursts[k] > 0, (
+        "the kill's safe command never reached the probe",
+        k,
+        len(bursts),
+        [(m.episode, m.step, m.watchdog_active) for m in status[-3:]],
         log[-1500:],
     )
-    assert safe[0][0] - killer.t_kill <= 2.5, safe[0][0] - killer.t_kill
-    # The killed episode is the one the last raw command before the first safe one answered
-    # (statuses arrive in publish order). Not the last one received before the kill: the probe
-    # lags the chain under load, and the policy may already be in the next episode when it dies.
-    first_safe = next(i for i, (t, m) in enumerate(killer.status) if m.watchdog_active and t > killer.t_kill)
-    killed = [m for _, m in killer.status[:first_safe] if not m.watchdog_active][-1].episode
-    assert list(safe[0][1].u_app) == [0.0, 0.0] and safe[0][1].episode == killed
+    first_safe = status[bursts[k]]
+    killed = status[bursts[k] - 1].episode
+    assert list(first_safe.u_app) == [0.0, 0.0] and first_safe.episode == killed
     eps = {ep.episode: ep for ep in iter_episodes(result.bag)}
     assert eps[killed].status == "aborted" and "no command for episode" in result.logs["quad_sim"]
     assert all(eps[e].status == "completed" for e in range(killed))

@@ -16,9 +16,12 @@ Messages go out as recorded bytes, unchanged.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from analyzer_node.bag import BagError, RawScan, read_metadata, scan_raw
@@ -80,6 +83,36 @@ def main(argv: list[str] | None = None) -> int:
     return _replay(args, topics, types, remap)
 
 
+class _Interrupts:
+    """Ctrl-C as KeyboardInterrupt, except between a publish and its count, where it waits: a
+    message the subscriber got is never missing from "interrupted after N messages"."""
+
+    def __init__(self) -> None:
+        self.pending = False
+        self.critical = False
+        self.previous = signal.signal(signal.SIGINT, self._handler)  # replaces rclpy's, after init
+
+    def _handler(self, signum: int, frame: object) -> None:
+        if self.critical:
+            self.pending = True
+        else:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        self.critical = True
+        try:
+            yield
+        finally:
+            self.critical = False
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        signal.signal(signal.SIGINT, self.previous)
+
+
 class _Replayer:
     """One replay: a node publishing the bag's topics, optionally paced by an answer topic."""
 
@@ -118,10 +151,12 @@ class _Replayer:
             )
         self.paced = next((t for t in topics if t != args.pace_by and types[t] not in LATCHED_TYPES), None)
         self.sent = 0
+        self.interrupts = _Interrupts()
 
     def close(self) -> None:
         import rclpy
 
+        self.interrupts.restore()
         self.node.destroy_node()
         rclpy.try_shutdown()
 
@@ -182,8 +217,9 @@ class _Replayer:
                 if paced
                 else None
             )
-            self.pubs[topic].publish(bytes(raw))
-            self.sent += 1
+            with self.interrupts.deferred():  # a Ctrl-C here counts this message as sent
+                self.pubs[topic].publish(bytes(raw))
+                self.sent += 1
             if topic not in warmed and topic != self.paced:
                 # The first sample on a fresh channel can be dropped while the subscriber is still
                 # discovering this writer; in-order reliable delivery would then hold back every
