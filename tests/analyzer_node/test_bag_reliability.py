@@ -152,9 +152,9 @@ def test_ctrl_c_between_a_publish_and_its_count_waits_for_the_count():
     after 0 messages" while the subscriber had 1."""
     import os
 
-    from analyzer_node.replay import _Interrupts
+    from analyzer_node.replay import DeferredInterrupts
 
-    interrupts, sent = _Interrupts(), 0
+    interrupts, sent = DeferredInterrupts(), 0
     try:
         with pytest.raises(KeyboardInterrupt):
             with interrupts.deferred():

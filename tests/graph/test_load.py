@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from planar_quad_common.node import RCLError
 from planar_quad_msgs.msg import RotorCommand, SuppressorStatus
 
 pytestmark = pytest.mark.graph
@@ -32,7 +33,7 @@ def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph,
     )
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), sup.log()
-    rss, sent = [], 0
+    rss, sent, refused = [], 0, 0
     t0 = time.monotonic()
     next_sample = t0
     while (now := time.monotonic()) - t0 < 10.0:
@@ -40,14 +41,17 @@ def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph,
         while sent < due:
             msg = RotorCommand(episode=0, step=sent)
             msg.u = [0.1, -0.1]
-            pub.publish(msg)
+            try:
+                pub.publish(msg)
+            except RCLError:  # the probe's writer refused (the suppressor behind): a flood goes on
+                refused += 1
             sent += 1
         if now >= next_sample:
             rss.append((now - t0, _rss_kib(sup.pid)))
             next_sample += 0.5
         probe.executor.spin_once(timeout_sec=0)
     rate = sent / (time.monotonic() - t0)
-    print(f"flood: {sent} commands at {rate:.0f} msg/s; suppressor VmRSS kiB over time: {rss}")
+    print(f"flood: {sent} commands ({refused} refused) at {rate:.0f} msg/s; suppressor VmRSS kiB: {rss}")
     assert rate >= 9_000, f"the flood reached only {rate:.0f} msg/s"
     assert sup.proc.poll() is None, sup.log()
     first = max(k for t, k in rss if t < 5.0)

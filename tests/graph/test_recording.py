@@ -1,6 +1,7 @@
 """Recording the graph: nothing lost, crash-safe, and replayable through a suppressor."""
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -34,6 +35,47 @@ def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert counts["/quad/cmd"] >= 48 * 80  # plus the start-up handshake answers
     assert counts["/quad/episode"] == 96
+
+
+def test_a_recorder_stalled_mid_run_still_records_every_step(tmp_path):
+    """A recorder stopped for 0.4 s mid-run (SIGSTOP, as a starved process on a busy machine):
+    its shared-memory port overflowed, and with writers keeping 100 samples ~220 steps of a
+    0.3 s stall were gone for good (loaded suite runs lost 24-47). Writers keep WRITER_DEPTH
+    samples, so everything missed is re-sent."""
+    import threading
+
+    log = tmp_path / "logs" / "quad_sim.log"
+    stall: dict[str, float] = {}
+
+    def stall_recorder(nodes: dict, domain: int) -> None:
+        def run() -> None:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (
+                log.exists() and "handshake answered" in log.read_text()
+            ):
+                time.sleep(0.002)
+            time.sleep(0.05)
+            pid = nodes["recorder"].pid
+            os.killpg(pid, signal.SIGSTOP)
+            stall["t_stop"] = time.time()
+            time.sleep(0.4)
+            os.killpg(pid, signal.SIGCONT)
+
+        threading.Thread(target=run, daemon=True).start()
+
+    spec = GraphRunSpec(
+        "heavy_payload", seed=2, n_episodes=20, horizon=80, suppressor=SUPPRESSOR, condition="filtered"
+    )
+    result = run_graph(spec, tmp_path, timeout=300, on_started=stall_recorder)
+    assert result.ok, result.exit_codes
+    done = re.search(r"\[INFO\] \[(\d+\.\d+)\] \[quad_sim\]: run done", result.logs["quad_sim"])
+    assert "t_stop" in stall and done and stall["t_stop"] < float(done.group(1)), "the stall missed the run"
+    rec = result.record()
+    missing = rec.missing_steps(list(range(20)), 80)
+    assert missing == {t if t != "/quad/state" else "state": [] for t in STREAMS}, {
+        t: (len(v), v[:1]) for t, v in missing.items()
+    }
+    assert not rec.duplicates
 
 
 def test_sigkill_of_the_recorder_loses_at_most_the_pending_chunk(graph, tmp_path):

@@ -63,7 +63,7 @@ def _raw(step: int, u) -> bytes:
 
 def test_a_non_finite_applied_command_never_goes_out_and_the_filter_goes_on_from_the_held_one():
     host = _Host()
-    ch = VehicleChannel(host, ADAPTERS["rotor_command"], 2, qos=None)
+    ch = VehicleChannel(host, ADAPTERS["rotor_command"], 2, qos=None, pub_qos=None)
     ch._on_raw(_raw(0, [0.4, 0.4]))
     good = ch.core.step
 

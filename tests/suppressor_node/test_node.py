@@ -14,6 +14,9 @@ pytestmark = pytest.mark.graph
 
 
 def _start(graph, probe, params=None, remaps=None):
+    # The watchdog is off unless a test is about it: on a loaded machine a pause between two of
+    # a test's commands may pass the timeout, and the safe command then moves the filter.
+    params = {"watchdog_timeout": 0.0, **(params or {})}
     return graph.start("suppressor_node", "suppressor", "suppressor", params=params, remaps=remaps)
 
 
@@ -244,6 +247,9 @@ def test_runtime_parameters_are_validated_and_applied(graph, probe):
     assert not bad_len.successful and "expected 2 values" in bad_len.reason
     ro = probe.set_params("suppressor", {"message_type": "twist"})[0]
     assert not ro.successful
+    # rclpy's own refusal read "Invalid access to undeclared parameter(s): []"
+    typo = probe.set_params("suppressor", {"betta": 0.5})[0]
+    assert not typo.successful and "unknown parameter(s) betta (did you mean beta?)" in typo.reason, typo
     wrong_type = probe.set_params("suppressor", {"beta": "high"})[0]
     assert (
         not wrong_type.successful

@@ -15,6 +15,8 @@ U32_MAX = 2**32 - 1
 
 
 def _start(graph, params):
+    # watchdog off unless the test is about it (see tests/suppressor_node/test_node.py::_start)
+    params = {"watchdog_timeout": 0.0, **params}
     return graph.start("suppressor_node", "suppressor", "suppressor", params=params)
 
 
@@ -133,11 +135,18 @@ def _rss_mb(pid: int) -> float:
 
 
 def _flood(pub, seconds: float = 8.0, limit: int = 1_000_000) -> int:
-    """Publish as fast as this process can, bounded in time and count; returns the count."""
+    """Publish as fast as this process can, bounded in time and count; returns the count. The
+    probe's own writer may be refused too when the flooded node falls behind (its history is
+    full of unacknowledged samples): a flood is not a control loop, it goes on."""
+    from planar_quad_common.node import RCLError
+
     t0, sent, m = time.monotonic(), 0, Twist()
     while time.monotonic() - t0 < seconds and sent < limit:
         for _ in range(1000):
-            pub.publish(m)
+            try:
+                pub.publish(m)
+            except RCLError:
+                time.sleep(0.001)
         sent += 1000
     return sent
 

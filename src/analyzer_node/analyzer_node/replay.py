@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     return _replay(args, topics, types, remap)
 
 
-class _Interrupts:
+class DeferredInterrupts:
     """Ctrl-C as KeyboardInterrupt, except between a publish and its count, where it waits: a
     message the subscriber got is never missing from "interrupted after N messages"."""
 
@@ -122,7 +122,7 @@ class _Replayer:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS
+        from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS, STREAM_WRITER_QOS
 
         self.args, self.topics, self.types = args, topics, types
         rclpy.init()
@@ -133,7 +133,7 @@ class _Replayer:
             t: self.node.create_publisher(
                 _msg_class(types[t]),
                 remap.get(t, t),
-                LATCHED_QOS if types[t] in LATCHED_TYPES else STREAM_QOS,
+                LATCHED_QOS if types[t] in LATCHED_TYPES else STREAM_WRITER_QOS,
             )
             for t in topics
         }
@@ -151,7 +151,7 @@ class _Replayer:
             )
         self.paced = next((t for t in topics if t != args.pace_by and types[t] not in LATCHED_TYPES), None)
         self.sent = 0
-        self.interrupts = _Interrupts()
+        self.interrupts = DeferredInterrupts()
 
     def close(self) -> None:
         import rclpy

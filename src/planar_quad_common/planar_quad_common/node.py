@@ -19,11 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 RCLError = rclpy_implementation.RCLError
@@ -74,6 +76,15 @@ class ManagedNode(Node):
                 )
             return False
         return True
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter[Any]]) -> SetParametersResult:
+        """rclpy's, refusing a parameter the node does not declare by name and the nearest one it
+        does (the parameter service calls this for every set; rclpy's own refusal reads
+        "Invalid access to undeclared parameter(s): []")."""
+        unknown = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if unknown:
+            return SetParametersResult(successful=False, reason=unknown_parameters(self, unknown))
+        return super().set_parameters_atomically(parameter_list)
 
     def on_deadline(self) -> None:
         """Called by the spin loop once ``deadline`` has passed; set the next one here."""
@@ -131,9 +142,12 @@ def undeclared_overrides(node: Node) -> str:
     # no public accessor for them.
     given = set(getattr(node, "_parameter_overrides", {}))
     unknown = sorted(given - set(node._parameters) - {"use_sim_time"})  # (no public accessor either)
-    if not unknown:
-        return ""
-    declared = sorted(node._parameters)
+    return unknown_parameters(node, unknown) if unknown else ""
+
+
+def unknown_parameters(node: Node, unknown: list[str]) -> str:
+    """ "unknown parameter(s) betta (did you mean beta?); <node> has: ..." for names it lacks."""
+    declared = sorted(node._parameters)  # (no public accessor)
     hints = [
         f"{u} (did you mean {m[0]}?)" if (m := difflib.get_close_matches(u, declared, 1)) else u
         for u in unknown

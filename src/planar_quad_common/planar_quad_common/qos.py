@@ -10,9 +10,15 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Depth of the stream topics: the writer keeps the last 100 samples for repair, so a reader
-#: starved of CPU for a moment (a recorder on a busy machine) gets what it missed re-sent.
+#: Depth of the stream topics' readers (and of a foreign stack's suppressor topics): what a
+#: reader that falls behind keeps queued.
 STREAM_DEPTH = 100
+#: Depth of the graph's stream writers: the samples a writer keeps to re-send what a reliable
+#: reader missed. A reader stalled for a moment (a recorder starved of CPU, whose shared-memory
+#: port then overflows) gets them re-sent only while the writer still holds them: with 100, a
+#: recorder stopped for 0.3 s in a lockstep run (~1,300 steps/s) lost ~220 steps; with 1000 it
+#: lost none, nor when stopped for 1 s (tests/graph/test_recording.py, the stalled recorder).
+WRITER_DEPTH = 1000
 #: Depth of a one-vehicle graph's latched episode info.
 LATCHED_DEPTH = 10
 
@@ -43,6 +49,8 @@ def episode_burst_qos(rollouts_per_message: int) -> QoSProfile:
 
 
 STREAM_QOS = stream_qos()
+#: What the graph's nodes publish their streams with (readers take :data:`STREAM_QOS`).
+STREAM_WRITER_QOS = stream_qos(WRITER_DEPTH)
 LATCHED_QOS = latched_qos()
 #: /clock: reliable publisher, which best-effort ``use_sim_time`` subscribers also accept.
 CLOCK_QOS = stream_qos(depth=10)

@@ -13,7 +13,7 @@ import numpy as np
 from planar_quad_common import cdr, protocol
 from planar_quad_common.node import ManagedNode, run_node
 from planar_quad_common.params import ParamSpec, declare_params, one_of
-from planar_quad_common.qos import STREAM_QOS
+from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.errors import error_reason
 from policy_node.policies import POLICY_KINDS, load_policy, policy_label
@@ -79,12 +79,12 @@ class PolicyNode(ManagedNode):
             self.p["policy"], scenario, self.p["policy_file"] or None, self.p["lqr_q"], self.p["lqr_r"]
         )
         if self.p["fleet"]:
-            self.pub = self.create_publisher(FleetCommand, protocol.FLEET_RAW_COMMAND, STREAM_QOS)
+            self.pub = self.create_publisher(FleetCommand, protocol.FLEET_RAW_COMMAND, STREAM_WRITER_QOS)
             self.sub = self.create_subscription(
                 FleetState, protocol.FLEET_STATE, self._on_fleet_state, STREAM_QOS
             )
         else:
-            self.pub = self.create_publisher(RotorCommand, protocol.RAW_COMMAND, STREAM_QOS)
+            self.pub = self.create_publisher(RotorCommand, protocol.RAW_COMMAND, STREAM_WRITER_QOS)
             self.sub = self.create_subscription(
                 PlanarQuadState, protocol.STATE, self._on_state, STREAM_QOS, raw=True
             )

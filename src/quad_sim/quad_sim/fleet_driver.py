@@ -13,7 +13,7 @@ import numpy as np
 from rosgraph_msgs.msg import Clock
 
 from planar_quad_common import protocol
-from planar_quad_common.qos import STREAM_QOS, episode_burst_qos
+from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS, episode_burst_qos
 from planar_quad_msgs.msg import FleetCommand, FleetState
 from quad_sim.sim_core import FleetSimulator, fleet_slots, sim_time
 from quad_sim.sim_drivers import Driver, SimHost, stamp_parts
@@ -30,7 +30,7 @@ class FleetDriver(Driver):
         self.batch = -1
         # Every slot's EpisodeInfo goes out in one burst at batch start and end: keep them all.
         self.info_qos = episode_burst_qos(self.p["fleet_size"])
-        self.pub_state = node.create_publisher(FleetState, protocol.FLEET_STATE, STREAM_QOS)
+        self.pub_state = node.create_publisher(FleetState, protocol.FLEET_STATE, STREAM_WRITER_QOS)
         self.sub_cmd = node.create_subscription(
             FleetCommand, protocol.FLEET_COMMAND, self._on_cmd, STREAM_QOS
         )

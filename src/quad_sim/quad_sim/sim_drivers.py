@@ -19,7 +19,7 @@ import numpy as np
 
 from planar_quad_common import cdr, protocol
 from planar_quad_common.node import ManagedNode
-from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS
+from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 from quad_sim.scenarios import Scenario
 from quad_sim.sim_core import EpisodeSimulator, sim_time
@@ -137,7 +137,7 @@ class EpisodeDriver(Driver):
         super().__init__(node)
         self.sim = EpisodeSimulator(self.scenario, self.p["seed"], self.p["horizon"], self.p["state_limit"])
         self.next_index = 0
-        self.pub_state = node.create_publisher(PlanarQuadState, protocol.STATE, STREAM_QOS)
+        self.pub_state = node.create_publisher(PlanarQuadState, protocol.STATE, STREAM_WRITER_QOS)
         self.sub_cmd = node.create_subscription(
             RotorCommand, protocol.COMMAND, self._on_raw, STREAM_QOS, raw=True
         )

@@ -65,13 +65,15 @@ class Channel:
 class VehicleChannel(Channel):
     """One command per message on ``quad/cmd_raw`` -> ``quad/cmd``, with a status per step."""
 
-    def __init__(self, node: SuppressorHost, adapter: Adapter, dim: int, qos: QoSProfile) -> None:
+    def __init__(
+        self, node: SuppressorHost, adapter: Adapter, dim: int, qos: QoSProfile, pub_qos: QoSProfile
+    ) -> None:
         super().__init__(node)
         self.adapter = adapter
         self.dim = dim
         self.core = Suppressor(node.config())
-        self.pub = node.create_publisher(adapter.msg_type, protocol.COMMAND, qos)
-        self.pub_status = node.create_publisher(SuppressorStatus, protocol.SUPPRESSOR_STATUS, qos)
+        self.pub = node.create_publisher(adapter.msg_type, protocol.COMMAND, pub_qos)
+        self.pub_status = node.create_publisher(SuppressorStatus, protocol.SUPPRESSOR_STATUS, pub_qos)
         self.sub = node.create_subscription(
             adapter.msg_type, protocol.RAW_COMMAND, self._on_raw, qos, raw=adapter.raw
         )
@@ -246,10 +248,10 @@ class VehicleChannel(Channel):
 class FleetChannel(Channel):
     """FleetCommand on ``quad/fleet/cmd_raw`` -> ``quad/fleet/cmd``; no status topic."""
 
-    def __init__(self, node: SuppressorHost, qos: QoSProfile) -> None:
+    def __init__(self, node: SuppressorHost, qos: QoSProfile, pub_qos: QoSProfile) -> None:
         super().__init__(node)
         self.core = self.fleet = FleetSuppressor(node.config())
-        self.pub = node.create_publisher(FleetCommand, protocol.FLEET_COMMAND, qos)
+        self.pub = node.create_publisher(FleetCommand, protocol.FLEET_COMMAND, pub_qos)
         self.sub = node.create_subscription(FleetCommand, protocol.FLEET_RAW_COMMAND, self._on_raw, qos)
         self.sub_info = node.create_subscription(
             EpisodeInfo, protocol.EPISODE, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH)

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from planar_quad_common.node import run_node
 from planar_quad_common.params import ParamSpec, declare_params, int_at_least, number_in, one_of
-from planar_quad_common.qos import stream_qos
+from planar_quad_common.qos import WRITER_DEPTH, stream_qos
 from suppressor_node.adapters import ADAPTERS
 from suppressor_node.channels import Channel, FleetChannel, SuppressorHost, VehicleChannel
 from suppressor_node.core import MODES, NOISE_KINDS, SuppressorConfig, config_from_params
@@ -122,7 +122,8 @@ PARAMS = [
     ParamSpec(
         "qos_depth",
         100,
-        "KEEP_LAST depth of the command topics (the graph's STREAM_QOS depth).",
+        "KEEP_LAST depth of the command topics' subscription (the graph's STREAM_QOS depth); its "
+        "publishers keep at least 1000 samples for reliable re-sends.",
         int_at_least(1),
         True,
     ),
@@ -147,11 +148,14 @@ class SuppressorNode(SuppressorHost):
         super().__init__("suppressor")
         self.p = declare_params(self, PARAMS, self._on_change)
         self.watchdog = Watchdog(self.get_logger())
-        qos = stream_qos(self.p["qos_depth"], reliable=self.p["qos_reliability"] == "reliable")
+        reliable = self.p["qos_reliability"] == "reliable"
+        qos = stream_qos(self.p["qos_depth"], reliable=reliable)
+        # Its writers keep WRITER_DEPTH samples or more to re-send what a stalled reader missed.
+        pub_qos = stream_qos(max(self.p["qos_depth"], WRITER_DEPTH), reliable=reliable)
         if self.p["message_type"] == FLEET:
             self.dim = 2
             self._check_safe_command()
-            self.channel: Channel = FleetChannel(self, qos)
+            self.channel: Channel = FleetChannel(self, qos, pub_qos)
             described = f"type={FLEET}"
             seeded = "noise seed per slot from the message"
         else:
@@ -164,7 +168,7 @@ class SuppressorNode(SuppressorHost):
                 )
             self.dim = adapter.fixed_dim or self.p["action_dim"]
             self._check_safe_command()
-            self.channel = VehicleChannel(self, adapter, self.dim, qos)
+            self.channel = VehicleChannel(self, adapter, self.dim, qos, pub_qos)
             described = f"type={adapter.name} dim={self.dim}"
             seeded = f"seed={self.p['seed']}"
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._watchdog)

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from planar_quad_common import protocol
 from planar_quad_common.node import ManagedNode, run_node
-from planar_quad_common.qos import STREAM_QOS
+from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import RotorCommand
 
 
 class RelayNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("relay")
-        self.pub = self.create_publisher(RotorCommand, protocol.COMMAND, STREAM_QOS)
+        self.pub = self.create_publisher(RotorCommand, protocol.COMMAND, STREAM_WRITER_QOS)
         self.sub = self.create_subscription(RotorCommand, protocol.RAW_COMMAND, self.pub.publish, STREAM_QOS)
 
 
