@@ -56,6 +56,9 @@ class Probe:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from planar_quad_common.dds_profile import use_graph_profile
+
+        use_graph_profile()  # the probe's writers heartbeat like the graph's
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node("test_probe", context=self.context)

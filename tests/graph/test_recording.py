@@ -38,10 +38,11 @@ def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
 
 
 def test_a_recorder_stalled_mid_run_still_records_every_step(tmp_path):
-    """A recorder stopped for 0.4 s mid-run (SIGSTOP, as a starved process on a busy machine):
-    its shared-memory port overflowed, and with writers keeping 100 samples ~220 steps of a
-    0.3 s stall were gone for good (loaded suite runs lost 24-47). Writers keep WRITER_DEPTH
-    samples, so everything missed is re-sent."""
+    """A recorder stopped for 0.3 s early in a short run (SIGSTOP, as a starved process on a busy
+    machine; loaded suite runs lost 24-47 steps at random). Its shared-memory port overflowed,
+    and what it missed came back only if the writer still held it (100 samples: ~220 steps lost
+    for good) and a heartbeat asked for it before the bag closed (Fast DDS's 3 s: every later
+    command of the run lost). Writers keep WRITER_DEPTH samples and heartbeat every 50 ms."""
     import threading
 
     log = tmp_path / "logs" / "quad_sim.log"
@@ -50,28 +51,27 @@ def test_a_recorder_stalled_mid_run_still_records_every_step(tmp_path):
     def stall_recorder(nodes: dict, domain: int) -> None:
         def run() -> None:
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (
-                log.exists() and "handshake answered" in log.read_text()
-            ):
+            started = lambda: log.exists() and "handshake answered" in log.read_text()  # noqa: E731
+            while time.monotonic() < deadline and not started():
                 time.sleep(0.002)
-            time.sleep(0.05)
+            time.sleep(0.1)
             pid = nodes["recorder"].pid
             os.killpg(pid, signal.SIGSTOP)
             stall["t_stop"] = time.time()
-            time.sleep(0.4)
+            time.sleep(0.3)
             os.killpg(pid, signal.SIGCONT)
 
         threading.Thread(target=run, daemon=True).start()
 
     spec = GraphRunSpec(
-        "heavy_payload", seed=2, n_episodes=20, horizon=80, suppressor=SUPPRESSOR, condition="filtered"
+        "heavy_payload", seed=2, n_episodes=10, horizon=80, suppressor=SUPPRESSOR, condition="filtered"
     )
     result = run_graph(spec, tmp_path, timeout=300, on_started=stall_recorder)
     assert result.ok, result.exit_codes
     done = re.search(r"\[INFO\] \[(\d+\.\d+)\] \[quad_sim\]: run done", result.logs["quad_sim"])
     assert "t_stop" in stall and done and stall["t_stop"] < float(done.group(1)), "the stall missed the run"
     rec = result.record()
-    missing = rec.missing_steps(list(range(20)), 80)
+    missing = rec.missing_steps(list(range(10)), 80)
     assert missing == {t if t != "/quad/state" else "state": [] for t in STREAMS}, {
         t: (len(v), v[:1]) for t, v in missing.items()
     }

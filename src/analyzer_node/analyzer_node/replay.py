@@ -122,9 +122,11 @@ class _Replayer:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from planar_quad_common.dds_profile import use_graph_profile
         from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS, STREAM_WRITER_QOS
 
         self.args, self.topics, self.types = args, topics, types
+        use_graph_profile()
         rclpy.init()
         self.node = rclpy.create_node("replay")
         self.ex = SingleThreadedExecutor()

@@ -28,6 +28,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from planar_quad_common.dds_profile import use_graph_profile
+
 RCLError = rclpy_implementation.RCLError
 
 
@@ -198,6 +200,7 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
     arguments rcl cannot parse, and a parameter the node does not declare print
     ``prog: error: ...`` and return 2 instead of a traceback.
     """
+    use_graph_profile()  # heartbeats every 50 ms, unless the user names a profile
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:

@@ -1,0 +1,23 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  The graph's Fast DDS defaults (planar_quad_common.dds_profile): every node of the project
+  loads this file unless FASTDDS_DEFAULT_PROFILES_FILE names another one.
+
+  Reliable writers send a heartbeat every 50 ms instead of Fast DDS's 3 s. A reliable reader
+  learns what it missed (a recorder starved of CPU, whose shared-memory port overflowed) only
+  from a heartbeat, and the writer re-sends only what it still holds: with 3 s, a lockstep run
+  ended before the repair and the recorder closed its bag without the missed commands.
+  ROS QoS (history, depth, reliability, durability) is still set by each node.
+-->
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <data_writer profile_name="planar_quad_writer" is_default_profile="true">
+      <times>
+        <heartbeat_period>
+          <sec>0</sec>
+          <nanosec>50000000</nanosec>
+        </heartbeat_period>
+      </times>
+    </data_writer>
+  </profiles>
+</dds>
