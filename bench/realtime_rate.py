@@ -8,7 +8,7 @@ the simulator itself (EpisodeInfo.period_jitter_p99: the ticks the plant really 
 episode); late commands are the simulator's own count.
 
     source ros2_ws/env.sh && python bench/realtime_rate.py [--seconds 60] [--factors 1 2 4 8 16]
-        [--priority 50] [--hog 2] [--threshold 10]
+        [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10]
 
 ``--hog N`` runs the whole measurement beside N busy processes at normal priority
 (bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of
@@ -87,12 +87,20 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--factors", type=float, nargs="+", default=[1, 2, 4, 8, 16])
     ap.add_argument("--priority", type=int, default=0, help="simulator SCHED_FIFO priority (0 = normal)")
+    ap.add_argument(
+        "--chain-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO priority of every node of the graph (this process's, inherited; the hog "
+        "stays at normal priority); needs CAP_SYS_NICE or root",
+    )
     ap.add_argument("--hog", type=int, default=0, help="busy processes beside the graph (0 = none)")
     ap.add_argument("--threshold", type=float, default=10.0, help="p99 jitter limit, %% of the period")
     args = ap.parse_args()
     print(
         f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
         f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}, "
+        f"chain priority {args.chain_priority or 'normal'}, "
         f"{args.hog or 'no'} busy processes beside it, held = p99 jitter < {args.threshold:g}%"
     )
     hog = None
@@ -104,6 +112,8 @@ def main() -> None:
             start_new_session=True,
         )
     try:
+        if args.chain_priority:  # after the hog started: only the graph's processes inherit it
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.chain_priority))
         best = _measure(args)
     finally:
         if hog is not None:

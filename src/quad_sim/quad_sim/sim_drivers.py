@@ -291,7 +291,11 @@ class RealtimeDriver(EpisodeDriver):
                 self.node.get_logger().warning(
                     f"sched_priority={priority} not applied ({exc}); running with normal scheduling"
                 )
-        if not applied:
+        inherited = os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR)
+        if not applied and inherited:  # started under chrt, as the whole chain can be
+            level = os.sched_getparam(0).sched_priority
+            self.node.get_logger().info(f"real-time scheduling inherited (priority {level})")
+        elif not applied:
             self.node.get_logger().warning(
                 "realtime mode with normal scheduling: the ticks' period jitter follows the machine's "
                 "load (measured figures, and sched_priority for SCHED_FIFO with CAP_SYS_NICE or root: "
