@@ -12,6 +12,18 @@ from planar_quad_eval.launcher import Graph, domain_lease
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """SIGTERM (a CI timeout, a killed shell) ends the session as Ctrl-C does: the fixtures'
+    teardowns still stop every node and the load they started (the default ended pytest at
+    once and left them running)."""
+    import signal
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def load() -> Iterator[None]:
     """``PLANAR_QUAD_LOAD=N``: the whole session runs beside N busy processes at normal priority
