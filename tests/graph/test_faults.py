@@ -62,9 +62,11 @@ class Killer:
                     lambda m: self.status.append((time.monotonic(), m)),
                     100_000,
                 )
-                assert probe.spin_until(lambda: last[0] >= self.at, 60), (
-                    "the run never reached the kill point"
-                )
+                # ... and not before a raw status came: the simulator waits for the probe's state
+                # subscription only, and under load the status one matched after the kill.
+                assert probe.spin_until(
+                    lambda: last[0] >= self.at and any(not m.watchdog_active for _, m in self.status), 60
+                ), "the run never reached the kill point"
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
                 self.t_kill, self.t_kill_wall = time.monotonic(), time.time()
                 # The reader keeps what arrived after its writers ended: spin until the test
