@@ -16,8 +16,9 @@ STREAM_DEPTH = 100
 #: Depth of the graph's stream writers: the samples a writer keeps to re-send what a reliable
 #: reader missed. A reader stalled for a moment (a recorder starved of CPU, whose shared-memory
 #: port then overflows) gets them re-sent only while the writer still holds them: with 100, a
-#: recorder stopped for 0.3 s in a lockstep run (~1,300 steps/s) lost ~220 steps; with 1000 it
-#: lost none, nor when stopped for 1 s (tests/graph/test_recording.py, the stalled recorder).
+#: recorder stopped for 0.3 s in a lockstep run (~1,300 steps/s) lost 55-220 steps for good;
+#: with 1000 and the 50 ms heartbeat of :mod:`planar_quad_common.dds_profile` it lost none
+#: (tests/graph/test_recording.py, the stalled recorder: it fails without either).
 WRITER_DEPTH = 1000
 #: Depth of a one-vehicle graph's latched episode info.
 LATCHED_DEPTH = 10
