@@ -30,9 +30,8 @@ class Killer:
 
     def __init__(self, victim: str, episode: int, step: int) -> None:
         self.victim, self.at = victim, (episode, step)
-        self.t_kill: float | None = None
-        self.t_kill_wall: float | None = None  # the same instant on the clock of the nodes' log lines
-        self.status: list[tuple[float, SuppressorStatus]] = []
+        self.t_kill_wall: float | None = None  # the kill on the clock of the nodes' log lines
+        self.status: list[SuppressorStatus] = []  # in publish order; when they arrived is no clue
         self.thread: threading.Thread | None = None
         self.error: BaseException | None = None
         self.stop = threading.Event()  # set by the test once it has seen what it waits for
@@ -59,16 +58,16 @@ class Killer:
                 probe.node.create_subscription(
                     SuppressorStatus,
                     "/quad/suppressor/status",
-                    lambda m: self.status.append((time.monotonic(), m)),
+                    self.status.append,
                     100_000,
                 )
                 # ... and not before a raw status came: the simulator waits for the probe's state
                 # subscription only, and under load the status one matched after the kill.
                 assert probe.spin_until(
-                    lambda: last[0] >= self.at and any(not m.watchdog_active for _, m in self.status), 60
+                    lambda: last[0] >= self.at and any(not m.watchdog_active for m in self.status), 60
                 ), "the run never reached the kill point"
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
-                self.t_kill, self.t_kill_wall = time.monotonic(), time.time()
+                self.t_kill_wall = time.time()
                 # The reader keeps what arrived after its writers ended: spin until the test
                 # has what it waits for (bounded).
                 probe.spin_until(self.stop.is_set, 120)
@@ -108,9 +107,9 @@ def _run(tmp_path, killer: Killer, n_episodes: int = 8, wait_for=None, **spec_kw
     return result, wall
 
 
-def _bursts(status: list) -> list[int]:
+def _bursts(status: list[SuppressorStatus]) -> list[int]:
     """Indices of the statuses that start a watchdog burst (inactive -> active), in publish order."""
-    active = [m.watchdog_active for _, m in status]
+    active = [m.watchdog_active for m in status]
     return [i for i, a in enumerate(active) if a and (i == 0 or not active[i - 1])]
 
 
@@ -120,12 +119,16 @@ def _fired(log: str) -> list[float]:
     return [float(m.group(1)) for m in re.finditer(pattern, log)]
 
 
+def _fired_before(log: str, t_wall: float) -> int:
+    """How many watchdog bursts the suppressor's log stamps at or before ``t_wall``."""
+    return sum(t <= t_wall for t in _fired(log))
+
+
 def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp_path):
     killer = Killer("policy", episode=1, step=20)
 
     def kill_response_received(result) -> bool:
-        fired = _fired(result.logs.get("suppressor", ""))
-        k = sum(t <= killer.t_kill_wall for t in fired) if killer.t_kill_wall else 0
+        k = _fired_before(result.logs.get("suppressor", ""), killer.t_kill_wall) if killer.t_kill_wall else 0
         return len(_bursts(list(killer.status))) > k
 
     result, wall = _run(tmp_path, killer, n_episodes=14, wait_for=kill_response_received, respawn=1)
@@ -135,7 +138,7 @@ def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp
     # watchdog doing its job, and its old counters keep the plant from taking it as a step.)
     log = result.logs["suppressor"]
     fired = _fired(log)
-    k = sum(t <= killer.t_kill_wall for t in fired)  # the bursts before the kill
+    k = _fired_before(log, killer.t_kill_wall)  # the bursts before the kill
     after = [t - killer.t_kill_wall for t in fired[k:]]
     assert after and after[0] <= SUPPRESSOR["watchdog_timeout"] + 2 * SUPPRESSOR["safe_command_period"], (
         after,
@@ -145,8 +148,8 @@ def test_killed_policy_gets_the_safe_command_an_abort_and_the_run_carries_on(tmp
     # for 1.0 s after a peer's SIGKILL, docs/RELIABILITY.md). Each burst of active statuses is
     # one "no raw command" line, so the kill's response is burst k in publish order, however
     # far the probe lagged; the killed episode is the one the last raw status before it answered.
-    status = [m for _, m in killer.status]
-    bursts = _bursts(killer.status)
+    status = killer.status
+    bursts = _bursts(status)
     assert len(bursts) > k and bursts[k] > 0, (
         "the kill's safe command never reached the probe",
         k,

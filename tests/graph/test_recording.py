@@ -40,7 +40,7 @@ def test_48_episodes_x_80_steps_recorded_without_loss(tmp_path):
 def test_a_recorder_stalled_mid_run_still_records_every_step(tmp_path):
     """A recorder stopped for 0.3 s early in a short run (SIGSTOP, as a starved process on a busy
     machine; loaded suite runs lost 24-47 steps at random). Its shared-memory port overflowed,
-    and what it missed came back only if the writer still held it (100 samples: ~220 steps lost
+    and what it missed came back only if the writer still held it (100 samples: 55-220 steps lost
     for good) and a heartbeat asked for it before the bag closed (Fast DDS's 3 s: every later
     command of the run lost). Writers keep WRITER_DEPTH samples and heartbeat every 50 ms."""
     import threading
