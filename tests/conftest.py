@@ -106,6 +106,20 @@ class Probe:
             timeout,
         )
 
+    def prime(self, pub, msg, out: list, timeout: float = 30.0, period: float = 0.1) -> bool:
+        """Publish ``msg`` every ``period`` s until ``out`` holds an answer. The probe sees only
+        its own side of a match: the remote writer may not know the probe's reader yet, and its
+        first answers then go nowhere. Only for a message whose repetition changes nothing
+        (a smoother's first input, held)."""
+        import time
+
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            pub.publish(msg)
+            if self.spin_until(lambda: len(out) > 0, period):
+                return True
+        return False
+
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
         import time
 

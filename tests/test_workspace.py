@@ -65,8 +65,10 @@ def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
     from geometry_msgs.msg import Twist
 
     env = dict(graph.env(), IN="/teleop/cmd_vel", OUT="/base/cmd_vel", TYPE="twist", BETA="0.5")
+    # the watchdog off (an extra argument after --ros-args): a probe stalled 0.5 s by a busy
+    # machine would otherwise get safe commands, which also reset the filter's state
     proc = subprocess.Popen(
-        [str(WS / "examples" / "suppressor_drop_in.sh")],
+        [str(WS / "examples" / "suppressor_drop_in.sh"), "-p", "watchdog_timeout:=0.0"],
         env=env,
         start_new_session=True,
         stdout=subprocess.PIPE,
@@ -77,12 +79,16 @@ def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
         out = probe.collect(Twist, "/base/cmd_vel")
         pub = probe.publisher(Twist, "/teleop/cmd_vel")
         assert probe.wait_matched(pub, outputs=(out,))
-        for i, wz in enumerate((2.0, 0.0, 0.0)):
-            t = Twist()
-            t.angular.z = wz
-            pub.publish(t)
-            assert probe.spin_until(lambda i=i: len(out) > i, 5)
-        assert np.allclose([m.angular.z for m in out], [2.0, 1.0, 0.5])
+        first = Twist()
+        first.angular.z = 2.0
+        assert probe.prime(pub, first, out), "no answer from the drop-in suppressor"
+        for i in range(2):  # answers to late primes may still come first: count the others
+            pub.publish(Twist())
+            assert probe.spin_until(lambda i=i: sum(m.angular.z != 2.0 for m in out) > i, 5)
+        zs = [m.angular.z for m in out]
+        primed = len(zs) - 2
+        assert zs[:primed] == [2.0] * primed  # a held input stays where it started
+        assert np.allclose(zs[primed:], [1.0, 0.5])
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(timeout=10)
