@@ -1,6 +1,7 @@
 """Metric formulas of paper Sec. II-A on cases with known values."""
 
 import numpy as np
+import pytest
 
 from analyzer_node import metrics
 
@@ -28,3 +29,25 @@ def test_peak_norm_and_action_variance():
     u = np.stack([np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([[2.0, 2.0], [2.0, 2.0]])])
     assert np.allclose(metrics.action_variance(u), [0.5, 0.0])
     assert metrics.reduction_pct(4.0, 1.0) == 75.0
+
+
+def test_rms_figures_are_the_root_mean_square_over_t_1_to_T():
+    x = np.zeros((1, 3, 6))
+    x[0, 0] = 100.0  # x_0 is excluded
+    x[0, 1] = [3.0, 4.0, 0.5, 0, 0, 0]
+    x[0, 2] = [0.0, 0.0, -0.5, 2.0, 0, 0]
+    assert metrics.state_rms(x)[0] == pytest.approx(np.sqrt((9 + 16 + 0.25 + 0.25 + 4) / 2))
+    assert metrics.state_rms(x, metrics.POSITION)[0] == pytest.approx(np.sqrt(25 / 2))
+    assert metrics.state_rms(x, (metrics.PITCH,))[0] == pytest.approx(0.5)
+    u = np.array([[[1.0, -1.0], [3.0, 3.0]]])
+    assert metrics.control_rms(u)[0] == pytest.approx(np.sqrt(20 / 4))
+    out = metrics.block_metrics(x, u, None)
+    assert set(out) == set(metrics.METRICS)
+
+
+def test_ensemble_readings_are_across_rollouts():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 4, 2))
+    assert metrics.ensemble_trace_state_covariance(x) == pytest.approx(np.trace(np.cov(x[:, -1].T)))
+    u = rng.normal(size=(50, 7, 2))
+    assert metrics.ensemble_action_variance(u) == pytest.approx(np.mean(u.var(axis=0, ddof=1)))

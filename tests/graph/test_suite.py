@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from analyzer_node import metrics
 from planar_quad_eval.launcher import ros2_executable
-from planar_quad_eval.synthetic_protocols import LAMBDA
+from planar_quad_eval.synthetic_family import FAMILIES
 
 pytestmark = pytest.mark.graph
 
@@ -39,30 +39,40 @@ def test_report_has_every_protocol_and_the_paper_beside_it(suite):
         assert (out / name).stat().st_size > 0
     md = (out / "report.md").read_text()
     assert "0.97 [0.958, 0.985]" in md and "87.67" in md and "89.77 ± 0.34" in md
+    assert "Two-share reading" in md and "RMS figures" in md and "Best combination" in md
     assert "CI-3 graph runs" in proc.stderr  # the progress bar
-    c1 = rep["ci1"]
-    assert len(c1["alphas"]) == 21 and len(c1["kappa_v"]) == len(c1["trace_sigma"]) == len(c1["g_peak"]) == 21
-    assert -1 <= c1["corr_trace"] <= 1 and len(c1["corr_trace_ci"]) == 2
+    assert set(rep["synthetic_families"]) == {"table2", "shear3d"} and rep["reproducing_family"] == "table2"
+    for key, c1 in rep["ci1"]["families"].items():
+        assert (
+            len(c1["alphas"]) == 21
+            and len(c1["kappa_v"]) == len(c1["trace_sigma"]) == len(c1["g_peak"]) == 21
+        )
+        assert -1 <= c1["corr_trace"] <= 1 and len(c1["corr_trace_ci"]) == 2
+        spec = rep["synthetic_families"][key]
+        a10 = np.asarray(spec["a_cl"]["10"])
+        assert np.allclose(np.sort(np.linalg.eigvals(a10).real), np.sort(spec["lambda"]))
     for s in rep["ci3"]["structure"].values():
         assert len(s["a_cl"]) == 6 and s["rho"] < 1 and s["g_peak"] >= 1 and s["kappa_v"] >= 1
     for r in rep["ci3"]["rows"]:
         assert {"action_var_reduction_pct", "cov_reduction_pct", "scenario", "noise_level", "seed"} <= set(r)
+        assert {"state_rms", "position_rms", "pitch_rms", "control_rms"} <= set(r["white"])
     assert all(Path(r["bag"]).joinpath("metadata.yaml").exists() for r in rep["ci3"]["runs"])
+    assert {r["beta_tag"] for r in rep["ci3"]["rows"]} == {"stated", "retention"}
 
 
 def test_ci1_holds_eigenvalues_and_rho_fixed_across_the_sweep(suite):
-    c1 = suite[1]["ci1"]
-    ev = np.asarray(c1["eigenvalues"])
-    assert np.max(np.abs(ev - np.sort(LAMBDA))) <= 1e-12
-    assert np.ptp(c1["rho"]) <= 1e-12 and abs(c1["rho"][0] - 0.93) <= 1e-12
-    assert np.all(np.diff(c1["g_peak"]) >= -1e-9)  # more shear, more transient gain
+    for key, c1 in suite[1]["ci1"]["families"].items():
+        ev = np.asarray(c1["eigenvalues"])
+        assert np.max(np.abs(ev - np.sort(FAMILIES[key].eigenvalues))) <= 1e-12
+        assert np.ptp(c1["rho"]) <= 1e-12 and abs(c1["rho"][0] - 0.93) <= 1e-12
+        assert np.all(np.diff(c1["g_peak"]) >= -1e-9)  # more shear, more transient gain
 
 
 def test_ci2_leaves_the_structural_gain_unchanged(suite):
-    for tag in ("at_beta_0.85", "at_implied_beta"):
-        r = suite[1]["ci2"][tag]
-        assert r["white"]["g_peak"] == r["filtered"]["g_peak"]
-        assert r["action_var_reduction_pct"] > 0
+    for fam in suite[1]["ci2"]["families"].values():
+        for r in fam["conventions"].values():
+            assert r["white"]["g_peak"] == r["filtered"]["g_peak"]
+            assert r["action_var_reduction_pct"] > 0
 
 
 def test_ci3_graph_runs_match_the_reference_and_noise_0_reduces_nothing(suite):
@@ -82,7 +92,7 @@ def test_a_bags_statistics_recomputed_independently_equal_the_report(suite):
     run = next(
         r
         for r in c3["runs"]
-        if r["noise_level"] > 0 and r["beta_tag"] == "paper" and r["mode"] == "injection"
+        if r["noise_level"] > 0 and r["beta_tag"] == "stated" and r["mode"] == "injection"
     )
     store = get_typestore(Stores.ROS2_KILTED)
     states, u_app, ends = {}, {}, {}

@@ -7,6 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_sim.model import STATE_NAMES
+
+#: The state components of the selected RMS figures (paper Sec. IV: position and pitch).
+POSITION = tuple(STATE_NAMES.index(c) for c in ("x", "z"))
+PITCH = STATE_NAMES.index("theta")
+
 
 def empirical_state_covariance(states: np.ndarray) -> np.ndarray:
     """Per-rollout ``Sigma_x = 1/T sum_{t=1}^T (x_t - xbar)(x_t - xbar)^T``, xbar over t=1..T.
@@ -41,13 +47,53 @@ def action_variance(inputs: np.ndarray) -> np.ndarray:
     return u.var(axis=1).mean(axis=1)
 
 
+def ensemble_trace_state_covariance(states: np.ndarray, t: int = -1) -> float:
+    """``tr Cov(x_t)`` across the rollouts at step ``t`` (default the horizon T), the unbiased
+    (ddof 1) covariance: the ensemble reading of tr Sigma_x, beside the paper's per-rollout
+    time average (:func:`trace_state_covariance`)."""
+    x = np.asarray(states, dtype=float)[:, t, :]
+    return float(x.var(axis=0, ddof=1).sum())
+
+
+def ensemble_action_variance(inputs: np.ndarray) -> float:
+    """Applied-input variance across the rollouts at each step (ddof 1), averaged over the steps
+    and channels: the ensemble reading beside the per-rollout :func:`action_variance`. ``inputs``
+    ``(E, T, m)``."""
+    u = np.asarray(inputs, dtype=float)
+    return float(u.var(axis=0, ddof=1).mean())
+
+
+def state_rms(states: np.ndarray, components: tuple[int, ...] | None = None) -> np.ndarray:
+    """``sqrt(1/T sum_{t=1}^T ||x_t[components]||^2)`` per rollout, ``(E,)``: the RMS distance
+    from the origin (the operating point) over t = 1..T, of the whole state by default."""
+    x = np.asarray(states, dtype=float)[:, 1:, :]
+    if components is not None:
+        x = x[:, :, list(components)]
+    return np.sqrt(np.einsum("eti,eti->e", x, x) / x.shape[1])
+
+
+def control_rms(inputs: np.ndarray) -> np.ndarray:
+    """RMS of the applied input over the T steps and the channels, per rollout, ``(E,)``."""
+    u = np.asarray(inputs, dtype=float)
+    return np.sqrt((u**2).mean(axis=(1, 2)))
+
+
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:
     """``100 (white - filtered) / white``."""
     return 100.0 * (np.asarray(white) - np.asarray(filtered)) / np.asarray(white)
 
 
 #: The per-rollout metrics every report carries, in report order.
-METRICS = ("trace_sigma_x", "peak_state_norm", "action_var", "perturbation_var")
+METRICS = (
+    "trace_sigma_x",
+    "peak_state_norm",
+    "action_var",
+    "perturbation_var",
+    "state_rms",
+    "position_rms",
+    "pitch_rms",
+    "control_rms",
+)
 
 
 def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None) -> dict[str, np.ndarray]:
@@ -58,6 +104,10 @@ def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None
         "peak_state_norm": peak_state_norm(states),
         "action_var": action_variance(u_app),
         "perturbation_var": np.full(len(states), np.nan),
+        "state_rms": state_rms(states),
+        "position_rms": state_rms(states, POSITION),
+        "pitch_rms": state_rms(states, (PITCH,)),
+        "control_rms": control_rms(u_app),
     }
     if u_pi is not None and u_pi.shape == u_app.shape:
         out["perturbation_var"] = action_variance(u_app - u_pi)

@@ -8,6 +8,7 @@ into a clean stop.
 from __future__ import annotations
 
 import difflib
+import faulthandler
 import gc
 import os
 import re
@@ -201,6 +202,9 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
     ``prog: error: ...`` and return 2 instead of a traceback.
     """
     use_graph_profile()  # heartbeats every 50 ms, unless the user names a profile
+    # SIGUSR1 writes every thread's stack to stderr: how a node that will not stop is read
+    # (the launcher sends it before a SIGKILL)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:

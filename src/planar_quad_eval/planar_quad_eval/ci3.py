@@ -7,9 +7,13 @@ conditions share the raw controller (the trained policy) and, through the seedin
 the initial states and the source-noise realisation of every (seed, episode):
 
 - ``white``: beta = 1 (the unsuppressed path; identical in both suppressor modes);
-- ``injection`` at beta = 0.85 (the paper's equation) and at the beta the paper's reported
-  action-variance reduction implies at that noise level (white-noise ratio beta / (2 - beta));
-- ``command`` at the same two betas (the deployable layer, a filter state inside the loop).
+- ``injection`` at one fixed beta per reading of the paper's 0.85 (``paper.BETA_READINGS``:
+  ``stated`` 0.85, ``retention`` 0.15), the same at every noise level;
+- ``command`` at the same betas (the deployable layer, a filter state inside the loop).
+
+A plan runs one policy set (``policy_node.policies.POLICY_SETS``): ``nominal`` (the policy
+trained on nominal hover drives every plant) or ``matched`` (each plant its own policy, payload
+mismatch the nominal one).
 
 Everything reported is computed from the bags alone (:mod:`planar_quad_eval.ci3_summary`);
 every run is also checked against the in-process fleet reference runner (same cores, no ROS).
@@ -28,15 +32,6 @@ import numpy as np
 from analyzer_node.episodes import iter_episodes
 from planar_quad_eval import paper
 from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.synthetic_protocols import beta_for_variance_ratio
-
-
-def implied_beta(noise_level: float) -> float:
-    """The beta whose white-noise variance ratio gives the paper's action-variance reduction at
-    this noise level; noise 0 (no reported reduction) takes the 0.05 value."""
-    levels = sorted(paper.CI3_REDUCTIONS)
-    key = min(levels, key=lambda lv: abs(lv - noise_level)) if noise_level > 0 else levels[0]
-    return beta_for_variance_ratio(1.0 - paper.CI3_REDUCTIONS[key][0] / 100.0)
 
 
 @dataclass
@@ -52,35 +47,57 @@ class CI3Plan:
     horizon: int = 80
     policy: str = "torchscript"
     modes: list[str] = field(default_factory=lambda: ["injection", "command"])
-    betas: list[str] = field(
-        default_factory=lambda: ["paper", "implied"]
-    )  # beta = 0.85 / implied_beta(noise)
+    betas: list[str] = field(default_factory=lambda: list(paper.BETA_READINGS))  # 0.85, 0.15
     noise_kind: str = "white"
     jobs: int = 2
+    policy_set: str = "nominal"
 
-    def beta(self, tag: str, noise_level: float) -> float:
-        return paper.BETA if tag == "paper" else implied_beta(noise_level)
+    def beta(self, tag: str, noise_level: float = 0.0) -> float:
+        """The beta of a reading (``noise_level`` kept for callers: one beta at every level)."""
+        if tag not in paper.BETA_READINGS:
+            raise ValueError(
+                f"beta reading {tag!r} unknown; expected one of {', '.join(paper.BETA_READINGS)}"
+            )
+        return paper.BETA_READINGS[tag]
+
+    def policy_file(self, scenario: str) -> str | None:
+        """The policy file a scenario runs (None: the node's default, the nominal policy)."""
+        if self.policy != "torchscript" or self.policy_set == "nominal":
+            return None
+        from policy_node.policies import policy_file_for
+
+        return str(policy_file_for(self.policy_set, scenario))
+
+    def load_policy(self, scenario: str):
+        """The raw controller of a scenario under this plan (for structure and reference)."""
+        from policy_node.policies import load_policy
+        from quad_sim.scenarios import get_scenario
+
+        return load_policy(self.policy, get_scenario(scenario), self.policy_file(scenario))
 
     def runs(self) -> list[dict[str, Any]]:
-        """Every graph run: one white run and one per (mode, beta) for each (scenario, noise)."""
+        """Every graph run: one white run and one per (mode, beta) for each (scenario, noise).
+        Under the matched set, a scenario whose matched policy is the nominal one is marked
+        ``same_as_nominal`` (its nominal-set run is the same graph run)."""
         out = []
         for sc in self.scenarios:
+            same = self.policy_set != "nominal" and self._same_as_nominal(sc)
+            base = {"scenario": sc, "policy_set": self.policy_set, "same_as_nominal": same}
             for nl in self.noise_levels:
-                out.append(
-                    {"scenario": sc, "noise_level": nl, "mode": "injection", "beta_tag": "white", "beta": 1.0}
-                )
+                out.append({**base, "noise_level": nl, "mode": "injection", "beta_tag": "white", "beta": 1.0})
                 for mode in self.modes:
                     for tag in self.betas:
                         out.append(
-                            {
-                                "scenario": sc,
-                                "noise_level": nl,
-                                "mode": mode,
-                                "beta_tag": tag,
-                                "beta": self.beta(tag, nl),
-                            }
+                            {**base, "noise_level": nl, "mode": mode, "beta_tag": tag, "beta": self.beta(tag)}
                         )
         return out
+
+    def _same_as_nominal(self, scenario: str) -> bool:
+        from policy_node.policies import policy_file_for
+
+        return self.policy != "torchscript" or policy_file_for(self.policy_set, scenario) == policy_file_for(
+            "nominal", scenario
+        )
 
     def spec(self, run: dict[str, Any]) -> GraphRunSpec:
         white = run["beta_tag"] == "white"
@@ -97,7 +114,8 @@ class CI3Plan:
             n_episodes=self.rollouts,
             horizon=self.horizon,
             fleet_size=len(self.seeds) * self.rollouts,
-            policy_params={"policy": self.policy},
+            policy_params={"policy": self.policy}
+            | ({"policy_file": pf} if (pf := self.policy_file(run["scenario"])) else {}),
             suppressor=sup,
             condition="white" if white else "filtered",
         )
@@ -106,7 +124,11 @@ class CI3Plan:
 def run_name(run: dict[str, Any]) -> str:
     from quad_sim.scenarios import get_scenario
 
-    return f"{get_scenario(run['scenario']).abbrev}_n{run['noise_level']:.2f}_{run['mode']}_{run['beta_tag']}"
+    matched = "_matched" if run.get("policy_set", "nominal") != "nominal" else ""
+    return (
+        f"{get_scenario(run['scenario']).abbrev}_n{run['noise_level']:.2f}_{run['mode']}_{run['beta_tag']}"
+        + matched
+    )
 
 
 def reference_check(spec: GraphRunSpec, bag: Path) -> float:
@@ -122,7 +144,7 @@ def reference_check(spec: GraphRunSpec, bag: Path) -> float:
         sc,
         spec.rollouts(),
         spec.horizon,
-        load_policy(spec.policy_params.get("policy", "lqr"), sc),
+        load_policy(spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")),
         FleetSuppressor(config_from_params(spec.suppressor or {})),
     )
     got = {(ep.run["seed"], ep.episode): ep.states for ep in iter_episodes(bag)}
@@ -136,11 +158,24 @@ def reference_check(spec: GraphRunSpec, bag: Path) -> float:
 
 
 def execute(
-    plan: CI3Plan, out: Path, progress: Callable[[dict], None] | None = None, check_reference: bool = True
+    plan: CI3Plan,
+    out: Path,
+    progress: Callable[[dict], None] | None = None,
+    check_reference: bool = True,
+    nominal_rows: list[dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every graph run of the plan (``plan.jobs`` at a time), each into ``out/<name>``."""
+    """Run every graph run of the plan (``plan.jobs`` at a time), each into ``out/<name>``; a
+    ``same_as_nominal`` run takes its row from ``nominal_rows`` (the nominal set's execution)
+    when given, instead of running the same graph again."""
     out = Path(out)
-    runs = plan.runs()
+    reused = {r["name"]: r for r in nominal_rows or []}
+    runs, results = [], []
+    for r in plan.runs():
+        twin = reused.get(run_name({**r, "policy_set": "nominal"})) if r["same_as_nominal"] else None
+        if twin is None:
+            runs.append(r)
+        else:
+            results.append({**twin, **r, "name": run_name(r), "reused_from": twin["name"]})
 
     def one(run: dict[str, Any]) -> dict[str, Any]:
         spec = plan.spec(run)
@@ -161,7 +196,6 @@ def execute(
             row["max_abs_diff_vs_reference"] = reference_check(spec, res.bag)
         return row
 
-    results = []
     with ThreadPoolExecutor(max_workers=max(1, plan.jobs)) as pool:
         futures = [pool.submit(one, r) for r in runs]
         for fut in as_completed(futures):

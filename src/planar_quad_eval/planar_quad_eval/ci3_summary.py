@@ -1,5 +1,6 @@
 """CI-3 from its bags: per-seed reductions, the Fig. 4 aggregate, Table IV, each scenario's
-linearised structure and the Lyapunov prediction beside every measured covariance.
+linearised structure, the Lyapunov prediction beside every measured covariance and the
+two-share fit (:mod:`planar_quad_eval.two_share`) of the paper's and our reductions.
 
 Rows are typed (TypedDicts: the report's JSON shape, with names a type checker can follow).
 """
@@ -34,6 +35,10 @@ class CI3Row(TypedDict):
     perturbation_var_reduction_pct: float | None
     cov_reduction_pct: float
     j_peak_reduction_pct: float
+    state_rms_reduction_pct: float
+    position_rms_reduction_pct: float
+    pitch_rms_reduction_pct: float
+    control_rms_reduction_pct: float
     white: dict[str, float]
     filtered: dict[str, float]
 
@@ -58,6 +63,10 @@ class AggregateRow(TypedDict, total=False):
     perturbation_var_reduction_pct: SeedStats
     cov_reduction_pct: SeedStats
     j_peak_reduction_pct: SeedStats
+    state_rms_reduction_pct: SeedStats
+    position_rms_reduction_pct: SeedStats
+    pitch_rms_reduction_pct: SeedStats
+    control_rms_reduction_pct: SeedStats
 
 
 class Table4Row(TypedDict):
@@ -84,7 +93,7 @@ class LyapunovRow(TypedDict):
     seed: int
     measured_trace_sigma_x: float
     measured_noise_part: float | None
-    lyapunov_trace_sigma_x: float
+    lyapunov_trace_sigma_x: float | None  # None: the linearised loop is not Schur-stable
 
 
 def _mean_std(v: list[float]) -> tuple[float, float]:
@@ -128,6 +137,10 @@ def summarise(plan: CI3Plan, runs: list[dict[str, Any]], n_boot: int = 1000) -> 
                 else None,
                 cov_reduction_pct=m["trace_sigma_x"].pooled_pct,
                 j_peak_reduction_pct=m["peak_state_norm"].pooled_pct,
+                state_rms_reduction_pct=m["state_rms"].pooled_pct,
+                position_rms_reduction_pct=m["position_rms"].pooled_pct,
+                pitch_rms_reduction_pct=m["pitch_rms"].pooled_pct,
+                control_rms_reduction_pct=m["control_rms"].pooled_pct,
                 white={k: v.white_mean for k, v in m.items()},
                 filtered={k: v.filtered_mean for k, v in m.items()},
             )
@@ -141,9 +154,23 @@ def summarise(plan: CI3Plan, runs: list[dict[str, Any]], n_boot: int = 1000) -> 
         "table4": table4(rows),
         "structure": structure(plan),
         "lyapunov": lyapunov(plan, data.groups),
+        "two_share": two_share(rows, plan),
         "bags": data.bags,
         "groups": data.groups,
     }
+
+
+#: The reductions Fig. 4's aggregate carries.
+AGGREGATED = (
+    "action_var_reduction_pct",
+    "perturbation_var_reduction_pct",
+    "cov_reduction_pct",
+    "j_peak_reduction_pct",
+    "state_rms_reduction_pct",
+    "position_rms_reduction_pct",
+    "pitch_rms_reduction_pct",
+    "control_rms_reduction_pct",
+)
 
 
 def aggregate(rows: list[CI3Row], plan: CI3Plan) -> list[AggregateRow]:
@@ -164,12 +191,7 @@ def aggregate(rows: list[CI3Row], plan: CI3Plan) -> list[AggregateRow]:
                     noise_level=nl,
                     paper=paper.CI3_REDUCTIONS.get(nl, (0.0, 0.0) if nl == 0 else None),
                 )
-                for metric in (
-                    "action_var_reduction_pct",
-                    "perturbation_var_reduction_pct",
-                    "cov_reduction_pct",
-                    "j_peak_reduction_pct",
-                ):
+                for metric in AGGREGATED:
                     per_seed = [
                         float(np.mean([r[metric] for r in sel if r["seed"] == s and r[metric] is not None]))
                         for s in plan.seeds
@@ -210,16 +232,16 @@ def structure(plan: CI3Plan) -> dict[str, Any]:
     loop (plant, policy, filter state) at every beta run, so the filter's effect is shown."""
     from analyzer_node.structure import eigvec_condition, peak_gain
     from policy_node.linearise import closed_loop, command_mode_closed_loop
-    from policy_node.policies import load_policy
     from quad_sim.scenarios import get_scenario
 
     out = {}
     for key in plan.scenarios:
         sc = get_scenario(key)
-        loop = closed_loop(sc, load_policy(plan.policy, sc))
+        loop = closed_loop(sc, plan.load_policy(key))
         pk = peak_gain(loop.a_cl)
         entry = {
             "abbrev": sc.abbrev,
+            "policy_file": plan.policy_file(key) or "(the node's default: nominal_hover_ppo)",
             "a_cl": loop.a_cl.tolist(),
             "b": loop.b.tolist(),
             "rho": loop.rho,
@@ -234,12 +256,14 @@ def structure(plan: CI3Plan) -> dict[str, Any]:
         if "command" in plan.modes:
             for b in betas:
                 aug = command_mode_closed_loop(loop, b)
-                apk = peak_gain(aug)
+                rho = float(np.max(np.abs(np.linalg.eigvals(aug))))
                 entry["command_mode"].append(
                     {
                         "beta": b,
-                        "rho": float(np.max(np.abs(np.linalg.eigvals(aug)))),
-                        "g_peak": apk.value,
+                        "rho": rho,
+                        # the filter's lag inside the loop can cost stability: no peak gain then
+                        "g_peak": peak_gain(aug).value if rho < 1 else None,
+                        "schur_stable": rho < 1,
                         "kappa_v": eigvec_condition(aug),
                     }
                 )
@@ -254,12 +278,9 @@ def lyapunov(plan: CI3Plan, groups: list[Group]) -> list[LyapunovRow]:
     to both, cancels in expectation for a linear loop)."""
     from analyzer_node.structure import predicted_state_covariance
     from policy_node.linearise import closed_loop, command_mode_closed_loop
-    from policy_node.policies import load_policy
     from quad_sim.scenarios import get_scenario
 
-    loops = {
-        k: closed_loop(get_scenario(k), load_policy(plan.policy, get_scenario(k))) for k in plan.scenarios
-    }
+    loops = {k: closed_loop(get_scenario(k), plan.load_policy(k)) for k in plan.scenarios}
     by = {
         (g.scenario, g.noise_level, g.suppressor_mode, g.condition, round(g.beta, 12), g.seed): g
         for g in groups
@@ -274,7 +295,12 @@ def lyapunov(plan: CI3Plan, groups: list[Group]) -> list[LyapunovRow]:
             base = by.get((sc, 0.0, "injection", "white", 1.0, seed))
         loop = loops[sc]
         aug = command_mode_closed_loop(loop, beta) if mode == "command" and beta != 1.0 else None
-        pred = float(np.trace(predicted_state_covariance(loop.a_cl, loop.b, nl, beta, mode, aug)))
+        stable = aug is None or float(np.max(np.abs(np.linalg.eigvals(aug)))) < 1
+        pred = (
+            float(np.trace(predicted_state_covariance(loop.a_cl, loop.b, nl, beta, mode, aug)))
+            if stable
+            else None
+        )
         meas = g.metrics["trace_sigma_x"].mean
         out.append(
             LyapunovRow(
@@ -290,4 +316,44 @@ def lyapunov(plan: CI3Plan, groups: list[Group]) -> list[LyapunovRow]:
                 lyapunov_trace_sigma_x=pred,
             )
         )
+    return out
+
+
+def two_share(rows: list[CI3Row], plan: CI3Plan) -> dict[str, Any]:
+    """The two-share fit of the paper's aggregate reductions and of ours (the mean over seeds
+    and each seed), with the noise-independent share measured in the noise-0 runs beside the
+    fitted one; the per-level implied betas only as a labelled diagnostic."""
+    from planar_quad_eval.synthetic_protocols import beta_for_variance_ratio
+    from planar_quad_eval.two_share import fit, measured_shares
+
+    levels = sorted(paper.CI3_REDUCTIONS)
+    out: dict[str, Any] = {
+        "paper": {
+            "action_var": fit(levels, [paper.CI3_REDUCTIONS[s][0] for s in levels]),
+            "cov": fit(levels, [paper.CI3_REDUCTIONS[s][1] for s in levels]),
+        },
+        "implied_beta_per_level_diagnostic": {
+            f"{s:g}": beta_for_variance_ratio(1.0 - paper.CI3_REDUCTIONS[s][0] / 100.0) for s in levels
+        },
+        "ours": [],
+    }
+    agg = aggregate(rows, plan)
+    for mode in plan.modes:
+        for tag in plan.betas:
+            sel = [a for a in agg if a["mode"] == mode and a["beta_tag"] == tag and a["noise_level"] > 0]
+            if not sel:
+                continue
+            lv = [a["noise_level"] for a in sel]
+            entry: dict[str, Any] = {"mode": mode, "beta_tag": tag, "beta": sel[0]["beta"]}
+            for name, metric in (("action_var", "action_var_reduction_pct"), ("cov", "cov_reduction_pct")):
+                f = fit(lv, [a[metric]["mean"] for a in sel])
+                seeds = [
+                    fit(lv, [a[metric]["per_seed"][i] for a in sel])
+                    for i in range(min(len(a[metric]["per_seed"]) for a in sel))
+                ]
+                rs = [x["r"] for x in seeds if "r" in x]
+                f["r_across_seeds"] = _mean_std(rs) if rs else None
+                entry[name] = f
+            entry["measured_noise_independent_share"] = measured_shares(list(rows), mode, tag)  # type: ignore[arg-type]
+            out["ours"].append(entry)
     return out

@@ -104,9 +104,19 @@ class NodeProcess:
             try:
                 self.proc.wait(timeout=grace)
             except subprocess.TimeoutExpired:
+                self._dump_stacks()
                 _signal_group(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(timeout=grace)
         return self.proc.returncode
+
+    def _dump_stacks(self) -> None:
+        """Before the SIGKILL of a node that ignored SIGINT: SIGUSR1 makes it write every
+        thread's stack to its log (``run_node`` registers faulthandler), so the hang can be read."""
+        try:
+            os.kill(self.proc.pid, signal.SIGUSR1)
+        except ProcessLookupError:
+            return
+        time.sleep(0.5)
 
 
 def _signal_group(pid: int, sig: int) -> None:

@@ -9,8 +9,15 @@ from __future__ import annotations
 
 from typing import Final
 
-#: The smoother's beta as the paper's equation states it ("a fixed beta = 0.85").
+#: The smoother's beta as the paper's equation states it ("a fixed beta = 0.85"): the weight on
+#: the new raw value in ``u_app_t = (1 - beta) u_app_{t-1} + beta u_raw_t``.
 BETA: Final = 0.85
+#: The two readings of that 0.85, as the beta of the Eq.: ``stated`` (0.85 on the new value)
+#: and ``retention`` (0.85 on the previous applied value, so beta = 0.15). The paper's CI-2 and
+#: CI-3 figures fit the second (docs/reproduction.md).
+BETA_READINGS: Final = {"stated": BETA, "retention": round(1.0 - BETA, 12)}
+#: The filter start the Eq. states: ``u_app_0 = u_raw_0`` ("raw"); "zero" is ``u_app_{-1} = 0``.
+FILTER_START: Final = "raw"
 
 # --- protocol (Sec. IV) -----------------------------------------------------------------
 #: CI-1/CI-2: horizon T and Monte Carlo rollouts; CI-1's shear sweep: 21 alphas in [0, 10].

@@ -15,19 +15,17 @@ import argparse
 import platform
 import sys
 import time
-from dataclasses import asdict
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
 from analyzer_node.jsonio import write_json
 from planar_quad_eval import ci3, ci3_summary, paper
-from planar_quad_eval.suite_report import CI2_TAGS, ci3_figure, markdown
-from planar_quad_eval.synthetic_cli import figures
-from planar_quad_eval.synthetic_protocols import ALPHAS, beta_for_variance_ratio, run_ci1, run_ci2
+from planar_quad_eval.suite_report import ci3_figure, markdown
+from planar_quad_eval.synthetic_report import figures, run_synthetic
+from policy_node.policies import POLICY_SETS
 
 SCHEMA = "planar_quad.suite/1"
 QUICK_PLAN = dict(
@@ -36,47 +34,8 @@ QUICK_PLAN = dict(
     seeds=[0, 1],
     rollouts=8,
     horizon=40,
-    betas=["paper", "implied"],
+    betas=list(paper.BETA_READINGS),
 )
-
-
-def run_synthetic(quick: bool, seed: int) -> tuple[Any, dict[str, Any], dict[str, Any]]:
-    """CI-1 (21 alphas) and CI-2 at beta 0.85 and at the paper-implied beta; timings."""
-    rollouts, n_boot = (64, 200) if quick else (512, 2000)
-    t0 = time.perf_counter()
-    res1 = run_ci1(seed, rollouts=rollouts, alphas=ALPHAS, n_boot=n_boot)
-    t1 = time.perf_counter()
-    implied = beta_for_variance_ratio(paper.CI2_ACTION_VAR[1] / paper.CI2_ACTION_VAR[0])
-    res2 = {
-        "at_beta_0.85": run_ci2(paper.BETA, seed, rollouts=rollouts, n_boot=n_boot),
-        "at_implied_beta": run_ci2(implied, seed, rollouts=rollouts, n_boot=n_boot),
-    }
-    t2 = time.perf_counter()
-    d1 = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(res1).items()}
-    d1.update(
-        {
-            "rollouts": rollouts,
-            "horizon": 80,
-            "eigenvalues_spread": float(np.ptp(res1.eigenvalues, axis=0).max()),
-            "rho_spread": float(np.ptp(res1.rho)),
-            "wall_s": round(t1 - t0, 3),
-            "paper": {
-                "corr_trace": paper.CI1_CORR_TRACE,
-                "corr_trace_ci": paper.CI1_CORR_TRACE_CI,
-                "corr_gpeak": paper.CI1_CORR_GPEAK,
-                "corr_gpeak_ci": paper.CI1_CORR_GPEAK_CI,
-            },
-        }
-    )
-    res2["wall_s"] = round(t2 - t1, 3)
-    res2["paper"] = {
-        "beta": paper.BETA,
-        "action_var": paper.CI2_ACTION_VAR,
-        "trace_sigma_x": paper.CI2_TRACE_SIGMA_X,
-        "j_peak": paper.CI2_J_PEAK,
-        "g_peak": paper.CI2_G_PEAK,
-    }
-    return res1, d1, res2
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -102,48 +61,62 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--betas",
         nargs="+",
-        choices=["paper", "implied"],
+        choices=list(paper.BETA_READINGS),
         default=None,
-        help=f"CI-3 filtered conditions: beta {paper.BETA} (paper) and/or the implied beta (default both)",
+        help="CI-3 filtered conditions, one fixed beta per reading of the paper's 0.85: "
+        + ", ".join(f"{k} = {v}" for k, v in paper.BETA_READINGS.items())
+        + " (default both)",
+    )
+    ap.add_argument(
+        "--policy-sets",
+        nargs="+",
+        choices=list(POLICY_SETS),
+        default=None,
+        help="CI-3 raw controllers: nominal (one policy for every plant) and/or matched (each plant "
+        "its own; only the plants whose policy differs run again). Default both; --quick: nominal",
     )
     return ap
 
 
 def _synthetic(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> None:
-    """CI-1 and/or CI-2 into the report, with Fig. 2 and 3."""
-    res1, d1, d2 = run_synthetic(args.quick, args.seed)
-    if "ci1" in args.only:
-        report["ci1"] = d1
-    if "ci2" in args.only:
-        report["ci2"] = d2
-    figures(res1, {f"{d2[t]['beta']:.4f}": d2[t] for t in CI2_TAGS}, out)
-    report["figures"] += ["ci1.png (Fig. 2)", "ci2.png (Fig. 3)"]
+    """CI-1 and/or CI-2 on every synthetic family into the report, with Fig. 2 and 3."""
+    syn = run_synthetic(args.quick, args.seed)
+    report["synthetic_families"] = syn["families"]
+    report["reproducing_family"] = syn["reproducing_family"]
+    for key in ("ci1", "ci2"):
+        if key in args.only:
+            report[key] = syn[key]
+    report["figures"] += figures(syn, out)
+    fam = syn["reproducing_family"]
+    c1, rep = syn["ci1"]["families"][fam], syn["ci2"]["families"][fam]["reproduction"]
+    best = rep["combinations"][0]
     print(
-        f"CI-1: corr(kappa, tr Sigma) = {d1['corr_trace']:.3f}, corr(kappa, G_peak) = {d1['corr_gpeak']:.3f} "
-        f"(paper {paper.CI1_CORR_TRACE}, {paper.CI1_CORR_GPEAK}); CI-2 done ({d1['wall_s']} s, "
-        f"{d2['wall_s']} s)"
+        f"CI-1 ({fam}): corr(kappa, tr Sigma) = {c1['corr_trace']:.3f}, corr(kappa, G_peak) = "
+        f"{c1['corr_gpeak']:.3f} (paper {paper.CI1_CORR_TRACE}, {paper.CI1_CORR_GPEAK}); CI-2 ({fam}): "
+        f"{best['figures_reproduced']} of {rep['of']} Table II figures under {best['convention']}"
     )
 
 
-def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
-    """CI-3 through the graph into the report, with Fig. 4; 1 when a run failed or differs
-    from the reference."""
+def _ci3_set(args: argparse.Namespace, out: Path, policy_set: str, nominal_rows: list | None) -> dict:
+    """One policy set's CI-3 through the graph, summarised from its bags."""
     plan = ci3.CI3Plan(**QUICK_PLAN, jobs=args.jobs) if args.quick else ci3.CI3Plan(jobs=args.jobs)
+    plan.policy_set = policy_set
     if args.modes:
         plan.modes = list(args.modes)
     if args.betas:
         plan.betas = list(args.betas)
-    bar = tqdm(total=len(plan.runs()), desc="CI-3 graph runs", unit="run")
+    todo = [r for r in plan.runs() if not (r["same_as_nominal"] and nominal_rows is not None)]
+    bar = tqdm(total=len(todo), desc=f"CI-3 graph runs ({policy_set})", unit="run")
 
     def progress(row: dict) -> None:
         bar.set_postfix_str(f"{row['name']} {'ok' if row['ok'] else 'FAILED'}")
         bar.update(1)
 
     t3 = time.monotonic()
-    rows = ci3.execute(plan, out / "ci3", progress, check_reference=not args.no_reference_check)
+    rows = ci3.execute(plan, out / "ci3", progress, not args.no_reference_check, nominal_rows)
     bar.close()
     graph_wall = time.monotonic() - t3
-    print(f"CI-3: {len(rows)} graph runs in {graph_wall:.1f} s; analysing the bags ...")
+    print(f"CI-3 ({policy_set}): {len(todo)} graph runs in {graph_wall:.1f} s; analysing the bags ...")
     t4 = time.monotonic()
     c3 = ci3_summary.summarise(plan, rows, n_boot=200 if args.quick else 1000)
     c3.update(
@@ -151,13 +124,27 @@ def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
             "bag_root": str(out / "ci3"),
             "graph_wall_s": round(graph_wall, 1),
             "analysis_wall_s": round(time.monotonic() - t4, 1),
-            "vehicle_steps": len(rows) * len(plan.seeds) * plan.rollouts * plan.horizon,
+            "vehicle_steps": len(todo) * len(plan.seeds) * plan.rollouts * plan.horizon,
         }
     )
-    report["ci3"] = c3
-    report["figures"].append(ci3_figure(c3, out) + " (Fig. 4)")
-    failed = [r["name"] for r in rows if not r["ok"]]
-    mism = [r["name"] for r in rows if (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
+    return c3
+
+
+def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
+    """CI-3 through the graph into the report (``ci3``: nominal policy; ``ci3_matched``), with
+    Fig. 4; 1 when a run failed or differs from the reference."""
+    sets = args.policy_sets or (["nominal"] if args.quick else list(POLICY_SETS))
+    nominal_rows = None
+    runs = []
+    for ps in sets:
+        c3 = _ci3_set(args, out, ps, nominal_rows)
+        report["ci3" if ps == "nominal" else f"ci3_{ps}"] = c3
+        report["figures"].append(ci3_figure(c3, out, ps) + f" (Fig. 4, {ps} policies)")
+        runs += c3["runs"]
+        if ps == "nominal":
+            nominal_rows = c3["runs"]
+    failed = [r["name"] for r in runs if not r["ok"]]
+    mism = [r["name"] for r in runs if (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
     if failed or mism:
         print(f"run_suite: FAILED graph runs {failed}; differing from the reference {mism}", file=sys.stderr)
         return 1

@@ -9,9 +9,7 @@ import numpy as np
 
 from analyzer_node.markdown import table_section
 from planar_quad_eval import paper
-
-#: The two CI-2 conditions: beta as the paper states it, and the beta its numbers imply.
-CI2_TAGS = ("at_beta_0.85", "at_implied_beta")
+from planar_quad_eval.synthetic_report import table2_markdown
 
 
 def _pm(d: dict[str, Any]) -> str:
@@ -26,55 +24,15 @@ def markdown(report: dict[str, Any]) -> str:
         f"Run {report['started']} on {report['machine']}; wall time {report['wall_s']:.1f} s.",
         "",
     ]
-    if "ci1" in report:
-        c1 = report["ci1"]
-        p = c1["paper"]
-        lines += [
-            "## Table II: CI-1 and CI-2 key results (paper beside ours)",
-            "",
-            "Synthetic family (see `planar_quad_eval.synthetic_protocols`): Lambda = diag(0.93, 0.80, 0.60), "
-            f"S(alpha) upper shear, G = e3, W = 0.2^2; {len(c1['alphas'])} alphas in [0, 10], "
-            f"{c1['rollouts']} rollouts, T = 80, x_0 = 0. Eigenvalues across the sweep vary by at most "
-            f"{c1['eigenvalues_spread']:.1e}, rho by {c1['rho_spread']:.1e}.",
-            "",
-            "| metric | paper | ours |",
-            "|---|---|---|",
-            f"| CI-1 corr(kappa, tr Sigma_x) | {p['corr_trace']} [{p['corr_trace_ci'][0]}, "
-            f"{p['corr_trace_ci'][1]}] "
-            f"| {c1['corr_trace']:.3f} [{c1['corr_trace_ci'][0]:.3f}, {c1['corr_trace_ci'][1]:.3f}] |",
-            f"| CI-1 corr(kappa, G_peak) | {p['corr_gpeak']} [{p['corr_gpeak_ci'][0]}, 1.000) "
-            f"| {c1['corr_gpeak']:.3f} [{c1['corr_gpeak_ci'][0]:.3f}, {c1['corr_gpeak_ci'][1]:.4f}] |",
-        ]
-    if "ci2" in report:
-        c2, p = report["ci2"], report["ci2"]["paper"]
-        for tag in CI2_TAGS:
-            r = c2[tag]
-            w, f = r["white"], r["filtered"]
-            lines += [
-                f"| CI-2 action var (beta {r['beta']:.3f}) | {p['action_var'][0]} → {p['action_var'][1]} "
-                f"({paper.CI2_ACTION_VAR_REDUCTION_PCT}%) "
-                f"| {w['action_var']:.4g} → {f['action_var']:.4g} ({r['action_var_reduction_pct']:.1f}%) |",
-                f"| CI-2 tr Sigma_x (beta {r['beta']:.3f}) | {p['trace_sigma_x'][0]} → "
-                f"{p['trace_sigma_x'][1]} "
-                f"({paper.CI2_TRACE_SIGMA_X_REDUCTION_PCT}%) | {w['trace_sigma_x']:.4g} → "
-                f"{f['trace_sigma_x']:.4g} "
-                f"({r['trace_sigma_x_reduction_pct']:.1f}%); Lyapunov {w['lyapunov_trace_sigma_x']:.4g} → "
-                f"{f['lyapunov_trace_sigma_x']:.4g} |",
-                f"| CI-2 J_peak (beta {r['beta']:.3f}) | {p['j_peak'][0]} → {p['j_peak'][1]} "
-                f"| {w['j_peak']:.4g} → {f['j_peak']:.4g} |",
-                f"| CI-2 G_peak (beta {r['beta']:.3f}) | {p['g_peak'][0]} → {p['g_peak'][1]} "
-                f"| {w['g_peak']:.4g} → {f['g_peak']:.4g} |",
-            ]
-        r = c2["at_implied_beta"]
-        lines += [
-            "",
-            f"CI-2 uses A_cl(alpha = {r['alpha']}), kappa(V) = {r['kappa_v']:.3g}, rho = {r['rho']:.2f}. "
-            f"The implied beta {r['beta']:.4f} is the "
-            "one whose white-noise variance ratio beta/(2-beta) equals the paper's 0.00317/0.0399.",
-            "",
-        ]
-    if "ci3" in report:
-        lines += ci3_markdown(report["ci3"])
+    if "ci1" in report or "ci2" in report:
+        syn = {
+            "families": report["synthetic_families"],
+            "ci1": report.get("ci1") or {"families": {}, "paper": {}},
+            "ci2": report.get("ci2") or {"families": {}},
+        }
+        lines += table2_markdown(syn)
+    for key in [k for k in report if k.startswith("ci3")]:
+        lines += ci3_markdown(report[key])
     if report.get("figures"):
         lines += ["## Figures", ""] + [f"- `{f}`" for f in report["figures"]]
     return "\n".join(lines) + "\n"
@@ -84,10 +42,11 @@ def _aggregate_md(c3: dict[str, Any]) -> list[str]:
     plan = c3["plan"]
     lines = [
         "",
-        "## CI-3: planar quadrotor through the node graph",
+        f"## CI-3: planar quadrotor through the node graph ({plan.get('policy_set', 'nominal')} policies)",
         "",
         f"{len(plan['scenarios'])} scenarios x noise {plan['noise_levels']} x seeds {plan['seeds']} x "
-        f"{plan['rollouts']} rollouts x T = {plan['horizon']}, policy `{plan['policy']}`, lockstep, "
+        f"{plan['rollouts']} rollouts x T = {plan['horizon']}, policy `{plan['policy']}` "
+        f"({_policy_set_text(plan.get('policy_set', 'nominal'))}), lockstep, "
         f"fleet mode ({len(c3['runs'])} graph runs, each its own ROS domain). Reductions are pooled over "
         "the rollouts and steps of a seed (100 (mean_white - mean_filtered) / mean_white of the "
         "per-rollout metric); Fig. 4: per seed the mean over scenarios, then mean ± std over seeds. "
@@ -108,6 +67,80 @@ def _aggregate_md(c3: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _policy_set_text(policy_set: str) -> str:
+    if policy_set == "matched":
+        return "each plant its own PPO policy, payload mismatch the nominal one"
+    return "the nominal-hover PPO policy on every plant"
+
+
+def _rms_md(c3: dict[str, Any]) -> list[str]:
+    """The paper's other CI-3 quantities: state, position, pitch and control RMS reductions."""
+    lines = table_section(
+        "### RMS figures (the paper lists them for CI-3; reductions in %, mean ± std across seeds)",
+        "mode | beta | noise | full-state RMS | position RMS | pitch RMS | control RMS",
+    )
+    for a in c3["aggregate"]:
+        lines.append(
+            f"| {a['mode']} | {a['beta']:.3f} ({a['beta_tag']}) | {a['noise_level']:.2f} | "
+            f"{_pm(a['state_rms_reduction_pct'])} | {_pm(a['position_rms_reduction_pct'])} | "
+            f"{_pm(a['pitch_rms_reduction_pct'])} | {_pm(a['control_rms_reduction_pct'])} |"
+        )
+    return lines
+
+
+def _fit_text(f: dict[str, Any]) -> str:
+    if "error" in f:
+        return f"- ({f['error']})"
+    spread = f.get("r_across_seeds")
+    sp = f" (seeds {spread[0]:.3f} ± {spread[1]:.3f})" if spread else ""
+    text = (
+        f"r {f['r']:.3f}{sp}, k {f['k']:.3g}, beta equiv. {f['beta_equivalent']:.3f}, "
+        f"max residual {f['max_abs_residual_pct']:.2f} pp"
+    )
+    return text if f.get("describes_data", True) else f"does not fit ({text})"
+
+
+def _two_share_md(c3: dict[str, Any]) -> list[str]:
+    """The two-share fit R(s) = (1 - r) k s^2 / (1 + k s^2), paper and ours."""
+    ts = c3.get("two_share")
+    if not ts:
+        return []
+    lines = table_section(
+        "### Two-share reading: one filter at every noise level (planar_quad_eval.two_share)",
+        "source | mode | beta | action var: fit | cov: fit | noise-independent share: fitted / measured",
+        "R(s) = (1 - r) k s^2 / (1 + k s^2): a noise-independent share of the action variance (the "
+        "policy's answer to the initial state) and a noise-driven share scaled by one ratio r; "
+        "measured share = V_white(noise 0) / V_white(s) of the same rollouts.",
+    )
+    p = ts["paper"]
+    share = ", ".join(
+        f"{s:g}: {v:.3f}"
+        for s, v in zip(p["action_var"]["levels"], p["action_var"]["noise_independent_share"], strict=True)
+    )
+    lines.append(
+        f"| paper | injection | 0.85 | {_fit_text(p['action_var'])} | {_fit_text(p['cov'])} | {share} / - |"
+    )
+    for e in ts["ours"]:
+        f = e["action_var"]
+        fitted = f.get("noise_independent_share") or []
+        meas = e["measured_noise_independent_share"]
+        pairs = ", ".join(
+            f"{lv:g}: {fs:.3f} / {meas.get(f'{lv:g}', {}).get('mean', float('nan')):.3f}"
+            for lv, fs in zip(f.get("levels", []), fitted, strict=True)
+        ) or ", ".join(f"{k}: - / {v['mean']:.3f}" for k, v in meas.items())
+        lines.append(
+            f"| ours | {e['mode']} | {e['beta']:.3f} ({e['beta_tag']}) | {_fit_text(f)} | "
+            f"{_fit_text(e['cov'])} | {pairs} |"
+        )
+    diag = ", ".join(f"{k}: {v:.3f}" for k, v in ts["implied_beta_per_level_diagnostic"].items())
+    lines += [
+        "",
+        f"Diagnostic only (not a protocol condition): the per-level betas the paper's "
+        f"action-variance reductions would imply if they were the filter's white-noise ratio alone: {diag}.",
+    ]
+    return lines
+
+
 def _table4_row(t: dict[str, Any], structure: dict[str, Any]) -> str:
     p = t["paper"] or (None, "-", "", "-", "")
     gp = structure.get(t["abbrev"], {}).get("g_peak", float("nan"))
@@ -121,7 +154,14 @@ def _table4_row(t: dict[str, Any], structure: dict[str, Any]) -> str:
 
 
 def _structure_row(ab: str, s: dict[str, Any]) -> str:
-    cm = "; ".join(f"{c['beta']:.3f} → {c['rho']:.4f}, {c['g_peak']:.2f}" for c in s["command_mode"]) or "-"
+    cm = (
+        "; ".join(
+            f"{c['beta']:.3f} → {c['rho']:.4f}, "
+            + (f"{c['g_peak']:.2f}" if c.get("g_peak") is not None else "unstable (linearised)")
+            for c in s["command_mode"]
+        )
+        or "-"
+    )
     return (
         f"| {ab} | {s['rho']:.4f} | {s['g_peak']:.2f} ({s['k_peak']}) | {s['paper_g_peak']} | "
         f"{s['kappa_v']:.1f} | {cm} |"
@@ -140,7 +180,11 @@ def _lyapunov_rows(rows: list[dict[str, Any]]) -> list[str]:
         out.append(
             f"| {ab} | {nl:.2f} | {mode if cond != 'white' else 'white'} | {beta:.3f} | "
             f"{np.mean([r['measured_trace_sigma_x'] for r in sel]):.4g} | {part} | "
-            f"{sel[0]['lyapunov_trace_sigma_x']:.4g} |"
+            + (
+                f"{sel[0]['lyapunov_trace_sigma_x']:.4g} |"
+                if sel[0]["lyapunov_trace_sigma_x"] is not None
+                else "- (linearised loop unstable) |"
+            )
         )
     return out
 
@@ -173,7 +217,7 @@ def _tables_md(c3: dict[str, Any]) -> list[str]:
 
 def ci3_markdown(c3: dict[str, Any]) -> list[str]:
     """The CI-3 section of report.md: Fig. 4 and Table IV beside the paper, structure, Lyapunov."""
-    lines = _aggregate_md(c3) + _tables_md(c3)
+    lines = _aggregate_md(c3) + _rms_md(c3) + _two_share_md(c3) + _tables_md(c3)
     runs = c3["runs"]
     diffs = [
         r.get("max_abs_diff_vs_reference") for r in runs if r.get("max_abs_diff_vs_reference") is not None
@@ -187,7 +231,7 @@ def ci3_markdown(c3: dict[str, Any]) -> list[str]:
     return lines
 
 
-def ci3_figure(c3: dict[str, Any], out: Path) -> str:
+def ci3_figure(c3: dict[str, Any], out: Path, policy_set: str = "nominal") -> str:
     """Fig. 4: mean ± std (over seeds) reductions against noise, ours beside the paper's."""
     import matplotlib
 
@@ -201,7 +245,7 @@ def ci3_figure(c3: dict[str, Any], out: Path) -> str:
         (axes[2], "perturbation_var_reduction_pct", 0, "perturbation (u_app - u_pi) variance reduction [%]"),
     ):
         for a_mode, style in (("injection", "-"), ("command", "--")):
-            for tag, color in (("paper", "tab:blue"), ("implied", "tab:green")):
+            for tag, color in (("stated", "tab:blue"), ("retention", "tab:green")):
                 sel = [a for a in c3["aggregate"] if a["mode"] == a_mode and a["beta_tag"] == tag]
                 if not sel:
                     continue
@@ -212,7 +256,7 @@ def ci3_figure(c3: dict[str, Any], out: Path) -> str:
                     fmt="o" + style,
                     color=color,
                     capsize=3,
-                    label=f"{a_mode}, beta {paper.BETA if tag == 'paper' else 'implied'}",
+                    label=f"{a_mode}, beta {paper.BETA_READINGS[tag]} ({tag})",
                 )
         levels = sorted(paper.CI3_REDUCTIONS)
         ax.plot(
@@ -230,7 +274,7 @@ def ci3_figure(c3: dict[str, Any], out: Path) -> str:
             ax.text(0.02, 0.03, f"off scale: down to {lo:.0f}%", transform=ax.transAxes, fontsize=7)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    path = out / "ci3_fig4.png"
+    path = out / ("ci3_fig4.png" if policy_set == "nominal" else f"ci3_fig4_{policy_set}.png")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path.name

@@ -11,19 +11,40 @@ from quad_sim.scenarios import Scenario
 POLICY_KINDS = ("lqr", "torchscript")
 #: The shipped trained policy, relative to this package's share directory (or source tree).
 SHIPPED_POLICY = Path("policies") / "nominal_hover_ppo" / "policy.pt"
+#: The policy trained on each plant (same PPO recipe, ``train --scenario``): the matched
+#: controller of each scenario. Payload mismatch keeps the nominal policy, its mismatch by design.
+MATCHED_POLICIES = {
+    "nominal_hover": "nominal_hover_ppo",
+    "heavy_payload": "heavy_payload_ppo",
+    "agile_pitch": "agile_pitch_ppo",
+    "payload_mismatch": "nominal_hover_ppo",
+}
+#: Which policy each scenario runs under a policy set: ``nominal`` (one policy for every
+#: plant) or ``matched`` (:data:`MATCHED_POLICIES`).
+POLICY_SETS = ("nominal", "matched")
 
 
-def shipped_policy_path() -> Path:
-    """Path of the shipped PPO actor: installed share directory first, then the source tree."""
+def shipped_policy_path(name: str = "nominal_hover_ppo") -> Path:
+    """Path of a shipped PPO actor: installed share directory first, then the source tree."""
+    rel = Path("policies") / name / "policy.pt"
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
         share = Path(get_package_share_directory("policy_node"))
-        if (share / SHIPPED_POLICY).is_file():
-            return share / SHIPPED_POLICY
+        if (share / rel).is_file():
+            return share / rel
     except (ImportError, KeyError, ValueError, LookupError, PackageNotFoundError):
         pass
-    return Path(__file__).resolve().parents[1] / SHIPPED_POLICY
+    return Path(__file__).resolve().parents[1] / rel
+
+
+def policy_file_for(policy_set: str, scenario_key: str) -> Path:
+    """The shipped policy file a scenario runs under ``policy_set``."""
+    if policy_set not in POLICY_SETS:
+        raise ValueError(f"policy set {policy_set!r} unknown; expected one of {', '.join(POLICY_SETS)}")
+    return shipped_policy_path(
+        MATCHED_POLICIES[scenario_key] if policy_set == "matched" else "nominal_hover_ppo"
+    )
 
 
 def load_policy(

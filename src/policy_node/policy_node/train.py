@@ -1,7 +1,7 @@
 """Train the hover policy with stable-baselines3 PPO on the project's Gymnasium env, export the
 actor to TorchScript, and write its config, learning curve and evaluation.
 
-    ros2 run policy_node train --out DIR [--timesteps 400000] [--seed 0]
+    ros2 run policy_node train --out DIR [--timesteps 400000] [--seed 0] [--scenario nominal_hover]
 
 Seeded and single-threaded, so a rerun on the same machine gives the same weights. Needs
 the development extra (ros2_ws/requirements-train.txt); the runtime needs torch only.
@@ -70,6 +70,9 @@ def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover",
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from policy_node.gym_env import TRAIN_SEED_BASE, PlanarQuadHoverEnv
+    from quad_sim.scenarios import get_scenario
+
+    scenario = get_scenario(scenario).key
 
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
@@ -129,11 +132,13 @@ def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover",
         "action": "mean of the Gaussian, unclipped",
     }
     (out / "config.json").write_text(json.dumps(config, indent=2))
-    _learning_curve(log_dir, out / "learning_curve.png", out / "learning_curve.csv")
+    _learning_curve(
+        log_dir, out / "learning_curve.png", out / "learning_curve.csv", get_scenario(scenario).title.lower()
+    )
     return config
 
 
-def _learning_curve(log_dir: Path, png: Path, csv: Path) -> None:
+def _learning_curve(log_dir: Path, png: Path, csv: Path, title: str = "nominal hover") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -161,7 +166,7 @@ def _learning_curve(log_dir: Path, png: Path, csv: Path) -> None:
     ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return (max 200)")
-    ax.set_title("PPO on nominal hover")
+    ax.set_title(f"PPO on {title}")
     ax.legend()
     fig.tight_layout()
     fig.savefig(png, dpi=120)
@@ -174,7 +179,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timesteps", type=int, default=400_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument(
+        "--scenario",
+        default="nominal_hover",
+        help="plant to train on (key or abbreviation, e.g. HP); the policy is matched to it",
+    )
     args = ap.parse_args(argv)
+    from quad_sim.scenarios import get_scenario
+
+    try:
+        get_scenario(args.scenario)
+    except ValueError as e:
+        ap.error(str(e))
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -183,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    cfg = train(args.out, args.timesteps, args.seed, quiet=args.quiet)
+    cfg = train(args.out, args.timesteps, args.seed, args.scenario, quiet=args.quiet)
     print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
     return 0
 

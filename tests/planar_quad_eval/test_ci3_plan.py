@@ -1,0 +1,56 @@
+"""CI-3's plan: one fixed beta per reading at every noise level, and the policy sets."""
+
+import pytest
+
+from planar_quad_eval import paper
+from planar_quad_eval.ci3 import CI3Plan, run_name
+from policy_node.policies import MATCHED_POLICIES, POLICY_SETS, load_policy, policy_file_for
+from quad_sim.scenarios import SCENARIOS, get_scenario
+
+
+def test_each_reading_is_one_beta_at_every_noise_level():
+    plan = CI3Plan()
+    filtered = [r for r in plan.runs() if r["beta_tag"] != "white"]
+    assert {r["beta_tag"] for r in filtered} == {"stated", "retention"}
+    for r in filtered:
+        assert r["beta"] == paper.BETA_READINGS[r["beta_tag"]]
+    assert paper.BETA_READINGS == {"stated": 0.85, "retention": 0.15}
+    assert len(plan.runs()) == 4 * 4 * (1 + 2 * 2)
+    with pytest.raises(ValueError, match="beta reading 'implied' unknown; expected one of stated, retention"):
+        plan.beta("implied")
+
+
+def test_the_matched_set_runs_again_only_the_plants_with_their_own_policy():
+    plan = CI3Plan(policy_set="matched")
+    again = {r["scenario"] for r in plan.runs() if not r["same_as_nominal"]}
+    assert again == {"heavy_payload", "agile_pitch"}
+    assert plan.policy_file("payload_mismatch") == str(policy_file_for("nominal", "payload_mismatch"))
+    spec = plan.spec(next(r for r in plan.runs() if r["scenario"] == "heavy_payload"))
+    assert spec.policy_params["policy_file"].endswith("heavy_payload_ppo/policy.pt")
+    assert run_name(plan.runs()[0]).endswith("_matched")
+    assert CI3Plan().spec(CI3Plan().runs()[0]).policy_params == {"policy": "torchscript"}  # as before
+
+
+def test_every_matched_policy_is_shipped_loads_and_keeps_its_plant_stable():
+    from policy_node.linearise import closed_loop
+
+    assert set(MATCHED_POLICIES) == set(SCENARIOS) and POLICY_SETS == ("nominal", "matched")
+    for key in SCENARIOS:
+        f = policy_file_for("matched", key)
+        assert (
+            f.is_file()
+            and (f.parent / "config.json").is_file()
+            and (f.parent / "learning_curve.png").is_file()
+        )
+        loop = closed_loop(get_scenario(key), load_policy("torchscript", get_scenario(key), f))
+        assert loop.rho < 1
+    with pytest.raises(ValueError, match="policy set 'best' unknown; expected one of nominal, matched"):
+        policy_file_for("best", "nominal_hover")
+
+
+def test_a_matched_policy_was_trained_on_its_plant():
+    import json
+
+    for key in ("heavy_payload", "agile_pitch"):
+        cfg = json.loads((policy_file_for("matched", key).parent / "config.json").read_text())
+        assert cfg["scenario"] == key and cfg["timesteps"] == 600000 and cfg["seed"] == 0
