@@ -54,3 +54,19 @@ def test_a_matched_policy_was_trained_on_its_plant():
     for key in ("heavy_payload", "agile_pitch"):
         cfg = json.loads((policy_file_for("matched", key).parent / "config.json").read_text())
         assert cfg["scenario"] == key and cfg["timesteps"] == 600000 and cfg["seed"] == 0
+
+
+def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
+    from planar_quad_eval.ci3 import killed_after_the_run, start_up_failure
+
+    log = (
+        "[INFO] [1.0] [quad_sim]: scenario=heavy_payload\n"
+        "[ERROR] [31.0] [quad_sim]: peers not found within startup_timeout=30.0 s: no answer\n"
+    )
+    assert start_up_failure({"quad_sim": 1}, log).startswith("peers not found within startup_timeout=30.0 s")
+    assert start_up_failure({"quad_sim": 1}, "[ERROR] [1.0] [quad_sim]: state out of bounds") is None
+    assert start_up_failure({"quad_sim": 0}, log) is None
+    ok = {"quad_sim": 0, "policy": 0, "suppressor": -9, "recorder": 0}
+    assert killed_after_the_run(ok, []) == ["suppressor"]
+    assert killed_after_the_run({**ok, "recorder": 1}, []) == []
+    assert killed_after_the_run(ok, [{"node": "policy", "event": "exited"}]) == []

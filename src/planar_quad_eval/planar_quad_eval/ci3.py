@@ -21,6 +21,7 @@ every run is also checked against the in-process fleet reference runner (same co
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -157,6 +158,27 @@ def reference_check(spec: GraphRunSpec, bag: Path) -> float:
     return worst
 
 
+#: How often a run whose chain never answered the start-up handshake is started again.
+START_UP_RETRIES = 1
+
+
+def start_up_failure(exit_codes: dict[str, int | None], sim_log: str) -> str | None:
+    """Why a graph run failed before its first step (the simulator found no answer to the
+    handshake through the command chain, seen as a rare lost DDS match), or None."""
+    if exit_codes.get("quad_sim") == 1 and "peers not found within startup_timeout" in sim_log:
+        line = next(ln for ln in sim_log.splitlines() if "peers not found" in ln)
+        return line.split("]: ", 1)[-1]
+    return None
+
+
+def killed_after_the_run(exit_codes: dict[str, int | None], events: list[dict[str, Any]]) -> list[str]:
+    """Chain nodes SIGKILLed at the end of a run that itself went through (the simulator and the
+    recorder exited 0, nothing died mid-run)."""
+    if events or exit_codes.get("quad_sim") != 0 or exit_codes.get("recorder") != 0:
+        return []
+    return sorted(n for n, c in exit_codes.items() if c == -9)
+
+
 def execute(
     plan: CI3Plan,
     out: Path,
@@ -178,22 +200,40 @@ def execute(
             results.append({**twin, **r, "name": run_name(r), "reused_from": twin["name"]})
 
     def one(run: dict[str, Any]) -> dict[str, Any]:
-        spec = plan.spec(run)
-        res = run_graph(spec, out / run_name(run), timeout=120.0 + 0.05 * spec.horizon * spec.n_episodes)
+        spec, name = plan.spec(run), run_name(run)
+        retried: list[str] = []
+        while True:
+            res = run_graph(spec, out / name, timeout=120.0 + 0.05 * spec.horizon * spec.n_episodes)
+            why = start_up_failure(res.exit_codes, res.logs.get("quad_sim", ""))
+            if why is None or len(retried) >= START_UP_RETRIES:
+                break
+            retried.append(why)  # nothing was run yet: the same seeds again give the same run
+            shutil.rmtree(out / name)
         row = {
             **run,
-            "name": run_name(run),
+            "name": name,
             "bag": str(res.bag),
             "exit_codes": res.exit_codes,
             "wall_s": round(res.wall_s, 2),
             "domain": res.domain,
             "ok": res.ok,
+            "attempts": 1 + len(retried),
         }
+        if retried:
+            row["retried_because"] = retried
         if not res.bag.joinpath("metadata.yaml").exists():
             row["ok"] = False
-            row["error"] = f"no bag was written; see {out / run_name(run) / 'logs'}"
+            row["error"] = f"no bag was written; see {out / name / 'logs'}"
         elif check_reference:
             row["max_abs_diff_vs_reference"] = reference_check(spec, res.bag)
+            late = killed_after_the_run(res.exit_codes, res.events)
+            if late and not row["ok"] and not res.problems and row["max_abs_diff_vs_reference"] == 0:
+                # the bag is complete and equal to the reference: the data stand, the stop is
+                # reported (the node's stack at the SIGKILL is in its log)
+                row["ok"] = True
+                row["warnings"] = [
+                    f"{n} did not stop within 5 s of SIGINT after the run and was SIGKILLed" for n in late
+                ]
         return row
 
     with ThreadPoolExecutor(max_workers=max(1, plan.jobs)) as pool:

@@ -143,6 +143,9 @@ def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
         runs += c3["runs"]
         if ps == "nominal":
             nominal_rows = c3["runs"]
+    for r in runs:
+        for w in r.get("warnings", []) if "reused_from" not in r else []:
+            print(f"run_suite: warning: {r['name']}: {w} (stack in its log)", file=sys.stderr)
     failed = [r["name"] for r in runs if not r["ok"]]
     mism = [r["name"] for r in runs if (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
     if failed or mism:

@@ -228,6 +228,11 @@ def ci3_markdown(c3: dict[str, Any]) -> list[str]:
         f"in-process fleet reference: {max(diffs) if diffs else 'n/a'}; bags under `{c3['bag_root']}`.",
         "",
     ]
+    for r in runs:
+        for why in r.get("retried_because", []):
+            lines.append(f"- {r['name']}: started again after a start-up failure ({why})")
+        for w in r.get("warnings", []):
+            lines.append(f"- {r['name']}: {w} (its stack at the kill is in its log)")
     return lines
 
 
