@@ -19,3 +19,8 @@ suppressor:
     qos_depth: 100                 # (R)
     max_step_skip: 1000            # most steps a counted command may jump ahead (more is refused)
     publish_status: true
+    filter_chain: ""               # YAML list of stages; "" = the paper's smoother at beta (docs/suppressor.md)
+    step_period: 0.02              # (R) s per step: what tau, cutoff_hz and per-second limits refer to
+    timeout_action: safe           # safe | hold | ramp (to safe_command within the chain's rate_limit, then stop)
+    diagnostics_period: 1.0        # (R) s between DiagnosticArray reports on /diagnostics (0 = none)
+    stamp_policy: input            # twist_stamped: input's stamp or now (time of smoothing)

@@ -138,6 +138,20 @@ def filtered_noise_system(a_cl: np.ndarray, b: np.ndarray, beta: float) -> tuple
     return a_aug, g_aug
 
 
+def chain_injection_system(
+    a_cl: np.ndarray, b: np.ndarray, f: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``injection`` mode with any linear filter ``f = (A_f, B_f, C_f, D_f)`` on the noise
+    (``z+ = A_f z + B_f eta``, ``eta_f = C_f z + D_f eta``), state ``[x; z]``:
+    ``[[A_cl, B C_f], [0, A_f]]``, noise input ``[B D_f; B_f]``. The paper's smoother as ``f``
+    gives :func:`filtered_noise_system`."""
+    af, bf, cf, df = (np.atleast_2d(np.asarray(v, dtype=float)) for v in f)
+    n, nz = a_cl.shape[0], af.shape[0]
+    a_aug = np.block([[a_cl, b @ cf], [np.zeros((nz, n)), af]]) if nz else a_cl
+    g_aug = np.vstack([b @ df, bf]) if nz else b @ df
+    return a_aug, g_aug
+
+
 def command_mode_noise_input(b: np.ndarray, beta: float) -> np.ndarray:
     """Noise input matrix of the ``command``-mode augmented loop ``[x_t; u_app_{t-1}]``:
     ``u_t = (1 - beta) u_{t-1} + beta (J x_t + eta_t)`` puts ``beta eta`` into both blocks."""

@@ -64,3 +64,19 @@ def command_mode_closed_loop(loop: ClosedLoop, beta: float) -> np.ndarray:
     top = np.hstack([loop.a + beta * loop.b @ loop.policy_jac, (1 - beta) * loop.b])
     bottom = np.hstack([beta * loop.policy_jac, (1 - beta) * np.eye(m)])
     return np.vstack([top, bottom])
+
+
+def chain_command_closed_loop(
+    loop: ClosedLoop, f: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``command`` mode with any linear filter ``f = (A_f, B_f, C_f, D_f)`` on ``r = J x + eta``
+    (``u = C_f z + D_f r``, ``z+ = A_f z + B_f r``), state ``[x; z]``: the loop
+    ``[[A + B D_f J, B C_f], [B_f J, A_f]]`` and its noise input ``[B D_f; B_f]``. The paper's
+    smoother as ``f`` gives :func:`command_mode_closed_loop`."""
+    af, bf, cf, df = (np.atleast_2d(np.asarray(v, dtype=float)) for v in f)
+    a, b, j = loop.a, loop.b, loop.policy_jac
+    if af.shape[0] == 0:
+        return a + b @ df @ j, b @ df
+    top = np.hstack([a + b @ df @ j, b @ cf])
+    bottom = np.hstack([bf @ j, af])
+    return np.vstack([top, bottom]), np.vstack([b @ df, bf])

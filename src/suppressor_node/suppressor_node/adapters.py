@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from std_msgs.msg import Float64MultiArray
 
 from planar_quad_common import cdr
@@ -39,21 +39,33 @@ class Adapter:
         if self.raw:  # RotorCommand
             episode, step, u = cdr.decode_command_tuple(msg)
             return np.array(u), (episode, step)
-        if self.msg_type is Twist:
-            lin, ang = msg.linear, msg.angular
+        if self.msg_type in (Twist, TwistStamped):
+            tw = msg.twist if self.msg_type is TwistStamped else msg
+            lin, ang = tw.linear, tw.angular
             return np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z], dtype=float), None
         return np.asarray(msg.data, dtype=float), None
 
-    def pack(self, vec: np.ndarray, template: Any | None, counters: tuple[int, int] | None) -> Any:
+    def pack(
+        self, vec: np.ndarray, template: Any | None, counters: tuple[int, int] | None, stamp: Any = None
+    ) -> Any:
+        """A message of this type carrying ``vec``. TwistStamped copies the input's header
+        (frame and stamp); ``stamp`` (a builtin_interfaces/Time) replaces the stamp."""
         if self.raw:  # RotorCommand: counters always known
             return cdr.encode_command(
                 self.header_bytes(template), *(counters or (0, 0)), np.asarray(vec, dtype=float).tolist()
             )
         vec = np.asarray(vec, dtype=float)
-        if self.msg_type is Twist:
-            out = Twist()
-            out.linear.x, out.linear.y, out.linear.z = (float(v) for v in vec[:3])
-            out.angular.x, out.angular.y, out.angular.z = (float(v) for v in vec[3:6])
+        if self.msg_type in (Twist, TwistStamped):
+            out = TwistStamped() if self.msg_type is TwistStamped else Twist()
+            tw = out.twist if self.msg_type is TwistStamped else out
+            tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in vec[:3])
+            tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in vec[3:6])
+            if self.msg_type is TwistStamped:
+                if template is not None:
+                    out.header.frame_id = template.header.frame_id
+                    out.header.stamp = template.header.stamp
+                if stamp is not None:
+                    out.header.stamp = stamp
             return out
         out = Float64MultiArray()
         if template is not None:
@@ -70,8 +82,12 @@ class Adapter:
         return cdr.EMPTY_HEADER
 
 
+#: The stamp a TwistStamped answer carries: the input's (``input``) or the time of smoothing (``now``).
+STAMP_POLICIES = ("input", "now")
+
 ADAPTERS = {
     "rotor_command": Adapter("rotor_command", RotorCommand, 2, raw=True),
     "float64_multi_array": Adapter("float64_multi_array", Float64MultiArray, None),
     "twist": Adapter("twist", Twist, 6),
+    "twist_stamped": Adapter("twist_stamped", TwistStamped, 6),
 }

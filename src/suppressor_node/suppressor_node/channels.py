@@ -13,6 +13,7 @@ import math
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import TwistStamped
 from rclpy.qos import QoSProfile
 
 from planar_quad_common import cdr, protocol
@@ -212,7 +213,10 @@ class VehicleChannel(Channel):
     ) -> None:
         self.last_counters = counters
         self.last_template = template
-        self.node.publish(self.pub, self.adapter.pack(u_app, template, counters))
+        stamp = None
+        if self.adapter.msg_type is TwistStamped and (watchdog or self.node.p["stamp_policy"] == "now"):
+            stamp = self.node.get_clock().now().to_msg()  # what the node sends on its own: now
+        self.node.publish(self.pub, self.adapter.pack(u_app, template, counters, stamp))
         if self.node.p["publish_status"]:
             mode = protocol.MODE_COMMAND if self.core.config.mode == "command" else protocol.MODE_INJECTION
             vectors = [np.asarray(v, dtype=float).tolist() for v in (u_pi, eta, u_raw, u_app)]

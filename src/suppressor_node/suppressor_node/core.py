@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from planar_quad_common.seeding import STREAM_NOISE, episode_rng
+from suppressor_node.chain import FilterChain, parse_chain
+from suppressor_node.filters import Smoother
 
 MODES = ("command", "injection")
 NOISE_KINDS = ("none", "white", "ou")
@@ -131,6 +133,11 @@ class SuppressorConfig:
     seed: int = 0
     dim: int = 2
     enabled: bool = True
+    #: The filter chain as YAML/JSON text (:mod:`suppressor_node.filters`); empty: the paper's
+    #: smoother at ``beta``, bit for bit.
+    chain: str = ""
+    #: The step period the chain's time-based values (tau, Hz, per-second limits) refer to.
+    step_period: float = 0.02
 
     def __post_init__(self) -> None:
         check_beta(self.beta)
@@ -138,6 +145,13 @@ class SuppressorConfig:
             raise ValueError(f"mode {self.mode!r} unknown; expected one of {', '.join(MODES)}")
         if self.dim < 1:
             raise ValueError(f"action dimension {self.dim!r} must be >= 1")
+        self.make_chain()  # refuses a bad chain now, naming the stage and the value
+
+    def make_chain(self) -> FilterChain:
+        """A fresh chain of this configuration (the default: one smoother at ``beta``)."""
+        if not self.chain.strip():
+            return FilterChain([Smoother("stage 0 (smoother)", self.beta)], self.dim)
+        return parse_chain(self.chain, self.dim, self.step_period)
 
 
 @dataclass(frozen=True)
@@ -156,13 +170,16 @@ class _Path:
 
     config: SuppressorConfig
     _pending: SuppressorConfig
-    smoother: BetaSmoother
+    smoother: FilterChain
 
     def reconfigure(self, **changes: Any) -> None:
         """Validate and stage changes (see the class docstring for when each applies)."""
         self._pending = replace(self._pending, **changes)
         self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
-        self.smoother.beta = self.config.beta
+        if not self.config.chain.strip():  # beta drives the default chain's smoother
+            stage = self.smoother.stages[0]
+            assert isinstance(stage, Smoother)
+            stage.beta = self.config.beta
 
     def sent_instead(self, u_sent: np.ndarray) -> None:
         """Another command than the filter's output went out (the watchdog's safe command): in
@@ -170,7 +187,7 @@ class _Path:
         instead of jumping back to the pre-timeout output. In injection mode the filter shapes
         the noise alone, which the safe command did not touch: its state is kept."""
         if self.config.enabled and self.config.mode == "command":
-            self.smoother.state = np.array(u_sent, dtype=float)
+            self.smoother.hold(np.array(u_sent, dtype=float))
 
     def _mix(self, u_pi: np.ndarray, eta: np.ndarray) -> StepResult:
         """``u_raw = u_pi + eta``, and ``u_app`` by mode: the smoothed command, or ``u_pi``
@@ -195,7 +212,7 @@ class Suppressor(_Path):
     def __init__(self, config: SuppressorConfig) -> None:
         self.config = config
         self._pending = config
-        self.smoother = BetaSmoother(config.beta)
+        self.smoother = config.make_chain()
         self.noise = NoiseSource(config.noise, config.dim, config.seed)
         self.episode = -1
         self.next_step = 0
@@ -203,7 +220,7 @@ class Suppressor(_Path):
     def reset(self, episode: int) -> None:
         """Start ``episode``: fresh filter state and the episode's noise stream."""
         self.config = self._pending
-        self.smoother = BetaSmoother(self.config.beta)
+        self.smoother = self.config.make_chain()
         self.noise = NoiseSource(self.config.noise, self.config.dim, self.config.seed)
         self.noise.reset(episode)
         self.episode = int(episode)
@@ -238,7 +255,7 @@ class FleetSuppressor(_Path):
         self._pending = config
         self.slots: list[tuple[int, int]] = []
         self.noise: list[NoiseSource] = []
-        self.smoother = BetaSmoother(config.beta)
+        self.smoother = config.make_chain()
         self.next_step = 0
 
     def reset(self, slots: list[tuple[int, int]]) -> None:
@@ -250,7 +267,7 @@ class FleetSuppressor(_Path):
             src = NoiseSource(self.config.noise, self.config.dim, seed)
             src.reset(episode)
             self.noise.append(src)
-        self.smoother = BetaSmoother(self.config.beta)
+        self.smoother = self.config.make_chain()
         self.next_step = 0
 
     def step(self, u_pi: np.ndarray, step: int | None = None) -> StepResult:
@@ -285,4 +302,6 @@ def config_from_params(params: dict, dim: int = 2) -> SuppressorConfig:
         seed=int(params.get("seed", 0)),
         dim=dim,
         enabled=bool(params.get("enabled", True)),
+        chain=str(params.get("filter_chain", "")),
+        step_period=float(params.get("step_period", 0.02)),
     )

@@ -14,15 +14,19 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
 from planar_quad_common.node import run_node
 from planar_quad_common.params import ParamSpec, declare_params, int_at_least, number_in, one_of
 from planar_quad_common.qos import WRITER_DEPTH, stream_qos
-from suppressor_node.adapters import ADAPTERS
+from suppressor_node import diagnostics
+from suppressor_node.adapters import ADAPTERS, STAMP_POLICIES
+from suppressor_node.chain import parse_chain, ramp_toward
 from suppressor_node.channels import Channel, FleetChannel, SuppressorHost, VehicleChannel
 from suppressor_node.core import MODES, NOISE_KINDS, SuppressorConfig, config_from_params
+from suppressor_node.filters import StageError
 from suppressor_node.watchdog import Watchdog
 
 #: message_type of fleet mode: FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd.
@@ -31,6 +35,8 @@ FLEET = "fleet_command"
 MAX_NOISE_STD = 1e6
 #: Shortest safe_command_period (its timer also runs the watchdog check).
 MIN_SAFE_PERIOD = 0.001
+#: What the watchdog sends while raw commands are missing (``timeout_action``).
+TIMEOUT_ACTIONS = ("safe", "hold", "ramp")
 
 
 def _floats(v: Any) -> str | None:
@@ -103,7 +109,7 @@ PARAMS = [
     ParamSpec(
         "message_type",
         "rotor_command",
-        "rotor_command, float64_multi_array, twist, or fleet_command "
+        "rotor_command, float64_multi_array, twist, twist_stamped, or fleet_command "
         "(FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd; each slot filtered with its own state and "
         "its own noise stream (seed, episode) taken from the message; no status topic).",
         one_of(*ADAPTERS, FLEET),
@@ -135,6 +141,43 @@ PARAMS = [
         int_at_least(0),
     ),
     ParamSpec("publish_status", True, "Publish SuppressorStatus for every step."),
+    ParamSpec(
+        "filter_chain",
+        "",
+        "The filter chain as a YAML list of stages (smoother, lowpass, rate_limit, deadband, clamp; "
+        "suppressor_node.filters), e.g. [{type: smoother, tau: 0.1}, {type: clamp, min: -1, max: 1}]. "
+        "Empty: the paper's smoother at beta. Next episode.",
+    ),
+    ParamSpec(
+        "timeout_action",
+        "safe",
+        "What the watchdog sends while raw commands are missing: safe (safe_command every "
+        "safe_command_period), hold (the last applied command), ramp (from the last applied command "
+        "toward safe_command within the chain's first rate_limit, then nothing until raw commands "
+        "return; without a rate_limit, safe_command once). One-vehicle types; fleet_command: safe.",
+        one_of(*TIMEOUT_ACTIONS),
+    ),
+    ParamSpec(
+        "diagnostics_period",
+        1.0,
+        "Seconds between diagnostic_msgs/DiagnosticArray reports on /diagnostics (0 = none).",
+        number_in(0.0, None),
+        True,
+    ),
+    ParamSpec(
+        "stamp_policy",
+        "input",
+        "twist_stamped: the stamp an answer carries, the input's (input) or the time of smoothing (now); "
+        "commands the node sends on its own (watchdog) always carry the time of sending.",
+        one_of(*STAMP_POLICIES),
+    ),
+    ParamSpec(
+        "step_period",
+        0.02,
+        "Seconds per step, the period tau, cutoff_hz and per-second rate limits refer to (the plant's dt).",
+        number_in(1e-6, None),
+        True,
+    ),
 ]
 
 
@@ -171,7 +214,16 @@ class SuppressorNode(SuppressorHost):
             self.channel = VehicleChannel(self, adapter, self.dim, qos, pub_qos)
             described = f"type={adapter.name} dim={self.dim}"
             seeded = f"seed={self.p['seed']}"
+        if self.p["message_type"] == FLEET and self.p["timeout_action"] != "safe":
+            raise ValueError(
+                f"parameter timeout_action={self.p['timeout_action']} refused: fleet_command sends "
+                "safe_command only (hold and ramp are per vehicle)"
+            )
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._watchdog)
+        self._reported_rejections = 0
+        if self.p["diagnostics_period"] > 0:
+            self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.diag_timer = self.create_timer(self.p["diagnostics_period"], self._diagnostics)
         self.get_logger().info(
             f"{described} mode={self.p['mode']} beta={self.p['beta']} "
             f"noise={self.p['noise_kind']}({self.p['noise_std']}, rho={self.p['noise_correlation']}) {seeded}"
@@ -189,11 +241,26 @@ class SuppressorNode(SuppressorHost):
         self.add_on_set_parameters_callback(self._check_dims)
 
     def _check_dims(self, params) -> SetParametersResult:
+        names = {prm.name: prm.value for prm in params}
+        chain = names.get("filter_chain", self.p["filter_chain"])
         for prm in params:
             if prm.name == "safe_command" and len(prm.value) != self.dim:
                 return SetParametersResult(
                     successful=False,
                     reason=(f"parameter safe_command={list(prm.value)} refused: expected {self.dim} values"),
+                )
+            if prm.name == "filter_chain":
+                try:
+                    parse_chain(prm.value, self.dim, self.p["step_period"])
+                except StageError as exc:
+                    return SetParametersResult(
+                        successful=False, reason=f"parameter filter_chain refused: {exc}"
+                    )
+            if prm.name == "beta" and str(chain).strip():
+                return SetParametersResult(
+                    successful=False,
+                    reason="parameter beta refused: beta drives the default chain only, and filter_chain "
+                    "is set (change the chain's own stages instead)",
                 )
         return SetParametersResult(successful=True)
 
@@ -208,7 +275,7 @@ class SuppressorNode(SuppressorHost):
         self.p.update(values)
         cfg = self.config()
         self.channel.core.reconfigure(
-            beta=cfg.beta, mode=cfg.mode, noise=cfg.noise, seed=cfg.seed, enabled=cfg.enabled
+            beta=cfg.beta, mode=cfg.mode, noise=cfg.noise, seed=cfg.seed, enabled=cfg.enabled, chain=cfg.chain
         )
 
     # --- watchdog --------------------------------------------------------------------
@@ -217,7 +284,44 @@ class SuppressorNode(SuppressorHost):
         if not self.channel.can_publish_safe():
             return
         if self.watchdog.safe_command_due(self.p["watchdog_timeout"], self.p["safe_command"]):
-            self.channel.publish_safe(self.safe_command())
+            cmd = self._timeout_command()
+            if cmd is not None:
+                self.channel.publish_safe(cmd)
+
+    def _timeout_command(self) -> np.ndarray | None:
+        """What goes out this period while raw commands are missing (``timeout_action``)."""
+        safe, last = self.safe_command(), self.channel.last_valid
+        action = self.p["timeout_action"]
+        if action == "safe" or last is None or np.ndim(last) != 1:
+            return safe
+        if action == "hold":
+            return np.array(last, dtype=float)
+        if np.array_equal(last, safe):
+            return None  # ramped down: nothing more until raw commands return
+        return ramp_toward(last, safe, self.channel.core.smoother, self.p["safe_command_period"])
+
+    def _diagnostics(self) -> None:
+        """One DiagnosticArray on /diagnostics: what the node runs with and how it is doing."""
+        ch = self.channel
+        new = ch.rejected - self._reported_rejections
+        self._reported_rejections = ch.rejected
+        chain = ch.core.smoother
+        level, message, values = diagnostics.report(
+            self.p,
+            chain.describe(),
+            chain.hits(),
+            (ch.rejected, new, ch.duplicates),
+            diagnostics.watchdog_state(
+                self.p["watchdog_timeout"], self.watchdog.active, self.watchdog.t_due is not None
+            ),
+        )
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=bytes([level]), name=f"{self.get_fully_qualified_name()}: suppressor")
+        st.message = message
+        st.values = [KeyValue(key=k, value=v) for k, v in values]
+        arr.status = [st]
+        self.pub_diag.publish(arr)
 
 
 def main(args: list[str] | None = None) -> int:
