@@ -139,3 +139,54 @@ def test_a_bad_chain_is_refused_at_start_up_and_at_runtime_naming_the_stage(grap
         fleet.returncode == 2
         and "timeout_action=ramp refused: fleet_command sends safe_command only" in fleet.stderr
     )
+
+
+def _transition(probe, transition_id: int) -> bool:
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    client = probe.node.create_client(ChangeState, "/suppressor/change_state")
+    assert client.wait_for_service(timeout_sec=20), "no lifecycle services"
+    fut = client.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
+    probe.executor.spin_until_future_complete(fut, timeout_sec=20)
+    return bool(fut.result().success)
+
+
+def test_the_lifecycle_node_answers_only_while_active(graph, probe):
+    from lifecycle_msgs.msg import Transition
+    from std_msgs.msg import Float64MultiArray
+
+    params = {"message_type": "float64_multi_array", "action_dim": 1, "beta": 0.5, "watchdog_timeout": 0.0}
+    node = graph.start("suppressor_node", "suppressor_lifecycle", "suppressor", params=params)
+    out = probe.collect(Float64MultiArray, "/quad/cmd")
+    pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
+    assert _transition(probe, Transition.TRANSITION_CONFIGURE), node.log()
+    assert probe.wait_matched(pub, outputs=(out,)), node.log()
+    for _ in range(5):  # configured, inactive: nothing goes out
+        pub.publish(Float64MultiArray(data=[1.0]))
+        probe.spin_for(0.05)
+    assert out == []
+    assert _transition(probe, Transition.TRANSITION_ACTIVATE), node.log()
+    assert probe.prime(pub, Float64MultiArray(data=[4.0]), out), node.log()
+    assert out[0].data[0] == 4.0  # a fresh filter: the inactive inputs left no state
+    assert _transition(probe, Transition.TRANSITION_DEACTIVATE), node.log()
+    probe.spin_for(0.3)
+    n = len(out)
+    for _ in range(5):
+        pub.publish(Float64MultiArray(data=[0.0]))
+        probe.spin_for(0.05)
+    assert len(out) == n
+    assert _transition(probe, Transition.TRANSITION_CLEANUP), node.log()
+    assert probe.spin_until(lambda: pub.get_subscription_count() == 0, 10)  # the topics are gone
+
+
+def test_a_lifecycle_configure_that_cannot_succeed_fails_the_transition_and_says_why(graph, probe):
+    from lifecycle_msgs.msg import Transition
+
+    params = {"message_type": "twist", "action_dim": 3}
+    node = graph.start("suppressor_node", "suppressor_lifecycle", "suppressor", params=params)
+    assert not _transition(probe, Transition.TRANSITION_CONFIGURE)
+    assert probe.spin_until(lambda: "configure failed: parameter action_dim=3 refused" in node.log(), 10), (
+        node.log()
+    )
+    assert node.proc.poll() is None  # the node stays up, unconfigured, for a corrected configure

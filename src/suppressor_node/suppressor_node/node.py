@@ -189,8 +189,17 @@ class SuppressorNode(SuppressorHost):
 
     def __init__(self) -> None:
         super().__init__("suppressor")
+        self.declare()
+        self.configure_channel()
+
+    def declare(self) -> None:
+        """Declare and validate the parameters (what exists before a lifecycle configure)."""
         self.p = declare_params(self, PARAMS, self._on_change)
         self.watchdog = Watchdog(self.get_logger())
+        self.channel: Channel | None = None
+
+    def configure_channel(self) -> None:
+        """Topics, the core, the timers: what a lifecycle ``configure`` builds."""
         reliable = self.p["qos_reliability"] == "reliable"
         qos = stream_qos(self.p["qos_depth"], reliable=reliable)
         # Its writers keep WRITER_DEPTH samples or more to re-send what a stalled reader missed.
@@ -198,7 +207,7 @@ class SuppressorNode(SuppressorHost):
         if self.p["message_type"] == FLEET:
             self.dim = 2
             self._check_safe_command()
-            self.channel: Channel = FleetChannel(self, qos, pub_qos)
+            self.channel = FleetChannel(self, qos, pub_qos)
             described = f"type={FLEET}"
             seeded = "noise seed per slot from the message"
         else:
@@ -221,6 +230,7 @@ class SuppressorNode(SuppressorHost):
             )
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._watchdog)
         self._reported_rejections = 0
+        self.pub_diag = None
         if self.p["diagnostics_period"] > 0:
             self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
             self.diag_timer = self.create_timer(self.p["diagnostics_period"], self._diagnostics)
@@ -238,7 +248,29 @@ class SuppressorNode(SuppressorHost):
             raise ValueError(
                 f"parameter safe_command={list(self.p['safe_command'])} refused: expected {self.dim} values"
             )
-        self.add_on_set_parameters_callback(self._check_dims)
+        if not getattr(self, "_dims_checked", False):
+            self.add_on_set_parameters_callback(self._check_dims)
+            self._dims_checked = True
+
+    def teardown_channel(self) -> None:
+        """Undo :meth:`configure_channel` (a lifecycle ``cleanup``): topics and timers gone."""
+        ch, self.channel = self.channel, None
+        for ent in (getattr(ch, "sub", None), getattr(ch, "sub_info", None)):
+            if ent is not None:
+                self.destroy_subscription(ent)
+        for ent in (
+            getattr(ch, "pub", None),
+            getattr(ch, "pub_status", None),
+            getattr(self, "pub_diag", None),
+        ):
+            if ent is not None:
+                self.destroy_publisher(ent)
+        for name in ("watchdog_timer", "diag_timer"):
+            if getattr(self, name, None) is not None:
+                self.destroy_timer(getattr(self, name))
+                setattr(self, name, None)
+        self.pub_diag = None
+        self.watchdog = Watchdog(self.get_logger())
 
     def _check_dims(self, params) -> SetParametersResult:
         names = {prm.name: prm.value for prm in params}
@@ -249,7 +281,7 @@ class SuppressorNode(SuppressorHost):
                     successful=False,
                     reason=(f"parameter safe_command={list(prm.value)} refused: expected {self.dim} values"),
                 )
-            if prm.name == "filter_chain":
+            if prm.name == "filter_chain" and getattr(self, "dim", None) is not None:
                 try:
                     parse_chain(prm.value, self.dim, self.p["step_period"])
                 except StageError as exc:
@@ -273,6 +305,8 @@ class SuppressorNode(SuppressorHost):
 
     def _on_change(self, values: dict) -> None:
         self.p.update(values)
+        if self.channel is None:  # a lifecycle node not configured yet: configure reads self.p
+            return
         cfg = self.config()
         self.channel.core.reconfigure(
             beta=cfg.beta, mode=cfg.mode, noise=cfg.noise, seed=cfg.seed, enabled=cfg.enabled, chain=cfg.chain
@@ -281,7 +315,7 @@ class SuppressorNode(SuppressorHost):
     # --- watchdog --------------------------------------------------------------------
     def _watchdog(self) -> None:
         """Every ``safe_command_period``: the safe command goes out while raw ones are missing."""
-        if not self.channel.can_publish_safe():
+        if self.channel is None or not self.channel.can_publish_safe():
             return
         if self.watchdog.safe_command_due(self.p["watchdog_timeout"], self.p["safe_command"]):
             cmd = self._timeout_command()
@@ -290,6 +324,7 @@ class SuppressorNode(SuppressorHost):
 
     def _timeout_command(self) -> np.ndarray | None:
         """What goes out this period while raw commands are missing (``timeout_action``)."""
+        assert self.channel is not None
         safe, last = self.safe_command(), self.channel.last_valid
         action = self.p["timeout_action"]
         if action == "safe" or last is None or np.ndim(last) != 1:
@@ -303,6 +338,8 @@ class SuppressorNode(SuppressorHost):
     def _diagnostics(self) -> None:
         """One DiagnosticArray on /diagnostics: what the node runs with and how it is doing."""
         ch = self.channel
+        if ch is None or self.pub_diag is None:
+            return
         new = ch.rejected - self._reported_rejections
         self._reported_rejections = ch.rejected
         chain = ch.core.smoother
