@@ -51,3 +51,23 @@ def test_ensemble_readings_are_across_rollouts():
     assert metrics.ensemble_trace_state_covariance(x) == pytest.approx(np.trace(np.cov(x[:, -1].T)))
     u = rng.normal(size=(50, 7, 2))
     assert metrics.ensemble_action_variance(u) == pytest.approx(np.mean(u.var(axis=0, ddof=1)))
+
+
+def test_smoothness_figures_on_signals_with_known_values():
+    t = 64
+    const = np.ones((1, t, 2))
+    assert metrics.du_rms(const)[0] == 0 and metrics.du_rms(const, 2)[0] == 0
+    assert metrics.caps_smoothness(const)[0] == pytest.approx(0.0, abs=1e-15)  # all at f = 0
+    k = np.arange(t)
+    tone = np.stack([np.cos(2 * np.pi * 8 * k / t), np.zeros(t)], axis=1)[None]
+    n = t // 2 + 1
+    # one component of amplitude 1 at bin 8 on channel 0, nothing on channel 1
+    assert metrics.caps_smoothness(tone)[0] == pytest.approx((2 / (n * t) * 8 * 1.0) / 2)
+    alt = np.stack([(-1.0) ** k, np.zeros(t)], axis=1)[None]
+    assert metrics.du_rms(alt)[0] == pytest.approx(np.sqrt(4 / 2)) and metrics.du_rms(alt, 2)[
+        0
+    ] == pytest.approx(np.sqrt(16 / 2))
+    x = np.zeros((1, 3, 6))
+    x[0, 1:, 0] = 1.0
+    u = np.ones((1, 2, 2))
+    assert metrics.tracking_cost(x, u)[0] == pytest.approx(10.0 + 2.0)

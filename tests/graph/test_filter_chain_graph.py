@@ -17,32 +17,48 @@ from suppressor_node.core import FleetSuppressor, Suppressor, config_from_params
 pytestmark = pytest.mark.graph
 
 DT = 0.02
-UP, DOWN, JERK, WIDTH, LO, HI = 3.0, 5.0, 400.0, 0.02, -0.6, 0.45
-CHAIN = [
-    {"type": "lowpass", "cutoff_hz": 6.0},
-    {"type": "deadband", "width": WIDTH},
-    {"type": "rate_limit", "max_increase": UP, "max_decrease": DOWN, "max_jerk": JERK},
-    {"type": "clamp", "min": LO, "max": HI},
-]
+UP, DOWN, JERK, WIDTH, LO, HI = 3.0, 5.0, 400.0, 0.05, -0.6, 0.45
+#: Each chain ends in the stages whose laws the recorded output must show: rate limit then
+#: clamp (one vehicle), clamp then deadband (fleet; the deadband keeps the clamp's bounds as
+#: 0 lies inside them).
+CHAINS = {
+    "rate-clamp": [
+        {"type": "lowpass", "cutoff_hz": 6.0},
+        {"type": "deadband", "width": 0.02},
+        {"type": "rate_limit", "max_increase": UP, "max_decrease": DOWN, "max_jerk": JERK},
+        {"type": "clamp", "min": LO, "max": HI},
+    ],
+    "clamp-deadband": [
+        {"type": "smoother", "tau": 0.05},
+        {"type": "clamp", "min": LO, "max": HI},
+        {"type": "deadband", "width": WIDTH},
+    ],
+}
 
 
-def _check_laws(u: np.ndarray) -> None:
-    """u_app of one rollout, (T, 2): the last stages' laws hold at every step."""
-    assert np.all(u >= LO - 1e-12) and np.all(u <= HI + 1e-12)  # clamp (last)
-    du = np.diff(u, axis=0)
-    # the rate limit's bounds, which the clamp after it can only tighten toward its bounds
-    assert np.all(du <= UP * DT + 1e-12) and np.all(du >= -DOWN * DT - 1e-12)
+def _check_laws(name: str, u: np.ndarray) -> int:
+    """u_app of one rollout, (T, 2): the last stages' laws hold at every step; returns how
+    often the limit under test bound."""
+    assert np.all(u >= LO - 1e-12) and np.all(u <= HI + 1e-12)  # clamp
+    if name == "rate-clamp":
+        du = np.diff(u, axis=0)  # the clamp after the rate limit only moves toward its bounds
+        assert np.all(du <= UP * DT + 1e-12) and np.all(du >= -DOWN * DT - 1e-12)
+        return int(np.sum(np.isclose(np.abs(du), UP * DT)))
+    assert not np.any((np.abs(u) > 0) & (np.abs(u) < WIDTH))  # deadband: nothing inside but 0
+    return int(np.sum(u == 0.0))
 
 
-@pytest.mark.parametrize("fleet_size", [0, 12], ids=["one-vehicle", "fleet"])
-def test_recorded_commands_keep_every_stages_law_and_equal_the_reference(tmp_path, fleet_size):
+@pytest.mark.parametrize(
+    ("name", "fleet_size"), [("rate-clamp", 0), ("clamp-deadband", 12)], ids=["one-vehicle", "fleet"]
+)
+def test_recorded_commands_keep_every_stages_law_and_equal_the_reference(tmp_path, name, fleet_size):
     sup = {
         "mode": "command",
         "beta": 1.0,
         "noise_kind": "white",
         "noise_std": 0.3,
         "seed": 4,
-        "filter_chain": json.dumps(CHAIN),
+        "filter_chain": json.dumps(CHAINS[name]),
         "watchdog_timeout": 0.0,
     }
     spec = GraphRunSpec(
@@ -76,6 +92,5 @@ def test_recorded_commands_keep_every_stages_law_and_equal_the_reference(tmp_pat
         assert (
             np.max(np.abs(ep.u_app - ref.u_app)) <= 1e-12 and np.max(np.abs(ep.states - ref.states)) <= 1e-12
         )
-        _check_laws(ep.u_app)
-        hits += int(np.sum(np.isclose(np.abs(np.diff(ep.u_app, axis=0)), UP * DT)))
-    assert hits > 0  # the rate limit acted: the law was tested where it binds
+        hits += _check_laws(name, ep.u_app)
+    assert hits > 0  # the limit acted: its law was tested where it binds

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_sim.model import STATE_NAMES
+from quad_sim.model import ACTION_COST, STATE_COST, STATE_NAMES
 
 #: The state components of the selected RMS figures (paper Sec. IV: position and pitch).
 POSITION = tuple(STATE_NAMES.index(c) for c in ("x", "z"))
@@ -78,6 +78,36 @@ def control_rms(inputs: np.ndarray) -> np.ndarray:
     return np.sqrt((u**2).mean(axis=(1, 2)))
 
 
+def du_rms(inputs: np.ndarray, order: int = 1) -> np.ndarray:
+    """RMS of the ``order``-th difference of the applied input over steps and channels (the
+    step-to-step jitter: du for 1, d2u for 2), per rollout ``(E,)``."""
+    d = np.diff(np.asarray(inputs, dtype=float), n=order, axis=1)
+    return np.sqrt((d**2).mean(axis=(1, 2))) if d.shape[1] else np.full(len(d), np.nan)
+
+
+def caps_smoothness(inputs: np.ndarray) -> np.ndarray:
+    """The CAPS smoothness score (Mysore et al. 2021), per rollout ``(E,)``, lower is smoother:
+    ``Sm = 2 / (n f_s) sum_i M_i f_i`` with the one-sided amplitude spectrum of each channel over
+    its T steps, ``M_i = 2 |rfft(u)_i| / T``, ``f_i = i f_s / T``, ``n = T // 2 + 1`` bins; so
+    ``Sm = 2 / (n T) sum_i i M_i`` (f_s cancels), averaged over the channels. Its unit is the
+    command's."""
+    u = np.asarray(inputs, dtype=float)
+    t = u.shape[1]
+    amp = 2.0 * np.abs(np.fft.rfft(u, axis=1)) / t  # (E, n, m)
+    n = amp.shape[1]
+    i = np.arange(n)[None, :, None]
+    return (2.0 / (n * t) * (i * amp).sum(axis=1)).mean(axis=1)
+
+
+def tracking_cost(states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Mean per-step cost ``x_t' Q x_t + R u'u`` (the training reward's weights,
+    ``quad_sim.model.STATE_COST``/``ACTION_COST``), states t = 1..T and inputs t = 0..T-1,
+    per rollout ``(E,)``: the distance from hover the policy is trained to keep small."""
+    x = np.asarray(states, dtype=float)[:, 1:, :]
+    u = np.asarray(inputs, dtype=float)
+    return (x**2 @ np.asarray(STATE_COST)).mean(axis=1) + ACTION_COST * (u**2).sum(axis=2).mean(axis=1)
+
+
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:
     """``100 (white - filtered) / white``."""
     return 100.0 * (np.asarray(white) - np.asarray(filtered)) / np.asarray(white)
@@ -93,6 +123,10 @@ METRICS = (
     "position_rms",
     "pitch_rms",
     "control_rms",
+    "du_rms",
+    "d2u_rms",
+    "caps_smoothness",
+    "tracking_cost",
 )
 
 
@@ -108,6 +142,10 @@ def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None
         "position_rms": state_rms(states, POSITION),
         "pitch_rms": state_rms(states, (PITCH,)),
         "control_rms": control_rms(u_app),
+        "du_rms": du_rms(u_app),
+        "d2u_rms": du_rms(u_app, 2),
+        "caps_smoothness": caps_smoothness(u_app),
+        "tracking_cost": tracking_cost(states, u_app),
     }
     if u_pi is not None and u_pi.shape == u_app.shape:
         out["perturbation_var"] = action_variance(u_app - u_pi)

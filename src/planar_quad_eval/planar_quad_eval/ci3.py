@@ -180,16 +180,19 @@ def killed_after_the_run(exit_codes: dict[str, int | None], events: list[dict[st
 
 
 def execute(
-    plan: CI3Plan,
+    plan: Any,
     out: Path,
     progress: Callable[[dict], None] | None = None,
     check_reference: bool = True,
     nominal_rows: list[dict[str, Any]] | None = None,
+    name_of: Callable[[dict[str, Any]], str] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every graph run of the plan (``plan.jobs`` at a time), each into ``out/<name>``; a
+    """Run every graph run of the plan (``plan.jobs`` at a time; a :class:`CI3Plan` or anything
+    with its ``runs``/``spec``/``jobs``, named by ``name_of``), each into ``out/<name>``; a
     ``same_as_nominal`` run takes its row from ``nominal_rows`` (the nominal set's execution)
     when given, instead of running the same graph again."""
     out = Path(out)
+    name_of = name_of or run_name
     reused = {r["name"]: r for r in nominal_rows or []}
     runs, results = [], []
     for r in plan.runs():
@@ -197,10 +200,10 @@ def execute(
         if twin is None:
             runs.append(r)
         else:
-            results.append({**twin, **r, "name": run_name(r), "reused_from": twin["name"]})
+            results.append({**twin, **r, "name": name_of(r), "reused_from": twin["name"]})
 
     def one(run: dict[str, Any]) -> dict[str, Any]:
-        spec, name = plan.spec(run), run_name(run)
+        spec, name = plan.spec(run), name_of(run)
         retried: list[str] = []
         while True:
             res = run_graph(spec, out / name, timeout=120.0 + 0.05 * spec.horizon * spec.n_episodes)

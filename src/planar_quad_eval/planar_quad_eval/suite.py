@@ -47,7 +47,14 @@ def _parser() -> argparse.ArgumentParser:
         help="small version for tests (2 scenarios, noise 0/0.2, "
         "2 seeds x 8 rollouts x 40 steps; 64 synthetic rollouts)",
     )
-    ap.add_argument("--only", nargs="+", choices=["ci1", "ci2", "ci3"], default=["ci1", "ci2", "ci3"])
+    ap.add_argument(
+        "--only",
+        nargs="+",
+        choices=["ci1", "ci2", "ci3", "sweep"],
+        default=["ci1", "ci2", "ci3"],
+        help="protocols to run (default ci1 ci2 ci3; sweep, the filter sweep of `sweep`, about 9 min in "
+        "full, into DIR/sweep/)",
+    )
     ap.add_argument("--jobs", type=int, default=2, help="graph runs at a time (default 2, one per core)")
     ap.add_argument("--seed", type=int, default=0, help="synthetic Monte Carlo seed")
     ap.add_argument("--no-reference-check", action="store_true", help="skip the fleet reference comparison")
@@ -175,6 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     if {"ci1", "ci2"} & set(args.only):
         _synthetic(args, out, report)
     status = _ci3(args, out, report) if "ci3" in args.only else 0
+    if "sweep" in args.only:
+        from planar_quad_eval.sweep import SweepPlan
+        from planar_quad_eval.sweep_cli import QUICK, run_sweep
+
+        plan = SweepPlan(**(QUICK if args.quick else {}), jobs=args.jobs)
+        sweep, sweep_status = run_sweep(plan, out / "sweep", args.quick)
+        report["sweep"] = {k: sweep[k] for k in ("points", "pareto", "graph_wall_s", "figures")}
+        report["figures"] += [f"sweep/{f}" for f in sweep["figures"]]
+        status = status or sweep_status
     report["wall_s"] = round(time.monotonic() - t0, 1)
     write_json(out / "report.json", report)
     (out / "report.md").write_text(markdown(report))

@@ -33,6 +33,15 @@ def markdown(report: dict[str, Any]) -> str:
         lines += table2_markdown(syn)
     for key in [k for k in report if k.startswith("ci3")]:
         lines += ci3_markdown(report[key])
+    if "sweep" in report:
+        sw = report["sweep"]
+        lines += [
+            "## Filter sweep",
+            "",
+            f"{len(sw['points'])} points in {sw['graph_wall_s']} s of graph runs; every table, the "
+            "predictions, the phase lags and the Pareto sets: `sweep/sweep.md` and `sweep/sweep.json`.",
+            "",
+        ]
     if report.get("figures"):
         lines += ["## Figures", ""] + [f"- `{f}`" for f in report["figures"]]
     return "\n".join(lines) + "\n"

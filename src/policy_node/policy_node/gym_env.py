@@ -13,13 +13,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from quad_sim import model
 from quad_sim.scenarios import get_scenario
 from quad_sim.sim_core import EpisodeSimulator
 
 TRAIN_SEED_BASE = 10_000
-#: Quadratic state cost weights [x, z, theta, vx, vz, omega] of the reward.
-STATE_COST = np.array([10.0, 10.0, 1.0, 1.0, 1.0, 0.1])
-ACTION_COST = 1.0
+#: Quadratic state cost weights [x, z, theta, vx, vz, omega] of the reward (quad_sim.model).
+STATE_COST = np.array(model.STATE_COST)
+ACTION_COST = model.ACTION_COST
 #: Episodes end (terminated) when the vehicle leaves this box: |x|,|z| > 3 m or |theta| > 1.2 rad.
 BOUNDS = np.array([3.0, 3.0, 1.2, 10.0, 10.0, 30.0])
 

@@ -16,6 +16,10 @@ import scipy.linalg
 STATE_DIM = 6
 ACTION_DIM = 2
 STATE_NAMES = ("x", "z", "theta", "vx", "vz", "omega")
+#: The quadratic tracking cost per step, ``x' diag(STATE_COST) x + ACTION_COST u'u``: the
+#: training reward is ``1 - dt`` times it, and the analysis reports its mean as tracking cost.
+STATE_COST = (10.0, 10.0, 1.0, 1.0, 1.0, 0.1)
+ACTION_COST = 1.0
 
 
 @dataclass(frozen=True)
