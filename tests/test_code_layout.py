@@ -37,6 +37,8 @@ DEPEND_KEY = {
     "rosbags": "python3-rosbags-pip",
     "zstandard": "python3-zstandard",
     "lz4": "python3-lz4",
+    "mcap": "python3-mcap-pip",
+    "mcap_ros2": "python3-mcap-ros2-support-pip",
     "gymnasium": "python3-gymnasium-pip",
     "stable_baselines3": "python3-stable-baselines3-pip",
 }

@@ -214,3 +214,31 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
     msgs = [m for _, _, m in read_messages(tmp_path / "bag")]
     assert sorted(int(m.step) for m in msgs) == list(range(3000))
     assert all(m.u[0] == m.step for m in msgs)
+
+
+def test_the_bag_carries_the_publishers_offered_qos_for_ros2_bag_play(tmp_path):
+    from analyzer_node.anybag import AnyBag
+
+    spec = GraphRunSpec(
+        "nominal_hover", seed=1, n_episodes=2, horizon=20, suppressor=SUPPRESSOR, condition="filtered"
+    )
+    result = run_graph(spec, tmp_path, timeout=120)
+    assert result.ok, result.exit_codes
+    meta = read_metadata(result.bag)
+    qos = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+        for t in meta["topics_with_message_count"]
+    }
+    assert meta["version"] == 9 and all(isinstance(q, list) and q for q in qos.values()), qos
+    state = qos["/quad/state"][0]
+    # what discovery tells of a remote writer (as `ros2 bag record` records it): history and depth
+    # are not announced, so they read unknown and 0
+    assert (state["reliability"], state["durability"], state["liveliness"]) == (
+        "reliable",
+        "volatile",
+        "automatic",
+    )
+    assert qos["/quad/episode"][0]["durability"] == "transient_local"  # a late player still gets it
+    assert state["deadline"] == {"sec": 2147483647, "nsec": 4294967295}
+    # the same profiles read back by the any-bag reader, from the metadata's list form
+    assert AnyBag(result.bag).offered_qos["/quad/state"][0]["reliability"] == "reliable"

@@ -151,6 +151,7 @@ class RecorderNode(ManagedNode):
             msgdefs=load_msgdefs([msg_dir], "planar_quad_msgs"),
             custom_data={CONFIG_KEY: json.dumps(json.loads(self.p["metadata_json"] or "{}"), sort_keys=True)},
             chunk_messages=self.p["chunk_messages"],
+            qos_of=self._offered_qos,
         )
         streams = stream_qos(self.p["queue_depth"])
         self.t_last = time.monotonic()
@@ -172,6 +173,12 @@ class RecorderNode(ManagedNode):
         if self.p["flush_period"] > 0:
             self.flush_timer = self.create_timer(self.p["flush_period"], self.writer.flush)
         self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
+
+    def _offered_qos(self, topic: str) -> list:
+        """The QoS profiles the topic's publishers offer (rosbag2's ``offered_qos_profiles``)."""
+        from analyzer_node.bag.qos import offered
+
+        return [offered(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
 
     def _check_ready(self) -> None:
         """Announce readiness once every expected publisher is matched on the recorder's side."""

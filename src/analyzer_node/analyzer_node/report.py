@@ -1,6 +1,7 @@
 """``analyze``: offline analysis of bags into report.json, report.md and PNG figures.
 
     ros2 run analyzer_node analyze BAG [BAG ...] --out DIR [--bootstrap 2000] [--seed 0]
+    ros2 run analyzer_node analyze BAG ... --out DIR --state /odom:pose.pose.position.x --command /cmd_vel
 
 Writes report.json (schema ``planar_quad.analysis/1``, documented in docs/analysis.md),
 report.md and the figures. Metric definitions are in analyzer_node.metrics (paper Sec. II-A).
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from analyzer_node import generic_cli
 from analyzer_node.analysis import analyze
 from analyzer_node.episodes import READ_TOPICS
 from analyzer_node.jsonio import write_json
@@ -237,12 +239,19 @@ def build_report(bags: list[str], n_boot: int = 2000, seed: int = 0) -> Report:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze", description=__doc__.splitlines()[0])
-    ap.add_argument("bags", nargs="+", help="rosbag2 directories")
+    ap.add_argument(
+        "bags", nargs="+", help="rosbag2 directories (any robot's: with --state, also MCAP files)"
+    )
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples for the CIs")
     ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     ap.add_argument("--no-figures", action="store_true")
+    generic_cli.add_arguments(ap)
     args = ap.parse_args(argv)
+    if args.state or args.command:
+        if not args.state:
+            ap.error("--command needs --state (the state topic and its fields)")
+        return generic_cli.run(args)
     report = build_report(args.bags, args.bootstrap, args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     report.figures = [] if args.no_figures else write_figures(report, args.out)

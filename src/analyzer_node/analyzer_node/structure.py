@@ -104,7 +104,12 @@ def kreiss_constant(a: np.ndarray) -> Kreiss:
 
     logs = np.linspace(np.log(1e-6), np.log(50.0), 70)
     thetas = np.linspace(0.0, np.pi, 129)  # real A: the resolvent norm is symmetric in conj(z)
-    grid = np.array([[value(lr, th) for th in thetas] for lr in logs])
+    # the grid at once: one batched SVD of every (zI - A), the same LAPACK call per matrix
+    rr = 1.0 + np.exp(logs)
+    zs = rr[:, None] * np.exp(1j * thetas)[None, :]
+    smin = np.linalg.svd(zs[..., None, None] * eye - a, compute_uv=False)[..., -1]
+    with np.errstate(divide="ignore"):
+        grid = np.where(smin > 0, (rr - 1.0)[:, None] / smin, np.inf)
     order = np.argsort(grid, axis=None)[::-1][:5]
     best_v, best_x = -np.inf, (0.0, 0.0)
     for idx in order:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ class BagWriter:
         msgdefs: dict[str, str] | None = None,
         custom_data: dict[str, str] | None = None,
         chunk_messages: int = 256,
+        qos_of: Callable[[str], list[Any]] | None = None,
     ) -> None:
         self.path = Path(path)
         if chunk_messages < 0:
@@ -47,16 +49,28 @@ class BagWriter:
             self._writer.open()
         except OSError as exc:  # under a file, unwritable, a full disk: said with the path
             raise BagError(f"cannot create bag {str(self.path)!r}: {exc.strerror or exc}") from exc
-        self._conns = {t: self._writer.add_connection(t, ty, typestore=store) for t, ty in topics.items()}
+        # A topic's connection is made at its first message (or at close): by then its publishers
+        # are known, and ``qos_of`` gives their offered QoS for the metadata and the MCAP channel.
+        self._topics, self._store, self._qos_of = dict(topics), store, qos_of
+        self._conns: dict[str, Any] = {}
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
         self.counts = dict.fromkeys(topics, 0)
         self._unflushed = 0
         self.closed = False
 
+    def _conn(self, topic: str) -> Any:
+        conn = self._conns.get(topic)
+        if conn is None:
+            qos = self._qos_of(topic) if self._qos_of is not None else []
+            conn = self._conns[topic] = self._writer.add_connection(
+                topic, self._topics[topic], typestore=self._store, offered_qos_profiles=qos
+            )
+        return conn
+
     def write(self, topic: str, t_ns: int, raw: bytes) -> None:
         """Append one serialized message received at ``t_ns``."""
-        self._writer.write(self._conns[topic], t_ns, bytes(raw))
+        self._writer.write(self._conn(topic), t_ns, bytes(raw))
         self.counts[topic] += 1
         self._unflushed += 1
         if self.chunk_messages and self._unflushed >= self.chunk_messages:
@@ -76,4 +90,6 @@ class BagWriter:
         """Finish the MCAP file and write metadata.yaml."""
         if not self.closed:
             self.closed = True
+            for topic in self._topics:  # a topic without messages is still listed
+                self._conn(topic)
             self._writer.close()

@@ -1,0 +1,222 @@
+"""Any robot's bag, decoded through the bag's own schemas: topics, types and numeric fields by
+path. No rclpy, no hard-coded message types.
+
+A bag is a rosbag2 directory (metadata.yaml of versions 5-9, MCAP or SQLite storage, read with
+rosbags, whose reader registers the types the bag defines), or MCAP files without metadata.yaml
+(one ``.mcap`` file, or a directory of them, read with ``mcap`` and ``mcap-ros2-support``, which
+decode from the schemas stored in the file). Field paths name numeric leaves with dots and
+indices: ``twist.twist.linear.x``, ``data[2]``; a path ending at a sub-message or an array takes
+every numeric leaf under it, in definition order.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analyzer_node.bag.errors import BagError
+from analyzer_node.bag.metadata import read_metadata
+
+_STEP = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """``TOPIC[:FIELD,FIELD...]`` of the command line: a topic and the field paths to read (none:
+    every numeric leaf but headers and covariances)."""
+
+    topic: str
+    fields: tuple[str, ...] = ()
+
+    @staticmethod
+    def parse(text: str) -> TopicSpec:
+        topic, _, fields = text.partition(":")
+        if not topic.startswith("/"):
+            raise BagError(f"topic {topic!r} in {text!r}: expected an absolute name such as /cmd_vel")
+        return TopicSpec(topic, tuple(f.strip() for f in fields.split(",") if f.strip()))
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+
+
+def _fields_of(msg: Any) -> list[str]:
+    slots = getattr(msg, "__slots__", None) or getattr(msg, "__dataclass_fields__", None)
+    if slots is None:
+        return [k for k in vars(msg) if not k.startswith("_")] if hasattr(msg, "__dict__") else []
+    return [s.lstrip("_") for s in slots if not s.startswith("__")]
+
+
+def leaves(msg: Any, prefix: str = "", skip_meta: bool = True) -> list[str]:
+    """Every numeric leaf path under ``msg`` in definition order (headers, stamps and
+    covariances left out when ``skip_meta``)."""
+    out: list[str] = []
+    for name in _fields_of(msg):
+        if skip_meta and (name in ("header", "stamp") or "covariance" in name):
+            continue
+        v = getattr(msg, name, None)
+        path = f"{prefix}{name}"
+        if _is_number(v):
+            out.append(path)
+        elif isinstance(v, list | tuple | np.ndarray):
+            arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
+            if arr.dtype.kind in "iuf":
+                out += [f"{path}[{i}]" for i in range(arr.size)]
+        elif v is not None and not isinstance(v, str | bytes):
+            out += leaves(v, path + ".", skip_meta)
+    return out
+
+
+def _resolve(msg: Any, path: str) -> Any:
+    """What sits at ``path``; BagError naming the step and what that level has."""
+    v = msg
+    for step in path.split("."):
+        m = _STEP.match(step)
+        if m is None or not hasattr(v, m.group(1)):
+            have = ", ".join(_fields_of(v)) or "no fields"
+            raise BagError(f"field path {path!r}: no field {step!r} here; this level has: {have}")
+        v = getattr(v, m.group(1))
+        if m.group(2) is not None:
+            i, n = int(m.group(2)), len(v)
+            if i >= n:
+                raise BagError(f"field path {path!r}: index {i} outside the {n} values of {m.group(1)}")
+            v = v[i]
+    return v
+
+
+def value_at(msg: Any, path: str) -> float:
+    """The number at ``path``; BagError naming the path and what the message has there."""
+    v = _resolve(msg, path)
+    if not _is_number(v):
+        raise BagError(
+            f"field path {path!r} is not a number but a {type(v).__name__}; under it: {expand(msg, (path,))}"
+        )
+    return float(v)
+
+
+def expand(msg: Any, paths: tuple[str, ...]) -> list[str]:
+    """Field paths to numeric leaves: each path as given if it names a number, else every leaf
+    under it (a sub-message or an array); no paths: every leaf of the message."""
+    if not paths:
+        return leaves(msg)
+    out: list[str] = []
+    for p in paths:
+        v = _resolve(msg, p)
+        if _is_number(v):
+            out.append(p)
+        elif isinstance(v, list | tuple | np.ndarray):
+            out += [f"{p}[{i}]" for i in range(len(v))]
+        else:
+            found = leaves(v, p + ".", skip_meta=False)
+            if not found:
+                raise BagError(f"field path {p!r} names a {type(v).__name__} without numbers")
+            out += found
+    return out
+
+
+def offered_qos(metadata: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """Each topic's offered QoS profiles from rosbag2 metadata: a YAML string (versions up to 8)
+    or a list (version 9)."""
+    import yaml
+
+    out = {}
+    for t in metadata.get("topics_with_message_count") or []:
+        meta = t.get("topic_metadata", {})
+        q = meta.get("offered_qos_profiles", [])
+        if isinstance(q, str):
+            q = yaml.safe_load(q) if q.strip() else []
+        out[str(meta.get("name"))] = list(q or [])
+    return out
+
+
+class AnyBag:
+    """One bag: its topics with their types, and decoded messages of chosen topics in time order."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BagError(f"bag {str(self.path)!r} does not exist")
+        self.metadata: dict[str, Any] = {}
+        self.rosbag2 = False  # read with rosbags (SQLite storage); MCAP storage is read by topic
+        if self.path.is_dir() and (self.path / "metadata.yaml").exists():
+            self.metadata = read_metadata(self.path)
+            storage = str(self.metadata.get("storage_identifier", ""))
+            if storage != "mcap":
+                self.rosbag2, self.files = True, []
+            else:  # rosbags maps MCAP channels to the metadata's order; another writer's need not match
+                rel = self.metadata.get("relative_file_paths") or []
+                self.files = [self.path / r for r in rel] or sorted(self.path.glob("*.mcap"))
+                missing = [str(f) for f in self.files if not f.exists()]
+                if missing:
+                    raise BagError(
+                        f"{str(self.path)!r}: metadata.yaml names files that are missing: {missing}"
+                    )
+        elif self.path.is_file():
+            self.files = [self.path]
+        else:
+            self.files = sorted(self.path.glob("*.mcap"))
+            if not self.files:
+                raise BagError(f"{str(self.path)!r} has neither metadata.yaml nor .mcap files: not a bag")
+        self.topics = self._topics()
+        self.offered_qos = offered_qos(self.metadata)
+
+    def _topics(self) -> dict[str, str]:
+        if self.rosbag2:
+            with self._rosbags() as reader:
+                return {c.topic: c.msgtype for c in reader.connections}
+        from mcap.reader import make_reader
+
+        out: dict[str, str] = {}
+        for f in self.files:
+            with f.open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+                if summary is None:
+                    raise BagError(f"{str(f)!r} has no MCAP summary (a file cut short: run recover first)")
+                for ch in summary.channels.values():
+                    out[ch.topic] = summary.schemas[ch.schema_id].name if ch.schema_id else "?"
+        return out
+
+    @contextmanager
+    def _rosbags(self) -> Iterator[Any]:
+        from rosbags.highlevel import AnyReader, AnyReaderError
+        from rosbags.typesys import Stores, get_typestore
+
+        reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_KILTED))
+        try:
+            reader.open()
+        except AnyReaderError as exc:  # bad metadata, missing storage files, unknown types
+            raise BagError(f"{str(self.path)!r}: rosbags cannot open it: {exc}") from None
+        try:
+            yield reader
+        finally:
+            reader.close()
+
+    def check(self, topic: str) -> None:
+        if topic not in self.topics:
+            have = ", ".join(f"{t} ({ty})" for t, ty in sorted(self.topics.items()))
+            raise BagError(f"{str(self.path)!r} has no topic {topic!r}; it has: {have}")
+
+    def messages(self, topics: list[str]) -> Iterator[tuple[str, int, Any]]:
+        """``(topic, receive time ns, decoded message)`` of ``topics``, in the bag's order."""
+        for t in topics:
+            self.check(t)
+        if self.rosbag2:
+            with self._rosbags() as reader:
+                conns = [c for c in reader.connections if c.topic in topics]
+                for conn, t_ns, raw in reader.messages(connections=conns):
+                    yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
+            return
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        for f in self.files:
+            with f.open("rb") as fh:
+                reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+                for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+                    yield channel.topic, int(message.log_time), decoded
