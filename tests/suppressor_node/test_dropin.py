@@ -190,3 +190,17 @@ def test_a_lifecycle_configure_that_cannot_succeed_fails_the_transition_and_says
         node.log()
     )
     assert node.proc.poll() is None  # the node stays up, unconfigured, for a corrected configure
+
+
+def test_a_new_chain_applies_at_once_for_a_stream_without_episodes(graph, probe):
+    node = _start(graph, {"message_type": "twist_stamped"})
+    out = probe.collect(TwistStamped, "/quad/cmd")
+    pub = probe.publisher(TwistStamped, "/quad/cmd_raw")
+    assert probe.wait_matched(pub, outputs=(out,)), node.log()
+    assert probe.prime(pub, _twist(2.0, 1), out), node.log()
+    assert out[-1].twist.angular.z == 2.0  # the default chain at beta 1 passes it
+    ok = probe.set_params("suppressor", {"filter_chain": "[{type: clamp, min: -0.5, max: 0.5}]"})[0]
+    assert ok.successful, ok.reason
+    n = len(out)
+    pub.publish(_twist(2.0, 2))
+    assert probe.spin_until(lambda: any(m.twist.angular.z == 0.5 for m in out[n:]), 5), node.log()

@@ -181,6 +181,12 @@ class _Path:
             assert isinstance(stage, Smoother)
             stage.beta = self.config.beta
 
+    def apply_chain_now(self) -> None:
+        """Take a staged filter chain at once instead of at the next reset (message types without
+        episodes): the new chain starts from the next input."""
+        self.config = replace(self.config, chain=self._pending.chain)
+        self.smoother = self.config.make_chain()
+
     def sent_instead(self, u_sent: np.ndarray) -> None:
         """Another command than the filter's output went out (the watchdog's safe command): in
         command mode the filter continues from what was sent, so resumed input starts from it

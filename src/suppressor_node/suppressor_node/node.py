@@ -146,7 +146,7 @@ PARAMS = [
         "",
         "The filter chain as a YAML list of stages (smoother, lowpass, rate_limit, deadband, clamp; "
         "suppressor_node.filters), e.g. [{type: smoother, tau: 0.1}, {type: clamp, min: -1, max: 1}]. "
-        "Empty: the paper's smoother at beta. Next episode.",
+        "Empty: the paper's smoother at beta. Next episode (types without episode counters: at once).",
     ),
     ParamSpec(
         "timeout_action",
@@ -311,6 +311,9 @@ class SuppressorNode(SuppressorHost):
         self.channel.core.reconfigure(
             beta=cfg.beta, mode=cfg.mode, noise=cfg.noise, seed=cfg.seed, enabled=cfg.enabled, chain=cfg.chain
         )
+        adapter = getattr(self.channel, "adapter", None)
+        if "filter_chain" in values and adapter is not None and not adapter.counted:
+            self.channel.core.apply_chain_now()  # no episodes to wait for: at once
 
     # --- watchdog --------------------------------------------------------------------
     def _watchdog(self) -> None:
