@@ -55,9 +55,12 @@ def bootstrap_cis(
         same = [k for k in same if full[k].size == n]
         idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
         a = (1 - level) / 2
-        for k in same:
-            lo, hi = np.quantile(full[k][idx].mean(axis=1), [a, 1 - a])
-            out[k] = (float(lo), float(hi))
+        # each metric's means as the one-metric call draws them; the quantiles of all rows in
+        # one call (the same order statistics and interpolation per row)
+        means = np.stack([full[k][idx].mean(axis=1) for k in same])
+        qs = np.quantile(means, [a, 1 - a], axis=1)
+        for i, k in enumerate(same):
+            out[k] = (float(qs[0, i]), float(qs[1, i]))
     for k, v in full.items():
         if k not in out:
             out[k] = bootstrap_ci(v, n_boot, seed, level)

@@ -177,16 +177,18 @@ class _EpisodeBuffer:
 class _BatchBuffer:
     """The records of one fleet batch until it is complete: every slot's rows per step."""
 
-    __slots__ = ("slots", "seed", "episode", "streams")
+    __slots__ = ("slots", "seed", "episode", "streams", "_key")
 
     def __init__(self, seed: np.ndarray, episode: np.ndarray) -> None:
         self.slots = list(zip(seed.tolist(), episode.tolist(), strict=True))
         self.seed, self.episode = seed, episode
         self.streams = {"x": _Steps(), "app": _Steps(), "pi": _Steps()}
+        self._key = (seed.dtype.str, seed.tobytes(), episode.dtype.str, episode.tobytes())
 
     def lists(self, seed: np.ndarray, episode: np.ndarray) -> bool:
-        """True when a message lists the same rollouts as the batch's first one."""
-        return bool(np.array_equal(seed, self.seed) and np.array_equal(episode, self.episode))
+        """True when a message lists the same rollouts as the batch's first one (compared as
+        bytes of the same dtype: equal exactly when the arrays are)."""
+        return (seed.dtype.str, seed.tobytes(), episode.dtype.str, episode.tobytes()) == self._key
 
     def _stack(self, key: str, width: int) -> tuple[np.ndarray, int]:
         """Steps 0..n-1 of a stream as ``(slots, n, width)``, n the complete prefix."""
