@@ -78,6 +78,8 @@ class Probe:
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
         self._subs: dict[int, object] = {}
+        self._seen: dict[int, int] = {}  # messages each list's subscription got, kept or not
+        self._skip: dict[int, object] = {}  # a list's filter of messages it does not keep
 
     def publisher(self, msg_type, topic: str, qos=None):
         from planar_quad_common.qos import STREAM_QOS
@@ -90,8 +92,35 @@ class Probe:
 
         box = self.received.setdefault(topic, [])
         deep = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)
-        self._subs[id(box)] = self.node.create_subscription(msg_type, topic, box.append, qos or deep)
+        self._seen[id(box)] = 0
+
+        def on_msg(m, box=box) -> None:
+            self._seen[id(box)] += 1
+            skip = self._skip.get(id(box))
+            if skip is None or not skip(m):
+                box.append(m)
+
+        self._subs[id(box)] = self.node.create_subscription(msg_type, topic, on_msg, qos or deep)
         return box
+
+    def prime_handshake(self, pub, make, outputs: tuple, timeout: float = 30.0) -> bool:
+        """For counted commands: send the start-up probe ``make()`` (episode HANDSHAKE_EPISODE,
+        whose repeats a suppressor answers afresh, as the simulator relies on) every 0.1 s until
+        every list in ``outputs`` saw an answer. The probe sees only its own side of a match, and
+        an answer sent before the remote writer matched its reader is lost; the handshake answers
+        stay out of the lists."""
+        import time
+
+        from planar_quad_common.protocol import HANDSHAKE_EPISODE
+
+        for box in outputs:
+            self._skip[id(box)] = lambda m: getattr(m, "episode", None) == HANDSHAKE_EPISODE
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            pub.publish(make())
+            if self.spin_until(lambda: all(self._seen[id(b)] > 0 for b in outputs), 0.1):
+                return True
+        return False
 
     def wait_matched(self, *pubs, outputs: tuple = (), timeout: float = 30.0) -> bool:
         """Until each of the probe's publishers ``pubs`` has a reader and each collecting list in

@@ -7,7 +7,7 @@ from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
 from planar_quad_common.qos import LATCHED_QOS
-from planar_quad_msgs.msg import EpisodeInfo, RotorCommand, SuppressorStatus
+from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand, SuppressorStatus
 from suppressor_node.core import Suppressor, config_from_params
 
 pytestmark = pytest.mark.graph
@@ -20,8 +20,13 @@ def _start(graph, probe, params=None, remaps=None):
     return graph.start("suppressor_node", "suppressor", "suppressor", params=params, remaps=remaps)
 
 
-def _wait_matched(probe, pub, *outputs, timeout=30):
+def _wait_matched(probe, pub, *outputs, timeout=30, prime=True):
     assert probe.wait_matched(pub, outputs=outputs, timeout=timeout), "suppressor and probe did not match"
+    if prime and pub.msg_type is RotorCommand:
+        # the suppressor's writers may match the probe's readers after the probe's side did:
+        # a start-up handshake answered on every output proves both ways (answers not kept)
+        make = lambda: _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [0.0, 0.0])  # noqa: E731
+        assert probe.prime_handshake(pub, make, outputs, timeout), "no handshake answer on every output"
 
 
 def _cmd(e, k, u):
@@ -297,7 +302,7 @@ def test_every_repeat_of_the_start_up_handshake_is_answered(graph, probe, fleet)
         out = probe.collect(RotorCommand, "/quad/cmd")
         pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
         msg = _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [0.0, 0.0])
-    _wait_matched(probe, pub, out)
+    _wait_matched(probe, pub, out, prime=False)  # the handshake is what this test sends
     for i in range(3):
         pub.publish(msg)
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()

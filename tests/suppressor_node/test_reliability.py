@@ -7,6 +7,7 @@ import pytest
 from conftest import run_refused
 from geometry_msgs.msg import Twist
 
+from planar_quad_common.protocol import HANDSHAKE_EPISODE
 from planar_quad_common.qos import LATCHED_QOS
 from planar_quad_msgs.msg import EpisodeInfo, RotorCommand, SuppressorStatus
 
@@ -30,6 +31,14 @@ def _matched(probe, *pubs, outputs=()):
     assert probe.wait_matched(*pubs, outputs=outputs), "suppressor and probe did not match"
 
 
+def _primed(probe, pub, outputs):
+    """Matched both ways: a start-up handshake answered on every output (answers not kept); the
+    suppressor's writers may match the probe's readers after the probe's side did."""
+    _matched(probe, pub, outputs=outputs)
+    make = lambda: _cmd(HANDSHAKE_EPISODE, 0, [0.0, 0.0])  # noqa: E731
+    assert probe.prime_handshake(pub, make, outputs), "no handshake answer on every output"
+
+
 @pytest.mark.parametrize("noise", ["none", "white"])
 def test_a_huge_step_counter_is_refused_and_the_next_step_answered_at_once(graph, probe, noise):
     """Step 0 then step 2**32 - 1: the noise stream drew every skipped step (an hour's stall)."""
@@ -37,14 +46,7 @@ def test_a_huge_step_counter_is_refused_and_the_next_step_answered_at_once(graph
     out = probe.collect(RotorCommand, "/quad/cmd")
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-    _matched(
-        probe,
-        pub,
-        outputs=(
-            out,
-            status,
-        ),
-    )
+    _primed(probe, pub, (out, status))
     for i, k in enumerate((0, U32_MAX, 1)):
         pub.publish(_cmd(0, k, [0.1 * i, 0.0]))
         assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 10), node.log()
