@@ -296,14 +296,21 @@ def test_every_repeat_of_the_start_up_handshake_is_answered(graph, probe, fleet)
         node = _start(graph, probe, {"message_type": "fleet_command", "beta": 0.5})
         out = probe.collect(FleetCommand, "/quad/fleet/cmd")
         pub = probe.publisher(FleetCommand, "/quad/fleet/cmd_raw")
-        msg = FleetCommand(batch=FleetState.HANDSHAKE_BATCH, step=0, seed=[0], episode=[0], u=[0.0, 0.0])
+
+        def make(v):
+            return FleetCommand(batch=FleetState.HANDSHAKE_BATCH, step=0, seed=[0], episode=[0], u=[v, v])
     else:
         node = _start(graph, probe, {"beta": 0.5})
         out = probe.collect(RotorCommand, "/quad/cmd")
         pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
-        msg = _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [0.0, 0.0])
+
+        def make(v):
+            return _cmd(PlanarQuadState.HANDSHAKE_EPISODE, 0, [v, v])
+
     _wait_matched(probe, pub, out, prime=False)  # the handshake is what this test sends
-    for i in range(3):
-        pub.publish(msg)
-        assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
-    assert len(out) == 3
+    # matched both ways first: repeat one probe until it is answered (as the simulator does)
+    assert probe.prime(pub, make(9.0), out), node.log()
+    for v in (0.1, 0.2, 0.3):
+        pub.publish(make(v))
+        # each repeat answered afresh: the filter (beta 0.5) restarts, so the answer is the input
+        assert probe.spin_until(lambda v=v: any(np.allclose(m.u, [v, v]) for m in out), 5), node.log()
