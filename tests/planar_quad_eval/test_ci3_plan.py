@@ -70,3 +70,37 @@ def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
     assert killed_after_the_run(ok, []) == ["suppressor"]
     assert killed_after_the_run({**ok, "recorder": 1}, []) == []
     assert killed_after_the_run(ok, [{"node": "policy", "event": "exited"}]) == []
+
+
+def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_path, monkeypatch):
+    """The launcher reports the kill as a problem "... on stop"; the bag, equal to the reference,
+    stands (seen: a policy hung in rclpy's event handler at exit, its stack in the log)."""
+    from planar_quad_eval import ci3 as mod
+    from planar_quad_eval.graph_run import GraphRunResult
+
+    bag = tmp_path / "r" / "bag"
+    bag.mkdir(parents=True)
+    (bag / "metadata.yaml").write_text("x")
+    codes = {"quad_sim": 0, "policy": -9, "suppressor": 0, "recorder": 0}
+    res = GraphRunResult(bag=bag, exit_codes=codes, wall_s=1.0, domain=7, logs={"quad_sim": ""}, events=[])
+    res.problems = ["policy was killed by SIGKILL on stop"]
+    monkeypatch.setattr(mod, "run_graph", lambda spec, out, timeout: res)
+    monkeypatch.setattr(mod, "reference_check", lambda spec, bag: 0.0)
+    plan = mod.CI3Plan(
+        scenarios=["nominal_hover"],
+        noise_levels=[0.0],
+        seeds=[0],
+        rollouts=1,
+        horizon=2,
+        modes=["injection"],
+        betas=["stated"],
+        jobs=1,
+    )
+    rows = mod.execute(plan, tmp_path)
+    assert rows and all(r["ok"] for r in rows)
+    assert all(
+        r["warnings"] == ["policy did not stop within 5 s of SIGINT after the run and was SIGKILLed"]
+        for r in rows
+    )
+    res.problems.append("episode 0 is incomplete")  # anything else still fails the run
+    assert not any(r["ok"] for r in mod.execute(plan, tmp_path / "again"))

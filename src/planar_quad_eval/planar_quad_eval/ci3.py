@@ -230,7 +230,13 @@ def execute(
         elif check_reference:
             row["max_abs_diff_vs_reference"] = reference_check(spec, res.bag)
             late = killed_after_the_run(res.exit_codes, res.events)
-            if late and not row["ok"] and not res.problems and row["max_abs_diff_vs_reference"] == 0:
+            # the kills themselves are reported as "<node> was killed by SIGKILL on stop"
+            others = [
+                p
+                for p in res.problems
+                if not any(p.startswith(f"{n} ") and p.endswith(" on stop") for n in late)
+            ]
+            if late and not row["ok"] and not others and row["max_abs_diff_vs_reference"] == 0:
                 # the bag is complete and equal to the reference: the data stand, the stop is
                 # reported (the node's stack at the SIGKILL is in its log)
                 row["ok"] = True
