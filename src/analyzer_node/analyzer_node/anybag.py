@@ -65,7 +65,7 @@ def leaves(msg: Any, prefix: str = "", skip_meta: bool = True) -> list[str]:
         if _is_number(v):
             out.append(path)
         elif isinstance(v, list | tuple | np.ndarray):
-            arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
+            arr = np.asarray(v)
             if arr.dtype.kind in "iuf":
                 out += [f"{path}[{i}]" for i in range(arr.size)]
         elif v is not None and not isinstance(v, str | bytes):

@@ -30,6 +30,18 @@ FAMILIES = ("butterworth", "critical")
 OU_CORRELATION = 0.9
 
 
+#: The unsuppressed condition every filtered point is paired with.
+WHITE: dict[str, Any] = {"name": "white", "family": "white", "beta": 1.0, "chain": None}
+
+
+def condition_label(cond: dict[str, Any]) -> str:
+    """The condition label a run records: ``white``, ``filtered`` (the smoother, told apart by
+    its beta, as in CI-3) or ``chain:<name>`` (a family member, beta 1)."""
+    if cond["family"] == "white":
+        return "white"
+    return f"chain:{cond['name']}" if cond["chain"] is not None else "filtered"
+
+
 def smoother_cutoff_hz(beta: float, dt: float) -> float:
     """The -3 dB frequency of ``y = (1 - beta) y_prev + beta x`` at step ``dt``: ``cos w = 1 -
     beta^2 / (2 (1 - beta))``; ValueError when the smoother never falls to -3 dB (beta > 2/3:
@@ -103,16 +115,14 @@ class SweepPlan:
         condition), and per noise kind the white run and every condition."""
         out = []
         for sc in self.scenarios:
-            out.append(
-                self._run(sc, "white", 0.0, {"name": "white", "family": "white", "beta": 1.0, "chain": None})
-            )
+            out.append(self._run(sc, "white", 0.0, WHITE))
             for nk in self.noise_kinds:
                 out.append(
                     self._run(
                         sc,
                         nk,
                         self.noise_std,
-                        {"name": "white", "family": "white", "beta": 1.0, "chain": None},
+                        WHITE,
                     )
                 )
                 for c in self.conditions():
@@ -143,7 +153,7 @@ class SweepPlan:
         cond = run["condition"]
         if cond["chain"] is not None:
             sup["filter_chain"] = json.dumps(cond["chain"])
-            spec.condition = f"chain:{cond['name']}"
+        spec.condition = condition_label(cond)
         spec.suppressor = sup
         return spec
 

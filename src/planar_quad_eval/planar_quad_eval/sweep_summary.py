@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from analyzer_node.analysis import analyze
-from planar_quad_eval.sweep import OU_CORRELATION, SweepPlan
+from planar_quad_eval.sweep import OU_CORRELATION, WHITE, SweepPlan, condition_label
 
 #: The figures of every sweep point (group metric names).
 SWEEP_METRICS = (
@@ -26,12 +26,6 @@ SWEEP_METRICS = (
 )
 #: Reference frequency of the reported phase lag.
 PHASE_HZ = 1.0
-
-
-def _label(cond: dict[str, Any]) -> str:
-    if cond["family"] == "white":
-        return "white"
-    return f"chain:{cond['name']}" if cond["chain"] is not None else "filtered"
 
 
 def _chain(cond: dict[str, Any], dim: int, dt: float):
@@ -60,19 +54,15 @@ def phase_lag(cond: dict[str, Any], dt: float) -> dict[str, float] | None:
     return {"phase_deg_at_1hz": float(np.degrees(np.angle(h(PHASE_HZ)))), "dc_group_delay_s": float(delay)}
 
 
-def predicted(
-    plan: SweepPlan, scenario: str, noise_kind: str, cond: dict[str, Any]
-) -> dict[str, float] | None:
-    """Stationary dlyap of the linearised loop with the condition's linear stages (and the OU
+def predicted(plan: SweepPlan, loop: Any, noise_kind: str, cond: dict[str, Any]) -> dict[str, float] | None:
+    """Stationary dlyap of the linearised ``loop`` with the condition's linear stages (and the OU
     shaping filter) on the injected noise: tr Sigma_x's noise part and the perturbation variance.
     None in command mode (the source shaping and the chain then sit inside the loop)."""
     if plan.mode != "injection":
         return None
     from analyzer_node.structure import chain_injection_system, lyapunov_covariance
-    from policy_node.linearise import closed_loop
     from suppressor_node.filters import StateSpace
 
-    loop = closed_loop(_scenario(scenario), plan.ci3().load_policy(scenario))
     m = loop.b.shape[1]
     f = _chain(cond, m, plan.dt).state_space() if cond["family"] != "white" else StateSpace.identity(m)
     if noise_kind == "ou":  # eta = rho eta_prev + sqrt(1 - rho^2) w: a first-order shaping filter
@@ -113,6 +103,8 @@ def pareto(points: list[dict[str, Any]], x: str, y: str) -> list[str]:
 
 def summarise(plan: SweepPlan, rows: list[dict[str, Any]], n_boot: int = 200) -> dict[str, Any]:
     """Every sweep point from the bags (see the module docstring)."""
+    from policy_node.linearise import closed_loop
+
     data = analyze(
         [r["bag"] for r in rows if Path(r["bag"]).joinpath("metadata.yaml").exists()], n_boot=n_boot
     )
@@ -123,12 +115,13 @@ def summarise(plan: SweepPlan, rows: list[dict[str, Any]], n_boot: int = 200) ->
     points: list[dict[str, Any]] = []
     for sc in plan.scenarios:
         base = {s: groups.get((sc, "white", 0.0, "white", 1.0, s)) for s in plan.seeds}
+        loop = closed_loop(_scenario(sc), plan.ci3().load_policy(sc)) if plan.mode == "injection" else None
         for nk in plan.noise_kinds:
             for cond in [
-                {"name": "white", "family": "white", "beta": 1.0, "chain": None},
+                WHITE,
                 *plan.conditions(),
             ]:
-                key = (sc, nk, plan.noise_std, _label(cond), round(cond["beta"], 12))
+                key = (sc, nk, plan.noise_std, condition_label(cond), round(cond["beta"], 12))
                 per_seed = [groups.get((*key, s)) for s in plan.seeds]
                 if any(g is None for g in per_seed):
                     continue
@@ -151,7 +144,7 @@ def summarise(plan: SweepPlan, rows: list[dict[str, Any]], n_boot: int = 200) ->
                         "measured_trace_sigma_x_noise_part": float(np.mean(noise_part))
                         if noise_part
                         else None,
-                        "prediction": predicted(plan, sc, nk, cond),
+                        "prediction": predicted(plan, loop, nk, cond),
                         "phase": phase_lag(cond, plan.dt),
                     }
                 )

@@ -159,6 +159,7 @@ def _condition(
     tr = metrics.trace_state_covariance(x)
     pk = metrics.peak_state_norm(x)
     ens = _boot(metrics.ensemble_trace_state_covariance, x, n_boot, seed)
+    stationary = stationary_trace(family, alpha, beta)
     aens = _boot(lambda v: metrics.ensemble_action_variance(v[..., None]), u, n_boot, seed)
     return {
         "action_var": float(u.var(axis=1).mean()),
@@ -176,8 +177,8 @@ def _condition(
         "trace_sigma_x_ensemble_expected": float(
             np.trace(expected_ensemble_covariance(family, alpha, beta, start))
         ),
-        "trace_sigma_x_stationary": stationary_trace(family, alpha, beta),
-        "lyapunov_trace_sigma_x": stationary_trace(family, alpha, beta),
+        "trace_sigma_x_stationary": stationary,
+        "lyapunov_trace_sigma_x": stationary,
         "j_peak": float(pk.mean()),
         "j_peak_ci95": bootstrap_ci(pk, n_boot, seed),
         "j_peak_se": float(pk.std(ddof=1) / np.sqrt(len(pk))),

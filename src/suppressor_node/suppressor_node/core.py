@@ -42,24 +42,12 @@ def check_beta(beta: float) -> float:
     return b
 
 
-class BetaSmoother:
-    """``y_t = (1 - beta) y_{t-1} + beta x_t``, ``y_0 = x_0``, for vectors of any length."""
+class BetaSmoother(Smoother):
+    """``y_t = (1 - beta) y_{t-1} + beta x_t``, ``y_0 = x_0``, for vectors of any length: the
+    chain's smoother stage on its own, beta checked by :func:`check_beta`."""
 
     def __init__(self, beta: float) -> None:
-        self.beta = check_beta(beta)
-        self.state: np.ndarray | None = None
-
-    def reset(self) -> None:
-        """Forget the filter state: the next input initialises it."""
-        self.state = None
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        if self.state is None:
-            self.state = x.copy()
-        else:
-            self.state = (1.0 - self.beta) * self.state + self.beta * x
-        return self.state.copy()
+        super().__init__("smoother", check_beta(beta))
 
 
 @dataclass(frozen=True)

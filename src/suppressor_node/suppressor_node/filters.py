@@ -98,7 +98,7 @@ class Stage:
 
 
 class Smoother(Stage):
-    """The paper's first-order smoother (exactly ``BetaSmoother``'s arithmetic)."""
+    """The paper's first-order smoother (``core.BetaSmoother`` is this stage on its own)."""
 
     kind, linear = "smoother", True
 
