@@ -64,24 +64,39 @@ def rosbags_raw(bags: list[Path]) -> tuple[int, float]:
     return n, time.perf_counter() - t0
 
 
-def analysis_time(bags: list[Path]) -> float:
+def analysis_time(bags: list[Path], jobs: int | None = None) -> float:
     from analyzer_node.analysis import analyze
 
     t0 = time.perf_counter()
-    analyze(bags, n_boot=200)
+    analyze(bags, n_boot=200, jobs=jobs)
     return time.perf_counter() - t0
 
 
-def peak_rss_mb(bags: list[Path]) -> float:
+def paired(bags: list[Path], repeat: int, jobs: int | None) -> tuple[int, float, float]:
+    """Median times of rosbags' raw iteration and of the analysis, run alternately ``repeat``
+    times in this process (the same caches and neighbours for both)."""
+    raw, an = [], []
+    n = 0
+    for _ in range(repeat):
+        n, t = rosbags_raw(bags)
+        raw.append(t)
+        an.append(analysis_time(bags, jobs))
+    return n, float(np.median(raw)), float(np.median(an))
+
+
+def peak_rss_mb(bags: list[Path]) -> tuple[float, float]:
+    """Peak resident memory of a fresh process analysing ``bags``, and of its largest worker."""
     code = (
         "import sys, resource; from analyzer_node.analysis import analyze; analyze(sys.argv[1:], "
         "n_boot=200); "
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+        "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
     )
     out = subprocess.run(
         [sys.executable, "-c", code, *map(str, bags)], capture_output=True, text=True, check=True
     )
-    return int(out.stdout.strip().splitlines()[-1]) / 1024
+    main, worker = (int(v) / 1024 for v in out.stdout.strip().splitlines()[-1].split())
+    return main, worker
 
 
 def main() -> None:
@@ -90,6 +105,7 @@ def main() -> None:
         "--bags", type=int, default=4, help="bags in the 1x set (the 4x set has four times as many)"
     )
     ap.add_argument("--suite", type=Path, default=None, help="a run_suite output folder: use its CI-3 bags")
+    ap.add_argument("--repeat", type=int, default=5, help="alternating runs of each side (--suite)")
     args = ap.parse_args()
     if args.suite is not None:
         bags = sorted(p.parent for p in args.suite.glob("ci3/*/bag/metadata.yaml"))
@@ -98,13 +114,20 @@ def main() -> None:
         print(f"# analysis throughput on CI-3 bags, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}")
         rosbags_raw(bags[:1])
         analysis_time(bags[:1])
-        n, t_raw = rosbags_raw(bags)
-        t_an = analysis_time(bags)
         size = sum(f.stat().st_size for b in bags for f in b.glob("*.mcap")) / 1e6
-        print(f"{len(bags)} bags, {n} messages, {size:.0f} MB of MCAP")
-        print(f"rosbags raw iteration: {n / t_raw:9.0f} msg/s ({t_raw:.2f} s)")
-        print(f"analysis: {n / t_an:9.0f} msg/s ({t_an:.2f} s) = {t_raw / t_an:.2f}x rosbags raw iteration")
-        print(f"peak RSS of the analysis of all {len(bags)} bags: {peak_rss_mb(bags):.0f} MB")
+        print(f"{len(bags)} bags, {size:.0f} MB of MCAP, medians of {args.repeat} alternating runs")
+        from analyzer_node.parallel import effective_jobs
+
+        for jobs in (None, 1):
+            n, t_raw, t_an = paired(bags, args.repeat, jobs)
+            label = f"{effective_jobs(jobs, len(bags))} process(es)"
+            print(
+                f"rosbags raw iteration {n / t_raw:7.0f} msg/s ({t_raw:.2f} s); analysis, {label}: "
+                f"{n / t_an:7.0f} msg/s ({t_an:.2f} s) = {t_raw / t_an:.2f}x"
+            )
+        for part in (bags[: len(bags) // 4], bags):
+            main, worker = peak_rss_mb(part)
+            print(f"peak RSS analysing {len(part)} bags: {main:.0f} MB, largest worker {worker:.0f} MB")
         return
     print(
         f"# analysis throughput, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}"
@@ -122,7 +145,7 @@ def main() -> None:
             f"analysis (decode + metrics + bootstrap + Koopman): {n / t_an:9.0f} msg/s "
             f"= {t_raw / t_an:.2f}x rosbags raw iteration"
         )
-        rss1, rss4 = peak_rss_mb(one), peak_rss_mb(four)
+        rss1, rss4 = peak_rss_mb(one)[0], peak_rss_mb(four)[0]
         print(f"peak RSS of the analysis: 1x {rss1:.0f} MB, 4x {rss4:.0f} MB (ratio {rss4 / rss1:.2f})")
         print(
             json.dumps(

@@ -1,13 +1,21 @@
 """Fleet recordings: fast CDR decoding and the analysis read exactly what was written."""
 
 import numpy as np
+import pytest
 from rclpy.serialization import serialize_message
 from synthetic import typestore, write_fleet_run, write_run
 
 from analyzer_node.analysis import analyze
 from analyzer_node.episodes import iter_episodes
-from planar_quad_common.cdr import decode_fleet_command, decode_fleet_state
+from planar_quad_common.cdr import split_fleet_command, split_fleet_state
 from planar_quad_msgs.msg import FleetCommand, FleetState
+
+
+def _ids(rollouts: bytes) -> tuple[np.ndarray, np.ndarray]:
+    a = np.frombuffer(rollouts, dtype="<u4")
+    n = int(a[0])
+    assert a[1 + n] == n and a.size == 2 + 2 * n
+    return a[1 : 1 + n], a[2 + n :]
 
 
 def test_fleet_decoders_match_rosbags_for_any_frame_and_fleet_size():
@@ -27,19 +35,31 @@ def test_fleet_decoders_match_rosbags_for_any_frame_and_fleet_size():
             s.state = rng.normal(size=6 * n).tolist()
             raw = serialize_message(s)
             ref = store.deserialize_cdr(raw, "planar_quad_msgs/msg/FleetState")
-            b, k, term, seed, ep, act, x = decode_fleet_state(raw)
-            assert (b, k, term) == (ref.batch, ref.step, ref.terminal)
+            b, k, rollouts, x = split_fleet_state(raw)
+            seed, ep = _ids(rollouts)
+            assert (b, k) == (ref.batch, ref.step)
             assert np.array_equal(seed, ref.seed) and np.array_equal(ep, ref.episode)
-            assert np.array_equal(act, ref.active) and np.array_equal(x, np.reshape(ref.state, (n, 6)))
+            assert np.array_equal(x, np.reshape(ref.state, (n, 6)))
             c = FleetCommand(batch=4, step=9, seed=s.seed, episode=s.episode)
             c.header.frame_id = frame
             c.u = rng.normal(size=2 * n).tolist()
-            b, k, seed, ep, u = decode_fleet_command(serialize_message(c))
-            assert (
-                (b, k) == (4, 9)
-                and np.array_equal(u, np.reshape(c.u, (n, 2)))
-                and np.array_equal(ep, c.episode)
-            )
+            b, k, c_rollouts, u = split_fleet_command(serialize_message(c))
+            assert (b, k) == (4, 9) and np.array_equal(u, np.reshape(c.u, (n, 2)))
+            assert c_rollouts == rollouts  # the same list, the same bytes, in either message
+            other = FleetCommand(batch=4, step=9, seed=s.seed, episode=[e + 1 for e in s.episode], u=c.u)
+            assert split_fleet_command(serialize_message(other))[2] != rollouts
+
+
+def test_fleet_decoders_refuse_inconsistent_counts():
+    s = FleetState(batch=1, step=0, seed=[1, 2], episode=[0], active=[True, True], state=[0.0] * 12)
+    with pytest.raises(ValueError, match="2 seeds and another number of episodes"):
+        split_fleet_state(serialize_message(s))
+    s = FleetState(batch=1, step=0, seed=[1, 2], episode=[0, 1], active=[True, True], state=[0.0] * 6)
+    with pytest.raises(ValueError, match="6 values; expected 12"):
+        split_fleet_state(serialize_message(s))
+    c = FleetCommand(batch=1, step=0, seed=[1], episode=[0], u=[0.0] * 4)
+    with pytest.raises(ValueError, match="4 values; expected 2"):
+        split_fleet_command(serialize_message(c))
 
 
 def _arrays(r: int, horizon: int, seed: int = 0):

@@ -25,13 +25,11 @@ def _group() -> Group:
         ["b"],
         {"action_var": MetricStats(float("nan"), [0.1, np.float64(0.2)])},
         {"rho": np.float32(0.5)},
-        per_episode={(0, 0): {"action_var": 1.0}},
     )
 
 
 def test_dataclasses_numpy_and_non_finite_values_become_strict_json(tmp_path):
     out = to_jsonable({"g": _group(), "a": np.array([1.0, math.inf, -math.inf]), "s": {2, 1}})
-    assert "per_episode" not in out["g"]  # internal: never written
     assert out["g"]["seed"] == 3 and type(out["g"]["seed"]) is int
     assert out["g"]["metrics"]["action_var"] == {"mean": None, "ci95": [0.1, 0.2]}
     assert out["g"]["koopman"]["rho"] == 0.5 and out["g"]["lyapunov"] is None

@@ -9,6 +9,8 @@ are reported (see :func:`reductions`). Results are typed (:mod:`analyzer_node.re
 
 from __future__ import annotations
 
+import functools
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,8 +22,26 @@ from analyzer_node import metrics
 from analyzer_node.bag import BagError
 from analyzer_node.episodes import RUN_FIELDS, BagScan, Block, iter_blocks
 from analyzer_node.metrics import METRICS
+from analyzer_node.parallel import mapper
 from analyzer_node.results import Analysis, BagRecord, Group, MetricReduction, MetricStats, Reduction
 from analyzer_node.structure import lyapunov_covariance, peak_gain, spectral_radius
+
+
+def _draw(seed: int, n: int, n_boot: int) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+
+
+_draw_kept = functools.lru_cache(maxsize=8)(_draw)
+
+
+def _resample(seed: int, n: int, n_boot: int) -> np.ndarray:
+    """The bootstrap's indices ``(n_boot, n)`` for ``seed``. Most groups have as many episodes,
+    so a draw of up to 16 MB is kept (read-only) and handed to the next call of the same size."""
+    if n * n_boot > 2_000_000:
+        return _draw(seed, n, n_boot)
+    idx = _draw_kept(seed, n, n_boot)
+    idx.flags.writeable = False
+    return idx
 
 
 def bootstrap_ci(
@@ -34,11 +54,13 @@ def bootstrap_ci(
         return float("nan"), float("nan")
     if v.size == 1:
         return float(v[0]), float(v[0])
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+    means = v[_resample(seed, v.size, n_boot)].mean(axis=1)
     a = (1 - level) / 2
     lo, hi = np.quantile(means, [a, 1 - a])
     return float(lo), float(hi)
+
+
+_GATHER_FLOATS = 4_000_000  # 32 MB of resampled values at most per gather
 
 
 def bootstrap_cis(
@@ -53,11 +75,20 @@ def bootstrap_cis(
     if same:
         n = full[same[0]].size
         same = [k for k in same if full[k].size == n]
-        idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+        idx = _resample(seed, n, n_boot)
         a = (1 - level) / 2
-        # each metric's means as the one-metric call draws them; the quantiles of all rows in
-        # one call (the same order statistics and interpolation per row)
-        means = np.stack([full[k][idx].mean(axis=1) for k in same])
+        # every metric's resampled means in one gather: np.take lays the copy out C-contiguous,
+        # so each row's mean is the one-metric call's bit for bit (a slice-then-index gather is
+        # strided and sums in another order); rows in chunks of at most _GATHER_FLOATS values.
+        # The quantiles of all rows in one call (the same order statistics per row).
+        stacked = np.stack([full[k] for k in same])
+        per_gather = max(1, _GATHER_FLOATS // idx.size)
+        means = np.concatenate(
+            [
+                np.take(stacked[i : i + per_gather], idx, axis=1).mean(axis=2)
+                for i in range(0, len(same), per_gather)
+            ]
+        )
         qs = np.quantile(means, [a, 1 - a], axis=1)
         for i, k in enumerate(same):
             out[k] = (float(qs[0, i]), float(qs[1, i]))
@@ -83,12 +114,20 @@ class KoopmanAccumulator:
 
     def add_many(self, states: np.ndarray) -> None:
         """The transitions of ``E`` rollouts of equal length, states ``(E, n+1, 6)``."""
+        self.add_sums(*self.sums(states))
+
+    @staticmethod
+    def sums(states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """``(sum x x', sum y x', sum y y', count)`` of rollouts ``(E, n+1, 6)``, to add later."""
         d = states.shape[-1]
         x, y = states[:, :-1].reshape(-1, d), states[:, 1:].reshape(-1, d)
-        self.sxx += x.T @ x
-        self.syx += y.T @ x
-        self.syy += y.T @ y
-        self.count += len(x)
+        return x.T @ x, y.T @ x, y.T @ y, len(x)
+
+    def add_sums(self, sxx: np.ndarray, syx: np.ndarray, syy: np.ndarray, count: int) -> None:
+        self.sxx += sxx
+        self.syx += syx
+        self.syy += syy
+        self.count += count
 
     def fit(self) -> dict[str, Any]:
         if self.count < self.sxx.shape[0] + 1:
@@ -121,69 +160,119 @@ class KoopmanAccumulator:
 
 @dataclass
 class _GroupTally:
-    """The episodes of one run condition while the bags are read."""
+    """The episodes of one run condition while the bags are read: each block's metric matrix
+    (episodes x :data:`METRICS`) and where each episode's row is."""
 
     run: dict[str, Any]
     horizon: int
-    #: (episode, repeat) -> metrics; repeat > 0 for an episode another bag of the condition had
-    episodes: dict[tuple[int, int], dict[str, float]] = field(default_factory=dict)
+    #: (episode, repeat) -> row of :meth:`matrix`; repeat > 0 for an episode another bag of the
+    #: condition had too
+    index: dict[tuple[int, int], int] = field(default_factory=dict)
+    rows: list[np.ndarray] = field(default_factory=list)
     aborted: list[int] = field(default_factory=list)
     bags: set[str] = field(default_factory=set)
     koopman: KoopmanAccumulator = field(default_factory=KoopmanAccumulator)
 
-    def add(self, blk: Block, bag: str) -> list[int]:
+    def add(self, blk: _BlockSummary, bag: str) -> list[int]:
         """Take a block's episodes; returns those this condition already had from another bag
         (two bags of the same labels and seed): both are kept, the later one as a repeat."""
         self.bags.add(bag)
-        if blk.status[0] != "completed":
+        if blk.values is None:
             self.aborted.extend(blk.episodes)
             return []
-        m = metrics.block_metrics(blk.states, blk.u_app, blk.u_pi)
         repeated = []
-        for i, e in enumerate(blk.episodes):
+        for e in blk.episodes:
             key = (e, 0)
-            while key in self.episodes:
+            while key in self.index:
                 key = (e, key[1] + 1)
             if key[1]:
                 repeated.append(e)
-            self.episodes[key] = {k: float(v[i]) for k, v in m.items()}
-        self.koopman.add_many(blk.states)
+            self.index[key] = len(self.index)
+        self.rows.append(blk.values)
+        self.koopman.add_sums(*blk.koopman)
         return repeated
 
+    def matrix(self) -> np.ndarray:
+        """Every episode's metrics, ``(episodes, len(METRICS))``, rows as :attr:`index` says."""
+        return np.concatenate(self.rows) if self.rows else np.zeros((0, len(METRICS)))
+
+    def table(self, keys: list[tuple[int, int]]) -> np.ndarray:
+        """The metrics (rows, :data:`METRICS` order) over the episodes ``keys`` (columns, in that
+        order), each row contiguous."""
+        return np.ascontiguousarray(self.matrix()[[self.index[k] for k in keys]].T)
+
+    def columns(self, keys: list[tuple[int, int]]) -> dict[str, np.ndarray]:
+        """Each metric's values over the episodes ``keys``, in that order."""
+        return dict(zip(METRICS, self.table(keys), strict=True))
+
     def group(self, n_boot: int, seed: int) -> Group:
-        eps = self.episodes
-        vals = {m: np.array([eps[e][m] for e in sorted(eps)]) for m in METRICS}
-        cis = bootstrap_cis(vals, n_boot, seed)
-        stats = {
-            m: MetricStats(float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"), list(cis[m]))
-            for m, v in vals.items()
-        }
+        table = self.table(sorted(self.index))
+        cis = bootstrap_cis(dict(zip(METRICS, table, strict=True)), n_boot, seed)
+        # np.nanmean of each row (its sum and count, row by row), NaN without a finite value
+        seen = np.isfinite(table).any(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means = np.where(seen, np.nansum(table, axis=1), np.nan) / (~np.isnan(table)).sum(axis=1)
+        stats = {m: MetricStats(float(means[j]), list(cis[m])) for j, m in enumerate(METRICS)}
         return Group(
             **self.run,
-            n_episodes=len(eps),
+            n_episodes=len(self.index),
             aborted_episodes=sorted(self.aborted),
             horizon=self.horizon,
             bags=sorted(self.bags),
             metrics=stats,
             koopman=self.koopman.fit(),
-            per_episode=eps,
         )
 
 
-def _read_bag(bag: str | Path, tallies: dict[tuple, _GroupTally]) -> BagRecord:
-    """Stream one bag's episodes into the tallies of their conditions."""
+@dataclass
+class _BlockSummary:
+    """What the analysis keeps of a block: its condition, its episodes' metrics (a matrix
+    episodes x :data:`METRICS`; None for aborted ones) and its Koopman sums. Small, so a worker
+    process can send it back."""
+
+    key: tuple
+    run: dict[str, Any]
+    episodes: list[int]
+    values: np.ndarray | None
+    koopman: tuple[np.ndarray, np.ndarray, np.ndarray, int]
+
+
+def _summarise(blk: Block) -> _BlockSummary:
+    key = tuple(blk.run[f] for f in RUN_FIELDS)
+    run = dict(blk.run)
+    if blk.status[0] != "completed":
+        return _BlockSummary(key, run, list(blk.episodes), None, (np.zeros((6, 6)),) * 3 + (0,))
+    m = metrics.block_metrics(blk.states, blk.u_app, blk.u_pi)
+    values = np.column_stack([np.asarray(m[k], dtype=float) for k in METRICS])
+    return _BlockSummary(key, run, list(blk.episodes), values, KoopmanAccumulator.sums(blk.states))
+
+
+def _scan_bag(bag: str | Path) -> tuple[BagScan, list[_BlockSummary]]:
+    """One bag read and reduced to block summaries (runs in a worker process)."""
     scan = BagScan(str(bag))
-    n_ep = 0
-    repeated: list[int] = []
+    blocks: list[_BlockSummary] = []
     try:
-        for blk in iter_blocks(bag, scan):
-            n_ep += len(blk.episodes)
-            key = tuple(blk.run[f] for f in RUN_FIELDS)
-            if key not in tallies:
-                tallies[key] = _GroupTally({f: blk.run[f] for f in RUN_FIELDS}, blk.run["horizon"])
-            repeated += tallies[key].add(blk, str(bag))
+        blocks.extend(_summarise(blk) for blk in iter_blocks(bag, scan))
     except BagError as exc:
         scan.error = str(exc)
+    except (ValueError, struct.error) as exc:  # a record that does not decode: keep what came before
+        scan.error = (
+            f"an undecodable record after {scan.messages} messages ({exc}); the episodes before it are kept"
+        )
+    return scan, blocks
+
+
+def _merge_bag(
+    bag: str | Path, scan: BagScan, blocks: list[_BlockSummary], tallies: dict[tuple, _GroupTally]
+) -> BagRecord:
+    """A read bag's episodes into the tallies of their conditions, in bag order."""
+    n_ep = 0
+    repeated: list[int] = []
+    for blk in blocks:
+        n_ep += len(blk.episodes)
+        if blk.key not in tallies:
+            tallies[blk.key] = _GroupTally({f: blk.run[f] for f in RUN_FIELDS}, blk.run["horizon"])
+        repeated += tallies[blk.key].add(blk, str(bag))
     if repeated:
         note = (
             f"episodes {sorted(set(repeated))[:10]} of the same labels and seed are also in another bag: "
@@ -193,60 +282,89 @@ def _read_bag(bag: str | Path, tallies: dict[tuple, _GroupTally]) -> BagRecord:
     return BagRecord(scan.path, n_ep, scan.messages, scan.recovered, scan.error, scan.incomplete_episodes)
 
 
-def analyze(bags: Iterable[str | Path], n_boot: int = 2000, seed: int = 0) -> Analysis:
-    """Stream every bag and return what the report says (see :mod:`analyzer_node.report`)."""
+def _pair_key(run: dict[str, Any]) -> tuple:
+    """What a filtered group is paired with a white group by."""
+    return (run["scenario"], run["noise_kind"], run["noise_level"], run["seed"], run["policy"])
+
+
+def _conditions(
+    tallies: list[_GroupTally], n_boot: int, seed: int
+) -> tuple[list[Group], list[Reduction | None]]:
+    """The groups of one pairing key (scenario, noise kind and level, seed, policy), in order,
+    and for each the reduction against the key's white group (None for white groups, or
+    without one; the last white group of the key when there are several)."""
+    groups = [t.group(n_boot, seed) for t in tallies]
+    whites = [i for i, g in enumerate(groups) if g.condition == "white"]
+    out: list[Reduction | None] = []
+    for f, tally in zip(groups, tallies, strict=True):
+        if f.condition == "white" or not whites:
+            out.append(None)
+            continue
+        out.append(reduction(tallies[whites[-1]], f, tally, n_boot, seed))
+    return groups, out
+
+
+def analyze(
+    bags: Iterable[str | Path], n_boot: int = 2000, seed: int = 0, jobs: int | None = None
+) -> Analysis:
+    """Stream every bag and return what the report says (see :mod:`analyzer_node.report`).
+
+    ``jobs`` worker processes read the bags, then bootstrap the groups and reductions of each
+    pairing key (None: every core this process may use; see :mod:`analyzer_node.parallel`).
+    Results are put back in order, so they are the same for any ``jobs``.
+    """
+    bags = list(bags)
     tallies: dict[tuple, _GroupTally] = {}
-    records = [_read_bag(bag, tallies) for bag in bags]
-    groups = [
-        t.group(n_boot, seed) for _, t in sorted(tallies.items(), key=lambda kv: tuple(str(v) for v in kv[0]))
-    ]
-    return Analysis(records, groups, reductions(groups, n_boot, seed))
+    with mapper(jobs, len(bags)) as pmap:
+        records = [
+            _merge_bag(b, scan, blocks, tallies)
+            for b, (scan, blocks) in zip(bags, pmap(_scan_bag, bags), strict=True)
+        ]
+        ordered = [t for _, t in sorted(tallies.items(), key=lambda kv: tuple(str(v) for v in kv[0]))]
+        keys: dict[tuple, list[int]] = {}
+        for i, t in enumerate(ordered):
+            keys.setdefault(_pair_key(t.run), []).append(i)
+        tasks = [[ordered[i] for i in idx] for idx in keys.values()]
+        done: dict[int, tuple[Group, Reduction | None]] = {}
+        for idx, (gs, rs) in zip(
+            keys.values(), pmap(_conditions, tasks, [n_boot] * len(tasks), [seed] * len(tasks)), strict=True
+        ):
+            done.update(zip(idx, zip(gs, rs, strict=True), strict=True))
+    groups = [done[i][0] for i in range(len(ordered))]
+    reds = [done[i][1] for i in range(len(ordered))]
+    return Analysis(records, groups, [r for r in reds if r is not None])
 
 
-def _pair_key(g: Group) -> tuple:
-    return (g.scenario, g.noise_kind, g.noise_level, g.seed, g.policy)
-
-
-def _reduce(wv: np.ndarray, fv: np.ndarray) -> tuple[MetricReduction, np.ndarray]:
-    pooled = float(metrics.reduction_pct(wv.mean(), fv.mean())) if wv.mean() != 0 else 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per = np.where(wv != 0, metrics.reduction_pct(wv, fv), 0.0)
-    return MetricReduction(float(wv.mean()), float(fv.mean()), pooled, float(per.mean())), per
-
-
-def reductions(groups: list[Group], n_boot: int = 2000, seed: int = 0) -> list[Reduction]:
-    """White vs filtered, paired by (scenario, noise kind, noise level, seed, policy, episode).
+def reduction(
+    white: _GroupTally, f: Group, filtered: _GroupTally, n_boot: int = 2000, seed: int = 0
+) -> Reduction:
+    """Filtered group ``f`` (its episodes in ``filtered``) against the white group's episodes,
+    paired by (episode, repeat).
 
     ``pooled_pct`` = 100 (mean_white - mean_filtered) / mean_white over the paired episodes
     (each episode has the same number of steps, so this pools over rollouts and steps);
     ``per_episode_pct`` = mean over episodes of the per-episode reduction, with a bootstrap CI.
     """
-    whites = {_pair_key(g): g for g in groups if g.condition == "white"}
-    out = []
-    for f in groups:
-        w = whites.get(_pair_key(f))
-        if f.condition == "white" or w is None:
-            continue
-        common = sorted(set(w.per_episode) & set(f.per_episode))
-        row = Reduction(
-            f.scenario,
-            f.noise_kind,
-            f.noise_level,
-            f.seed,
-            f.policy,
-            f.beta,
-            f.suppressor_mode,
-            len(common),
-            {},
-        )
-        pers = {}
-        for m in METRICS:
-            wv = np.array([w.per_episode[e][m] for e in common])
-            fv = np.array([f.per_episode[e][m] for e in common])
-            if not len(common) or not np.all(np.isfinite(wv)) or not np.all(np.isfinite(fv)):
-                continue
-            row.metrics[m], pers[m] = _reduce(wv, fv)
-        for m, ci in bootstrap_cis(pers, n_boot, seed).items():
-            row.metrics[m].per_episode_ci95 = list(ci)
-        out.append(row)
-    return out
+    common = sorted(set(white.index) & set(filtered.index))
+    row = Reduction(
+        f.scenario, f.noise_kind, f.noise_level, f.seed, f.policy, f.beta, f.suppressor_mode, len(common), {}
+    )
+    if not common:
+        return row
+    # every metric at once, row by row: each row's values are the one-metric computation's
+    w, fl = white.table(common), filtered.table(common)
+    usable = np.isfinite(w).all(axis=1) & np.isfinite(fl).all(axis=1)
+    w_mean, f_mean = w.mean(axis=1), fl.mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pooled = np.asarray(metrics.reduction_pct(w_mean, f_mean))
+        per = np.where(w != 0, metrics.reduction_pct(w, fl), 0.0)
+    per_mean = per.mean(axis=1)
+    pers = {}
+    for j, m in enumerate(METRICS):
+        if usable[j]:
+            p = float(pooled[j]) if w_mean[j] != 0 else 0.0
+            row.metrics[m] = MetricReduction(float(w_mean[j]), float(f_mean[j]), p, float(per_mean[j]))
+            pers[m] = per[j]
+    for m, ci in bootstrap_cis(pers, n_boot, seed).items():
+        row.metrics[m].per_episode_ci95 = list(ci)
+    return row

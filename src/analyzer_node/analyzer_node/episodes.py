@@ -177,18 +177,19 @@ class _EpisodeBuffer:
 class _BatchBuffer:
     """The records of one fleet batch until it is complete: every slot's rows per step."""
 
-    __slots__ = ("slots", "seed", "episode", "streams", "_key")
+    __slots__ = ("slots", "streams", "_key")
 
-    def __init__(self, seed: np.ndarray, episode: np.ndarray) -> None:
-        self.slots = list(zip(seed.tolist(), episode.tolist(), strict=True))
-        self.seed, self.episode = seed, episode
+    def __init__(self, rollouts: bytes) -> None:
+        ids = np.frombuffer(rollouts, dtype="<u4")  # n, seeds..., n, episodes... (cdr.split_fleet_*)
+        n = int(ids[0])
+        self.slots = list(zip(ids[1 : 1 + n].tolist(), ids[2 + n :].tolist(), strict=True))
         self.streams = {"x": _Steps(), "app": _Steps(), "pi": _Steps()}
-        self._key = (seed.dtype.str, seed.tobytes(), episode.dtype.str, episode.tobytes())
+        self._key = rollouts
 
-    def lists(self, seed: np.ndarray, episode: np.ndarray) -> bool:
-        """True when a message lists the same rollouts as the batch's first one (compared as
-        bytes of the same dtype: equal exactly when the arrays are)."""
-        return (seed.dtype.str, seed.tobytes(), episode.dtype.str, episode.tobytes()) == self._key
+    def lists(self, rollouts: bytes) -> bool:
+        """True when a message lists the same rollouts as the batch's first one (its serialized
+        seed and episode arrays: equal exactly when the arrays are)."""
+        return rollouts == self._key
 
     def _stack(self, key: str, width: int) -> tuple[np.ndarray, int]:
         """Steps 0..n-1 of a stream as ``(slots, n, width)``, n the complete prefix."""
@@ -240,7 +241,7 @@ class _Assembler:
         self.infos: dict[tuple[int, int], Any] = {}  # fleet: (seed, episode) -> ended EpisodeInfo
         self.batches: dict[int, _BatchBuffer] = {}
         self.newest = -1
-        self.fleet_seen = False
+        self.fleet_seen = self.vehicle_seen = False
 
     def run_of(self, info: Any) -> dict[str, Any]:
         return {
@@ -270,6 +271,14 @@ class _Assembler:
             if blk is not None:
                 yield blk
 
+    def episode_record(self, raw: bytes) -> None:
+        """A serialized EpisodeInfo: decoded in full when it ends a rollout; for a start only
+        its ids, and not at all in a fleet recording (the batches list their own rollouts)."""
+        if cdr.episode_info_status(raw) != protocol.STATUS_STARTED:
+            self.episode_info(cdr.decode_episode_info(raw))
+        elif not self.fleet_seen or self.vehicle_seen:
+            self.episode_info(_Started(*cdr.decode_episode_ids(raw)))
+
     def episode_info(self, info: Any) -> None:
         e = int(info.episode)
         if info.status != protocol.STATUS_STARTED:
@@ -281,6 +290,7 @@ class _Assembler:
                 self.episodes[e].end = info
 
     def vehicle(self, topic: str, raw: bytes) -> Iterator[Block]:
+        self.vehicle_seen = True
         if topic == STATE_TOPIC:
             e, k, _, x = cdr.decode_state_tuple(raw)
         else:
@@ -296,10 +306,10 @@ class _Assembler:
     def fleet(self, topic: str, raw: bytes) -> Iterator[Block]:
         self.fleet_seen = True
         if topic == FLEET_STATE:
-            batch, k, _, seed, episode, _, vals = cdr.decode_fleet_state(raw)
+            batch, k, rollouts, vals = cdr.split_fleet_state(raw)
             key = "x"
         else:
-            batch, k, seed, episode, vals = cdr.decode_fleet_command(raw)
+            batch, k, rollouts, vals = cdr.split_fleet_command(raw)
             key = "app" if topic == FLEET_APPLIED else "pi"
         if batch == protocol.HANDSHAKE_BATCH:
             return
@@ -308,9 +318,9 @@ class _Assembler:
                 yield from self.batches.pop(old).blocks(
                     self.infos, self.run_of, self.scan.incomplete_episodes
                 )
-            self.batches[batch] = _BatchBuffer(seed, episode)
+            self.batches[batch] = _BatchBuffer(rollouts)
         buf = self.batches[batch]
-        if not buf.lists(seed, episode):
+        if not buf.lists(rollouts):
             self.scan.error = (
                 f"batch {batch} step {k} on {key} lists other rollouts than the batch's first message"
             )
@@ -330,8 +340,8 @@ class _Assembler:
                 yield blk
 
 
-def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
-    """``(topic, raw, episode_info_or_None)`` straight from the MCAP stream, in file order,
+def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes]]:
+    """``(topic, raw)`` of the graph's topics straight from the MCAP stream, in file order,
     which is the recorder's receive order. A bag without metadata.yaml, or whose stream ends
     early, is read up to the damage and marked ``recovered``."""
     wanted = set(READ_TOPICS)
@@ -342,12 +352,7 @@ def _raw_messages(bag: Path, scan: BagScan) -> Iterator[tuple[str, bytes, Any]]:
         if topic not in wanted:
             continue
         scan.messages += 1
-        if topic != EPISODE_TOPIC:
-            yield topic, raw, None
-        elif cdr.episode_info_status(raw) == protocol.STATUS_STARTED:
-            yield topic, raw, _Started(*cdr.decode_episode_ids(raw))
-        else:
-            yield topic, raw, cdr.decode_episode_info(raw)
+        yield topic, raw
     if not raw_scan.complete:
         scan.recovered = True
         scan.error = (scan.error + "; " if scan.error else "") + raw_scan.error
@@ -375,9 +380,9 @@ def iter_blocks(bag: str | Path, scan: BagScan | None = None) -> Iterator[Block]
     if not path.exists():
         raise BagError(f"bag {str(path)!r} does not exist")
     asm = _Assembler(path, scan, _policy_of(path, scan))
-    for topic, raw, info in _raw_messages(path, scan):
+    for topic, raw in _raw_messages(path, scan):
         if topic == EPISODE_TOPIC:
-            asm.episode_info(info)
+            asm.episode_record(raw)
         elif topic in FLEET_TOPICS:
             yield from asm.fleet(topic, raw)
         else:

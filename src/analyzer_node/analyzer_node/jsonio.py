@@ -1,8 +1,7 @@
 """The project's one JSON encoder for reports: dataclasses, numpy values, non-finite floats.
 
 Reports are strict JSON (any reader parses them): NaN is written as ``null``, infinities as
-the strings ``"inf"`` / ``"-inf"``; dataclass fields marked internal
-(:data:`analyzer_node.results.INTERNAL`) are left out.
+the strings ``"inf"`` / ``"-inf"``.
 """
 
 from __future__ import annotations
@@ -19,11 +18,7 @@ import numpy as np
 def to_jsonable(v: Any) -> Any:
     """``v`` as plain JSON values (dicts with string keys, lists, numbers, strings, None)."""
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
-        return {
-            f.name: to_jsonable(getattr(v, f.name))
-            for f in dataclasses.fields(v)
-            if not f.metadata.get("internal")
-        }
+        return {f.name: to_jsonable(getattr(v, f.name)) for f in dataclasses.fields(v)}
     if isinstance(v, dict):
         return {str(k): to_jsonable(x) for k, x in v.items()}
     if isinstance(v, list | tuple | set):

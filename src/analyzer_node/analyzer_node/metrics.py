@@ -1,6 +1,9 @@
 """Rollout metrics of the paper (Sec. II-A): the one place their formulas live. No rclpy.
 
 Arrays are batched over rollouts: states ``(E, T+1, n)`` hold x_0..x_T, inputs ``(E, T, m)``.
+Sums over time run over a time-major copy ``(E, n, T)`` (:func:`time_major`), so each is one
+contiguous numpy reduction (pairwise summation: faster, and more accurate than adding the steps
+one by one, which is what a reduction over the middle axis does).
 """
 
 from __future__ import annotations
@@ -25,13 +28,21 @@ def empirical_state_covariance(states: np.ndarray) -> np.ndarray:
     return np.einsum("eti,etj->eij", d, d) / x.shape[1]
 
 
+def time_major(a: np.ndarray) -> np.ndarray:
+    """``(E, T, k)`` as a C-contiguous ``(E, k, T)`` copy: each channel's steps contiguous."""
+    return np.ascontiguousarray(np.asarray(a, dtype=float).transpose(0, 2, 1))
+
+
+def _trace_tm(xt: np.ndarray) -> np.ndarray:
+    d = xt - xt.mean(axis=2, keepdims=True)
+    return (d * d).sum(axis=2).sum(axis=1) / xt.shape[2]
+
+
 def trace_state_covariance(states: np.ndarray) -> np.ndarray:
     """``tr(Sigma_x)`` per rollout, ``(E,)``: the trace of :func:`empirical_state_covariance`,
     summed directly as ``1/T sum_t ||x_t - xbar||^2`` (the same value, without the n x n
     matrices; equal to rounding, tested)."""
-    x = np.asarray(states, dtype=float)[:, 1:, :]
-    d = x - x.mean(axis=1, keepdims=True)
-    return np.einsum("eti,eti->e", d, d) / x.shape[1]
+    return _trace_tm(time_major(np.asarray(states, dtype=float)[:, 1:, :]))
 
 
 def peak_state_norm(states: np.ndarray) -> np.ndarray:
@@ -40,11 +51,14 @@ def peak_state_norm(states: np.ndarray) -> np.ndarray:
     return np.linalg.norm(x, axis=2).max(axis=1)
 
 
+def _var_tm(ut: np.ndarray) -> np.ndarray:
+    return ut.var(axis=2).mean(axis=1)
+
+
 def action_variance(inputs: np.ndarray) -> np.ndarray:
     """Applied-input variance per rollout: per-channel variance over the T steps, averaged
     over channels, ``(E,)``."""
-    u = np.asarray(inputs, dtype=float)
-    return u.var(axis=1).mean(axis=1)
+    return _var_tm(time_major(inputs))
 
 
 def ensemble_trace_state_covariance(states: np.ndarray, t: int = -1) -> float:
@@ -63,26 +77,44 @@ def ensemble_action_variance(inputs: np.ndarray) -> float:
     return float(u.var(axis=0, ddof=1).mean())
 
 
+def _rms_tm(sq_sums: np.ndarray, t: int, components: tuple[int, ...] | None = None) -> np.ndarray:
+    """RMS over the steps from the per-component sums of squares ``(E, n)``."""
+    sel = sq_sums if components is None else sq_sums[:, list(components)]
+    return np.sqrt(sel.sum(axis=1) / t)
+
+
 def state_rms(states: np.ndarray, components: tuple[int, ...] | None = None) -> np.ndarray:
     """``sqrt(1/T sum_{t=1}^T ||x_t[components]||^2)`` per rollout, ``(E,)``: the RMS distance
     from the origin (the operating point) over t = 1..T, of the whole state by default."""
-    x = np.asarray(states, dtype=float)[:, 1:, :]
-    if components is not None:
-        x = x[:, :, list(components)]
-    return np.sqrt(np.einsum("eti,eti->e", x, x) / x.shape[1])
+    xt = time_major(np.asarray(states, dtype=float)[:, 1:, :])
+    return _rms_tm((xt * xt).sum(axis=2), xt.shape[2], components)
+
+
+def _control_rms_tm(ut: np.ndarray) -> np.ndarray:
+    return np.sqrt((ut * ut).mean(axis=(1, 2)))
 
 
 def control_rms(inputs: np.ndarray) -> np.ndarray:
     """RMS of the applied input over the T steps and the channels, per rollout, ``(E,)``."""
-    u = np.asarray(inputs, dtype=float)
-    return np.sqrt((u**2).mean(axis=(1, 2)))
+    return _control_rms_tm(time_major(inputs))
+
+
+def _du_rms_tm(ut: np.ndarray, order: int) -> np.ndarray:
+    d = np.diff(ut, n=order, axis=2)
+    return np.sqrt((d * d).mean(axis=(1, 2))) if d.shape[2] else np.full(len(d), np.nan)
 
 
 def du_rms(inputs: np.ndarray, order: int = 1) -> np.ndarray:
     """RMS of the ``order``-th difference of the applied input over steps and channels (the
     step-to-step jitter: du for 1, d2u for 2), per rollout ``(E,)``."""
-    d = np.diff(np.asarray(inputs, dtype=float), n=order, axis=1)
-    return np.sqrt((d**2).mean(axis=(1, 2))) if d.shape[1] else np.full(len(d), np.nan)
+    return _du_rms_tm(time_major(inputs), order)
+
+
+def _caps_tm(ut: np.ndarray) -> np.ndarray:
+    t = ut.shape[2]
+    amp = 2.0 * np.abs(np.fft.rfft(ut, axis=2)) / t  # (E, m, n)
+    n = amp.shape[2]
+    return (2.0 / (n * t) * (np.arange(n) * amp).sum(axis=2)).mean(axis=1)
 
 
 def caps_smoothness(inputs: np.ndarray) -> np.ndarray:
@@ -91,21 +123,19 @@ def caps_smoothness(inputs: np.ndarray) -> np.ndarray:
     its T steps, ``M_i = 2 |rfft(u)_i| / T``, ``f_i = i f_s / T``, ``n = T // 2 + 1`` bins; so
     ``Sm = 2 / (n T) sum_i i M_i`` (f_s cancels), averaged over the channels. Its unit is the
     command's."""
-    u = np.asarray(inputs, dtype=float)
-    t = u.shape[1]
-    amp = 2.0 * np.abs(np.fft.rfft(u, axis=1)) / t  # (E, n, m)
-    n = amp.shape[1]
-    i = np.arange(n)[None, :, None]
-    return (2.0 / (n * t) * (i * amp).sum(axis=1)).mean(axis=1)
+    return _caps_tm(time_major(inputs))
+
+
+def _tracking_tm(xt: np.ndarray, ut: np.ndarray) -> np.ndarray:
+    q = np.asarray(STATE_COST, dtype=float)[None, :, None]
+    return (q * xt * xt).sum(axis=1).mean(axis=1) + ACTION_COST * (ut * ut).sum(axis=1).mean(axis=1)
 
 
 def tracking_cost(states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     """Mean per-step cost ``x_t' Q x_t + R u'u`` (the training reward's weights,
     ``quad_sim.model.STATE_COST``/``ACTION_COST``), states t = 1..T and inputs t = 0..T-1,
     per rollout ``(E,)``: the distance from hover the policy is trained to keep small."""
-    x = np.asarray(states, dtype=float)[:, 1:, :]
-    u = np.asarray(inputs, dtype=float)
-    return (x**2 @ np.asarray(STATE_COST)).mean(axis=1) + ACTION_COST * (u**2).sum(axis=2).mean(axis=1)
+    return _tracking_tm(time_major(np.asarray(states, dtype=float)[:, 1:, :]), time_major(inputs))
 
 
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:
@@ -132,21 +162,26 @@ METRICS = (
 
 def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None) -> dict[str, np.ndarray]:
     """:data:`METRICS` for ``E`` rollouts of equal length at once: states ``(E, n+1, 6)``,
-    commands ``(E, n, 2)``; each value is ``(E,)`` (perturbation variance NaN without u_pi)."""
+    commands ``(E, n, 2)``; each value is ``(E,)`` (perturbation variance NaN without u_pi).
+    The same values as the one-metric functions: one time-major copy serves them all."""
+    x = np.asarray(states, dtype=float)[:, 1:, :]
+    xt, ut = time_major(x), time_major(u_app)
+    sq = (xt * xt).sum(axis=2)
+    t = xt.shape[2]
     out = {
-        "trace_sigma_x": trace_state_covariance(states),
-        "peak_state_norm": peak_state_norm(states),
-        "action_var": action_variance(u_app),
+        "trace_sigma_x": _trace_tm(xt),
+        "peak_state_norm": np.linalg.norm(x, axis=2).max(axis=1),
+        "action_var": _var_tm(ut),
         "perturbation_var": np.full(len(states), np.nan),
-        "state_rms": state_rms(states),
-        "position_rms": state_rms(states, POSITION),
-        "pitch_rms": state_rms(states, (PITCH,)),
-        "control_rms": control_rms(u_app),
-        "du_rms": du_rms(u_app),
-        "d2u_rms": du_rms(u_app, 2),
-        "caps_smoothness": caps_smoothness(u_app),
-        "tracking_cost": tracking_cost(states, u_app),
+        "state_rms": _rms_tm(sq, t),
+        "position_rms": _rms_tm(sq, t, POSITION),
+        "pitch_rms": _rms_tm(sq, t, (PITCH,)),
+        "control_rms": _control_rms_tm(ut),
+        "du_rms": _du_rms_tm(ut, 1),
+        "d2u_rms": _du_rms_tm(ut, 2),
+        "caps_smoothness": _caps_tm(ut),
+        "tracking_cost": _tracking_tm(xt, ut),
     }
     if u_pi is not None and u_pi.shape == u_app.shape:
-        out["perturbation_var"] = action_variance(u_app - u_pi)
+        out["perturbation_var"] = _var_tm(time_major(np.asarray(u_app, dtype=float) - u_pi))
     return out

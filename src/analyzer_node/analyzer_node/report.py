@@ -230,11 +230,21 @@ def write_figures(report: Report, out: Path) -> list[str]:
     return files
 
 
-def build_report(bags: list[str], n_boot: int = 2000, seed: int = 0) -> Report:
-    data = analyze(bags, n_boot, seed)
+def build_report(bags: list[str], n_boot: int = 2000, seed: int = 0, jobs: int | None = None) -> Report:
+    data = analyze(bags, n_boot, seed, jobs)
     report = Report(data.bags, data.groups, data.reductions)
     add_structure(report)
     return report
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a positive number of processes")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -245,6 +255,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples for the CIs")
     ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    ap.add_argument(
+        "--jobs",
+        type=_positive,
+        default=None,
+        help="worker processes reading the bags (default: every core this process may use; "
+        "the report is the same for any number)",
+    )
     ap.add_argument("--no-figures", action="store_true")
     generic_cli.add_arguments(ap)
     args = ap.parse_args(argv)
@@ -252,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.state:
             ap.error("--command needs --state (the state topic and its fields)")
         return generic_cli.run(args)
-    report = build_report(args.bags, args.bootstrap, args.seed)
+    report = build_report(args.bags, args.bootstrap, args.seed, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     report.figures = [] if args.no_figures else write_figures(report, args.out)
     write_json(args.out / "report.json", report)

@@ -1,17 +1,14 @@
 """The analysis report's rows as typed records; :mod:`analyzer_node.jsonio` writes them.
 
 One record per thing the report says: a bag read (:class:`BagRecord`), a run condition with
-its metrics (:class:`Group`), a filtered-vs-white pairing (:class:`Reduction`). Fields marked
-``internal`` (the per-episode values the pairing needs) are never written.
+its metrics (:class:`Group`), a filtered-vs-white pairing (:class:`Reduction`). The per-episode
+values the pairing needs stay in the analysis (:mod:`analyzer_node.analysis`), not in these.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
-
-#: Field metadata of values kept for computation only, never written to a report.
-INTERNAL = {"internal": True}
 
 
 @dataclass
@@ -54,8 +51,6 @@ class Group:
     koopman: dict[str, Any]
     #: The stationary dlyap prediction, when a report adds the linearised structure.
     lyapunov: dict[str, Any] | None = None
-    #: (episode, repeat) -> metrics; repeat > 0 for an episode another bag of the condition had too
-    per_episode: dict[tuple[int, int], dict[str, float]] = field(default_factory=dict, metadata=INTERNAL)
 
 
 @dataclass

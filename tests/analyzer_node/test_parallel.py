@@ -1,0 +1,98 @@
+"""The analysis on several processes: the same report as on one, and the rules that pick how many."""
+
+import json
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+from synthetic import write_fleet_run, write_run
+
+from analyzer_node import parallel
+from analyzer_node.analysis import analyze
+from analyzer_node.bag.mcap_scan import scan_raw
+
+
+def _bags(root, n=6):
+    """White and filtered fleet bags of three seeds, a single-vehicle bag, and the same labels
+    and seed in two bags (kept as repeats), so merging order matters."""
+    rng = np.random.default_rng(5)
+    bags = []
+    for i in range(n):
+        slots = [(i // 2, e) for e in range(7)]
+        x = rng.normal(size=(len(slots), 13, 6))
+        u = rng.normal(size=(len(slots), 12, 2))
+        cond, beta = ("white", 1.0) if i % 2 == 0 else ("filtered", 0.4)
+        bag = root / f"fleet{i}"
+        aborted = {4: 5} if i == 3 else None
+        write_fleet_run(bag, slots, x, u + 0.1, u, batch_size=3, condition=cond, beta=beta, aborted=aborted)
+        bags.append(bag)
+    x, u = rng.normal(size=(4, 13, 6)), rng.normal(size=(4, 12, 2))
+    write_run(root / "single", x, u, u, seed=0)
+    return [*bags, root / "single"]
+
+
+_COMPARE = """
+import json, sys
+from analyzer_node import parallel
+from analyzer_node.analysis import analyze
+from analyzer_node.jsonio import to_jsonable
+bags = sys.argv[1:]
+assert parallel.effective_jobs(2, len(bags)) == 2, "a fresh process with two cores forks"
+print(json.dumps([to_jsonable(analyze(bags, n_boot=300, jobs=j)) for j in (1, 2)]))
+"""
+
+
+def test_a_parallel_analysis_gives_the_serial_report_value_for_value(tmp_path):
+    if parallel.default_jobs() < 2:
+        pytest.skip("one core: the analysis never forks")
+    bags = _bags(tmp_path)
+    # a fresh process: no other thread, so it does fork (this one may run a test's ROS threads)
+    out = subprocess.run(
+        [sys.executable, "-c", _COMPARE, *map(str, bags)], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    serial, two = json.loads(out.stdout)
+    assert two == serial
+    assert serial["reductions"] and any("also in another bag" in b["error"] for b in serial["bags"])
+
+
+def test_an_undecodable_record_costs_its_bag_the_rest_not_the_analysis(tmp_path):
+    bags = _bags(tmp_path, n=2)
+    mcap = next((tmp_path / "fleet1").glob("*.mcap"))
+    records = [raw for topic, _, _, _, raw in scan_raw(tmp_path / "fleet1") if topic == "/quad/fleet/state"]
+    data = bytearray(mcap.read_bytes())
+    at = data.find(bytes(records[len(records) // 2]))  # a state in the middle of the run
+    data[at + 1] = 7  # its CDR encapsulation is now unknown
+    mcap.write_bytes(bytes(data))
+    out = analyze(bags, n_boot=50, jobs=2)
+    rec = {b.bag: b for b in out.bags}
+    assert "undecodable record" in rec[str(tmp_path / "fleet1")].error
+    assert rec[str(tmp_path / "fleet0")].episodes == 7 and not rec[str(tmp_path / "fleet0")].error
+
+
+def test_how_many_workers(monkeypatch):
+    monkeypatch.setattr(parallel, "default_jobs", lambda: 4)
+    monkeypatch.setattr(parallel.threading, "active_count", lambda: 1)
+    assert parallel.effective_jobs(None, 1) == 1  # one bag: this process
+    assert parallel.effective_jobs(None, 100) == 4
+    assert parallel.effective_jobs(None, 3) == 3  # a worker per task at most
+    assert parallel.effective_jobs(8, 100) == 8
+    assert parallel.effective_jobs(1, 100) == 1
+    for bad in (0, -2, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="expected a positive integer or None"):
+            parallel.effective_jobs(bad, 10)
+
+
+def test_no_fork_while_another_thread_runs():
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    try:
+        assert parallel.effective_jobs(2, 10) == 1
+        with parallel.mapper(2, 10) as pmap:
+            assert list(pmap(abs, [-1, -2])) == [1, 2]
+    finally:
+        stop.set()
+        t.join()
