@@ -2,9 +2,10 @@
 paired white-vs-filtered reductions, and a Koopman/ALE surrogate beside the measurements.
 
 Bags are streamed as complete episodes (:mod:`analyzer_node.episodes`), each reduced to a few
-numbers at once. Reductions pair each filtered episode with the white episode of the same
-(scenario, noise kind, noise level, seed, policy, episode); both pooled and per-episode forms
-are reported (see :func:`reductions`). Results are typed (:mod:`analyzer_node.results`).
+numbers at once, on every core (:mod:`analyzer_node.parallel`). Reductions pair each filtered
+episode with the white episode of the same (scenario, noise kind, noise level, seed, policy,
+episode); both pooled and per-episode forms are reported (see :func:`_reduction`). Results are
+typed (:mod:`analyzer_node.results`).
 """
 
 from __future__ import annotations
@@ -201,10 +202,6 @@ class _GroupTally:
         order), each row contiguous."""
         return np.ascontiguousarray(self.matrix()[[self.index[k] for k in keys]].T)
 
-    def columns(self, keys: list[tuple[int, int]]) -> dict[str, np.ndarray]:
-        """Each metric's values over the episodes ``keys``, in that order."""
-        return dict(zip(METRICS, self.table(keys), strict=True))
-
     def group(self, n_boot: int, seed: int) -> Group:
         table = self.table(sorted(self.index))
         cis = bootstrap_cis(dict(zip(METRICS, table, strict=True)), n_boot, seed)
@@ -300,7 +297,7 @@ def _conditions(
         if f.condition == "white" or not whites:
             out.append(None)
             continue
-        out.append(reduction(tallies[whites[-1]], f, tally, n_boot, seed))
+        out.append(_reduction(tallies[whites[-1]], f, tally, n_boot, seed))
     return groups, out
 
 
@@ -335,9 +332,7 @@ def analyze(
     return Analysis(records, groups, [r for r in reds if r is not None])
 
 
-def reduction(
-    white: _GroupTally, f: Group, filtered: _GroupTally, n_boot: int = 2000, seed: int = 0
-) -> Reduction:
+def _reduction(white: _GroupTally, f: Group, filtered: _GroupTally, n_boot: int, seed: int) -> Reduction:
     """Filtered group ``f`` (its episodes in ``filtered``) against the white group's episodes,
     paired by (episode, repeat).
 
