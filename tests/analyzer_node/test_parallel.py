@@ -1,9 +1,13 @@
 """The analysis on several processes: the same report as on one, and the rules that pick how many."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,3 +100,58 @@ def test_no_fork_while_another_thread_runs():
     finally:
         stop.set()
         t.join()
+
+
+_INTERRUPTED = """
+import os, sys, time
+from pathlib import Path
+import analyzer_node.analysis as A
+real, ready = A._scan_bag, Path(sys.argv[1])
+def slow(bag):  # each worker says it runs, then reads for at least half a second
+    with open(ready, "a") as f:
+        f.write(f"{os.getpid()}\\n")
+    time.sleep(0.5)
+    return real(bag)
+A._scan_bag = slow
+from analyzer_node.report import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def _alive(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status")
+    try:
+        return "State:\tZ" not in status.read_text()
+    except OSError:
+        return False
+
+
+def test_ctrl_c_ends_a_parallel_analysis_with_one_message_and_no_worker_left(tmp_path):
+    if parallel.default_jobs() < 2:
+        pytest.skip("one core: the analysis never forks")
+    bags, ready, out_dir = _bags(tmp_path), tmp_path / "ready", tmp_path / "out"
+    cmd = [sys.executable, "-c", _INTERRUPTED, str(ready), *map(str, bags), "--out", str(out_dir)]
+    p = subprocess.Popen(  # a session of its own: Ctrl-C reaches the whole group, as a terminal's does
+        [*cmd, "--jobs", "2", "--no-figures"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120  # the import of the analysis takes ~2 s here
+        while not (ready.exists() and ready.read_text().strip()):
+            assert p.poll() is None, p.communicate()
+            assert time.monotonic() < deadline, "no worker started"
+            time.sleep(0.05)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)  # running tasks end (0.5 s each), the rest is cancelled
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err
+    assert "analyze: interrupted; no report written" in err and "Traceback" not in err
+    assert not (out_dir / "report.json").exists()
+    workers = {int(line) for line in ready.read_text().split()}
+    assert workers and not any(_alive(pid) for pid in workers)

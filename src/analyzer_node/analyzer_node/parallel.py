@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -49,9 +50,20 @@ def mapper(jobs: int | None, tasks: int) -> Iterator[Mapper]:
     if n == 1:
         yield map
         return
-    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"), initializer=_worker_start)
 
-        def pmap(fn: Callable[..., R], *its: Iterable[Any]) -> Iterator[R]:
-            return pool.map(fn, *its)  # one item per task: a bag or a group is milliseconds of work
+    def pmap(fn: Callable[..., R], *its: Iterable[Any]) -> Iterator[R]:
+        return pool.map(fn, *its)  # one item per task: a bag or a group is milliseconds of work
 
+    try:
         yield pmap
+    except BaseException:  # Ctrl-C or an error: drop the tasks not begun, let the running end
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _worker_start() -> None:
+    """A worker leaves Ctrl-C to the process that started it (which cancels what is left), so an
+    interrupted analysis ends with one message instead of a traceback per worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

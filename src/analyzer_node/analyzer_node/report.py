@@ -265,11 +265,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-figures", action="store_true")
     generic_cli.add_arguments(ap)
     args = ap.parse_args(argv)
-    if args.state or args.command:
-        if not args.state:
-            ap.error("--command needs --state (the state topic and its fields)")
-        return generic_cli.run(args)
-    report = build_report(args.bags, args.bootstrap, args.seed, args.jobs)
+    if args.command and not args.state:
+        ap.error("--command needs --state (the state topic and its fields)")
+    try:
+        if args.state:
+            return generic_cli.run(args)
+        report = build_report(args.bags, args.bootstrap, args.seed, args.jobs)
+    except KeyboardInterrupt:
+        print("analyze: interrupted; no report written", file=sys.stderr)
+        return 130
     args.out.mkdir(parents=True, exist_ok=True)
     report.figures = [] if args.no_figures else write_figures(report, args.out)
     write_json(args.out / "report.json", report)
