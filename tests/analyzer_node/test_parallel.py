@@ -103,8 +103,10 @@ def test_no_fork_while_another_thread_runs():
 
 
 _INTERRUPTED = """
-import os, sys, time
+import os, signal, sys, time
 from pathlib import Path
+# Ctrl-C as in a terminal: a shell that ran this session in the background left SIGINT ignored
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import analyzer_node.analysis as A
 real, ready = A._scan_bag, Path(sys.argv[1])
 def slow(bag):  # each worker says it runs, then reads for at least half a second
