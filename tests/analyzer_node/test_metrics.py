@@ -71,3 +71,32 @@ def test_smoothness_figures_on_signals_with_known_values():
     x[0, 1:, 0] = 1.0
     u = np.ones((1, 2, 2))
     assert metrics.tracking_cost(x, u)[0] == pytest.approx(10.0 + 2.0)
+
+
+def test_block_metrics_are_the_one_metric_functions_value_for_value():
+    rng = np.random.default_rng(11)
+    x, u, u_pi = rng.normal(size=(5, 31, 6)), rng.normal(size=(5, 30, 2)), rng.normal(size=(5, 30, 2))
+    m = metrics.block_metrics(x, u, u_pi)
+    single = {
+        "trace_sigma_x": metrics.trace_state_covariance(x),
+        "peak_state_norm": metrics.peak_state_norm(x),
+        "action_var": metrics.action_variance(u),
+        "perturbation_var": metrics.action_variance(u - u_pi),
+        "state_rms": metrics.state_rms(x),
+        "position_rms": metrics.state_rms(x, metrics.POSITION),
+        "pitch_rms": metrics.state_rms(x, (metrics.PITCH,)),
+        "control_rms": metrics.control_rms(u),
+        "du_rms": metrics.du_rms(u),
+        "d2u_rms": metrics.du_rms(u, 2),
+        "caps_smoothness": metrics.caps_smoothness(u),
+        "tracking_cost": metrics.tracking_cost(x, u),
+    }
+    assert set(m) == set(single) == set(metrics.METRICS)
+    for k, v in single.items():
+        assert np.array_equal(m[k], v), k
+    # and the time-major sums are the textbook formulas, to rounding
+    xs = x[:, 1:, :]
+    assert np.allclose(
+        m["trace_sigma_x"], ((xs - xs.mean(axis=1, keepdims=True)) ** 2).sum(axis=(1, 2)) / 30, rtol=1e-14
+    )
+    assert np.allclose(m["action_var"], np.var(u, axis=1).mean(axis=1), rtol=1e-14)
