@@ -109,14 +109,6 @@ class KoopmanAccumulator:
         self.syy = np.zeros((n, n))
         self.count = 0
 
-    def add(self, states: np.ndarray) -> None:
-        """One rollout's transitions, states ``(n+1, 6)``."""
-        self.add_many(states[None])
-
-    def add_many(self, states: np.ndarray) -> None:
-        """The transitions of ``E`` rollouts of equal length, states ``(E, n+1, 6)``."""
-        self.add_sums(*self.sums(states))
-
     @staticmethod
     def sums(states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """``(sum x x', sum y x', sum y y', count)`` of rollouts ``(E, n+1, 6)``, to add later."""
@@ -178,7 +170,7 @@ class _GroupTally:
         """Take a block's episodes; returns those this condition already had from another bag
         (two bags of the same labels and seed): both are kept, the later one as a repeat."""
         self.bags.add(bag)
-        if blk.values is None:
+        if blk.values is None or blk.koopman is None:
             self.aborted.extend(blk.episodes)
             return []
         repeated = []
@@ -224,21 +216,21 @@ class _GroupTally:
 @dataclass
 class _BlockSummary:
     """What the analysis keeps of a block: its condition, its episodes' metrics (a matrix
-    episodes x :data:`METRICS`; None for aborted ones) and its Koopman sums. Small, so a worker
-    process can send it back."""
+    episodes x :data:`METRICS`) and its Koopman sums, both None for aborted ones. Small, so a
+    worker process can send it back."""
 
     key: tuple
     run: dict[str, Any]
     episodes: list[int]
     values: np.ndarray | None
-    koopman: tuple[np.ndarray, np.ndarray, np.ndarray, int]
+    koopman: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None
 
 
 def _summarise(blk: Block) -> _BlockSummary:
     key = tuple(blk.run[f] for f in RUN_FIELDS)
     run = dict(blk.run)
     if blk.status[0] != "completed":
-        return _BlockSummary(key, run, list(blk.episodes), None, (np.zeros((6, 6)),) * 3 + (0,))
+        return _BlockSummary(key, run, list(blk.episodes), None, None)
     m = metrics.block_metrics(blk.states, blk.u_app, blk.u_pi)
     values = np.column_stack([np.asarray(m[k], dtype=float) for k in METRICS])
     return _BlockSummary(key, run, list(blk.episodes), values, KoopmanAccumulator.sums(blk.states))
