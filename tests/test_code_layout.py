@@ -35,6 +35,7 @@ DEPEND_KEY = {
     "torch": "python3-torch",
     "control": "python3-control-pip",
     "rosbags": "python3-rosbags-pip",
+    "ray": "python3-ray-pip",
     "zstandard": "python3-zstandard",
     "lz4": "python3-lz4",
     "mcap": "python3-mcap-pip",

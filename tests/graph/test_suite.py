@@ -11,6 +11,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from analyzer_node import metrics
+from planar_quad_eval import report_diff
+from planar_quad_eval import suite as run_suite
 from planar_quad_eval.launcher import ros2_executable
 from planar_quad_eval.synthetic_family import FAMILIES
 
@@ -78,7 +80,7 @@ def test_ci2_leaves_the_structural_gain_unchanged(suite):
 def test_ci3_graph_runs_match_the_reference_and_noise_0_reduces_nothing(suite):
     c3 = suite[1]["ci3"]
     assert all(r["ok"] for r in c3["runs"]) and all(r["max_abs_diff_vs_reference"] == 0 for r in c3["runs"])
-    assert len({r["domain"] for r in c3["runs"]}) >= 2  # each run leased its own domain (reused once free)
+    assert len({r["domain"] for r in c3["runs"]}) >= 2  # each graph worker leased its own domain
     zero = [r for r in c3["rows"] if r["noise_level"] == 0 and r["mode"] == "injection"]
     assert zero and all(r["action_var_reduction_pct"] == 0 and r["cov_reduction_pct"] == 0 for r in zero)
     noisy = [r for r in c3["rows"] if r["noise_level"] > 0 and r["mode"] == "injection"]
@@ -125,3 +127,23 @@ def test_a_bags_statistics_recomputed_independently_equal_the_report(suite):
         assert g["metrics"]["peak_state_norm"]["mean"] == pytest.approx(
             metrics.peak_state_norm(x).mean(), rel=1e-12
         )
+
+
+def test_the_quick_suite_on_a_local_ray_cluster_gives_the_local_backends_report(suite, tmp_path):
+    """``--backend ray`` on a local Ray cluster of 2 CPUs: every graph run in a Ray actor holding
+    its graph worker, and the CI-3 report value for value that of the local backend (the
+    fixture's run). Retries may differ between the two; nothing else may."""
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        out = tmp_path / "ray"
+        assert run_suite.main(["--quick", "--only", "ci3", "--backend", "ray", "--out", str(out)]) == 0
+    finally:
+        ray.shutdown()
+    local, on_ray = suite[1], json.loads((out / "report.json").read_text())
+    assert on_ray["backend"] == "ray" and local["backend"] == "local"
+    assert all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in on_ray["ci3"]["runs"])
+    ignore = report_diff.VOLATILE | {"attempts", "retried_because"}
+    differ, one_sided = report_diff.diff(local["ci3"], on_ray["ci3"], ignore)
+    assert not differ and not one_sided, (differ[:10], one_sided[:10])

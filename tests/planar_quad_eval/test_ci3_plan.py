@@ -57,7 +57,7 @@ def test_a_matched_policy_was_trained_on_its_plant():
 
 
 def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
-    from planar_quad_eval.ci3 import killed_after_the_run, start_up_failure
+    from planar_quad_eval.runs import killed_after_the_run, start_up_failure
 
     log = (
         "[INFO] [1.0] [quad_sim]: scenario=heavy_payload\n"
@@ -75,7 +75,7 @@ def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
 def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_path, monkeypatch):
     """The launcher reports the kill as a problem "... on stop"; the bag, equal to the reference,
     stands (seen: a policy hung in rclpy's event handler at exit, its stack in the log)."""
-    from planar_quad_eval import ci3 as mod
+    from planar_quad_eval import ci3, runs
     from planar_quad_eval.graph_run import GraphRunResult
 
     bag = tmp_path / "r" / "bag"
@@ -84,9 +84,8 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
     codes = {"quad_sim": 0, "policy": -9, "suppressor": 0, "recorder": 0}
     res = GraphRunResult(bag=bag, exit_codes=codes, wall_s=1.0, domain=7, logs={"quad_sim": ""}, events=[])
     res.problems = ["policy was killed by SIGKILL on stop"]
-    monkeypatch.setattr(mod, "run_graph", lambda spec, out, timeout: res)
-    monkeypatch.setattr(mod, "reference_check", lambda spec, bag: 0.0)
-    plan = mod.CI3Plan(
+    monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
+    plan = ci3.CI3Plan(
         scenarios=["nominal_hover"],
         noise_levels=[0.0],
         seeds=[0],
@@ -96,11 +95,16 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
         betas=["stated"],
         jobs=1,
     )
-    rows = mod.execute(plan, tmp_path)
+    tasks = [runs.RunTask(r, plan.spec(r), "r", str(tmp_path)) for r in plan.runs()]
+
+    def runner(spec, out, timeout):
+        return res
+
+    rows = [runs.run_row(t, runner) for t in tasks]
     assert rows and all(r["ok"] for r in rows)
     assert all(
         r["warnings"] == ["policy did not stop within 5 s of SIGINT after the run and was SIGKILLed"]
         for r in rows
     )
     res.problems.append("episode 0 is incomplete")  # anything else still fails the run
-    assert not any(r["ok"] for r in mod.execute(plan, tmp_path / "again"))
+    assert not any(runs.run_row(t, runner)["ok"] for t in tasks)

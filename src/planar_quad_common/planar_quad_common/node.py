@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from planar_quad_common import worker
 from planar_quad_common.dds_profile import use_graph_profile
 
 RCLError = rclpy_implementation.RCLError
@@ -37,6 +38,11 @@ RCLError = rclpy_implementation.RCLError
 class ManagedNode(Node):
     """A node that :func:`run_node` can stop: set ``finished`` to end the spin loop, and
     override ``on_stop`` for work that must happen before exit (drain, close files)."""
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        if worker.NODE_ARGS is not None:  # a worker process builds this run's node
+            kwargs.setdefault("cli_args", worker.NODE_ARGS)
+        super().__init__(node_name, **kwargs)
 
     finished: bool = False
     exit_code: int = 0
@@ -88,6 +94,23 @@ class ManagedNode(Node):
         if unknown:
             return SetParametersResult(successful=False, reason=unknown_parameters(self, unknown))
         return super().set_parameters_atomically(parameter_list)
+
+    def wait_for_acks(self, pubs: list[Any], timeout: float, what: str = "") -> bool:
+        """Wait, ``timeout`` seconds in all, until every reliable subscriber acknowledged what
+        ``pubs`` published (at once when it has); False after a warning otherwise. A reader
+        SIGKILLed mid-run stays matched until its lease expires and never acknowledges."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout
+        for pub in pubs:
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged the last messages within "
+                    f"{what or f'{timeout} s'} (a reader that died?); exiting"
+                )
+                return False
+        return True
 
     def on_deadline(self) -> None:
         """Called by the spin loop once ``deadline`` has passed; set the next one here."""
@@ -194,12 +217,48 @@ def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: st
         profiler.dump_stats(os.path.join(profile_dir, f"{prog}-{os.getpid()}.prof"))
 
 
+def build_node(factory: Callable[[], ManagedNode], prog: str) -> tuple[ManagedNode, Executor] | None:
+    """The node and its executor, or None after printing why a start-up value was refused."""
+    node: ManagedNode | None = None
+    try:
+        node = factory()
+        executor = make_executor(fallback=node.executor_kind)
+        refused = undeclared_overrides(node)
+    except (ParameterException, ValueError) as exc:
+        refused = _startup_refusal(exc)
+    if refused:
+        print(f"{prog}: error: {refused}", file=sys.stderr, flush=True)
+        if node is not None:
+            node.destroy_node()
+        return None
+    assert node is not None
+    return node, executor
+
+
+def spin_node(
+    node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: str, freeze: bool = True
+) -> int:
+    """Spin a built node until it finishes or ``stop`` is requested, then let it stop."""
+    executor.add_node(node)
+    # Everything allocated during start-up (modules, type support, the node) is long-lived:
+    # freezing it keeps the collector's full passes, a pause of several ms otherwise, off
+    # the control loop (bench/realtime_rate.py). A worker freezes once, at its first run
+    # (what is left to collect later is one run's node, a few thousand objects).
+    gc.collect()
+    if freeze:
+        gc.freeze()
+    _spin(node, executor, stop, prog)
+    node.on_stop(executor)
+    return node.exit_code
+
+
 def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, prog: str = "node") -> int:
     """Create the node, spin until it finishes or SIGINT/SIGTERM, then stop it cleanly.
 
     A start-up parameter refused by validation (or a ValueError from the node's set-up), ROS
     arguments rcl cannot parse, and a parameter the node does not declare print
-    ``prog: error: ...`` and return 2 instead of a traceback.
+    ``prog: error: ...`` and return 2 instead of a traceback. With ``PLANAR_QUAD_WORKER=1`` the
+    process is a graph worker instead, handed run after run (:mod:`planar_quad_common.worker`).
     """
     use_graph_profile()  # heartbeats every 50 ms, unless the user names a profile
     # SIGUSR1 writes every thread's stack to stderr: how a node that will not stop is read
@@ -210,33 +269,21 @@ def run_node(factory: Callable[[], ManagedNode], args: list[str] | None = None, 
     except RCLError as exc:
         print(f"{prog}: error: {_rcl_error_text(exc)}", file=sys.stderr, flush=True)
         return 2
-    stop = {"requested": False}
+    stop = {"requested": False, "exit": False}
 
     def request_stop(signum: int, _frame: object) -> None:
-        stop["requested"] = True
+        stop["requested"] = stop["exit"] = True
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     node: ManagedNode | None = None
     try:
-        try:
-            node = factory()
-            executor = make_executor(fallback=node.executor_kind)
-            refused = undeclared_overrides(node)
-        except (ParameterException, ValueError) as exc:
-            refused = _startup_refusal(exc)
-        if refused:
-            print(f"{prog}: error: {refused}", file=sys.stderr, flush=True)
+        if os.environ.get("PLANAR_QUAD_WORKER") == "1":
+            return worker.serve(factory, stop, prog, build_node, spin_node)
+        built = build_node(factory, prog)
+        if built is None:
             return 2
-        assert node is not None
-        executor.add_node(node)
-        # Everything allocated during start-up (modules, type support, the node) is long-lived:
-        # freezing it keeps the collector's full passes, a pause of several ms otherwise, off
-        # the control loop (bench/realtime_rate.py).
-        gc.collect()
-        gc.freeze()
-        _spin(node, executor, stop, prog)
-        node.on_stop(executor)
-        return node.exit_code
+        node, executor = built
+        return spin_node(node, executor, stop, prog)
     finally:
         if node is not None:
             node.destroy_node()

@@ -21,18 +21,15 @@ every run is also checked against the in-process fleet reference runner (same co
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from analyzer_node.episodes import iter_episodes
 from planar_quad_eval import paper
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from planar_quad_eval.backends import LocalBackend
+from planar_quad_eval.graph_run import GraphRunSpec
+from planar_quad_eval.runs import RunTask
 
 
 @dataclass
@@ -132,53 +129,6 @@ def run_name(run: dict[str, Any]) -> str:
     )
 
 
-def reference_check(spec: GraphRunSpec, bag: Path) -> float:
-    """Largest |state difference| between the bag and the fleet reference runner (inf if the
-    bag lacks a rollout)."""
-    from policy_node.policies import load_policy
-    from quad_sim.reference import rollout_fleet
-    from quad_sim.scenarios import get_scenario
-    from suppressor_node.core import FleetSuppressor, config_from_params
-
-    sc = get_scenario(spec.scenario)
-    ref = rollout_fleet(
-        sc,
-        spec.rollouts(),
-        spec.horizon,
-        load_policy(spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")),
-        FleetSuppressor(config_from_params(spec.suppressor or {})),
-    )
-    got = {(ep.run["seed"], ep.episode): ep.states for ep in iter_episodes(bag)}
-    worst = 0.0
-    for r in ref:
-        x = got.get((r.seed, r.episode))
-        if x is None or x.shape != r.states.shape:
-            return float("inf")
-        worst = max(worst, float(np.max(np.abs(x - r.states))))
-    return worst
-
-
-#: How often a run whose chain never answered the start-up handshake is started again.
-START_UP_RETRIES = 1
-
-
-def start_up_failure(exit_codes: dict[str, int | None], sim_log: str) -> str | None:
-    """Why a graph run failed before its first step (the simulator found no answer to the
-    handshake through the command chain, seen as a rare lost DDS match), or None."""
-    if exit_codes.get("quad_sim") == 1 and "peers not found within startup_timeout" in sim_log:
-        line = next(ln for ln in sim_log.splitlines() if "peers not found" in ln)
-        return line.split("]: ", 1)[-1]
-    return None
-
-
-def killed_after_the_run(exit_codes: dict[str, int | None], events: list[dict[str, Any]]) -> list[str]:
-    """Chain nodes SIGKILLed at the end of a run that itself went through (the simulator and the
-    recorder exited 0, nothing died mid-run)."""
-    if events or exit_codes.get("quad_sim") != 0 or exit_codes.get("recorder") != 0:
-        return []
-    return sorted(n for n, c in exit_codes.items() if c == -9)
-
-
 def execute(
     plan: Any,
     out: Path,
@@ -186,70 +136,28 @@ def execute(
     check_reference: bool = True,
     nominal_rows: list[dict[str, Any]] | None = None,
     name_of: Callable[[dict[str, Any]], str] | None = None,
+    backend: Any = None,
 ) -> list[dict[str, Any]]:
-    """Run every graph run of the plan (``plan.jobs`` at a time; a :class:`CI3Plan` or anything
-    with its ``runs``/``spec``/``jobs``, named by ``name_of``), each into ``out/<name>``; a
-    ``same_as_nominal`` run takes its row from ``nominal_rows`` (the nominal set's execution)
-    when given, instead of running the same graph again."""
+    """Run every graph run of the plan (a :class:`CI3Plan` or anything with its
+    ``runs``/``spec``/``jobs``, named by ``name_of``), each into ``out/<name>``, on ``backend``
+    (default: ``plan.jobs`` graph workers on this machine); a ``same_as_nominal`` run takes its
+    row from ``nominal_rows`` (the nominal set's execution) when given, instead of running the
+    same graph again."""
     out = Path(out)
     name_of = name_of or run_name
     reused = {r["name"]: r for r in nominal_rows or []}
-    runs, results = [], []
+    tasks, results = [], []
     for r in plan.runs():
         twin = reused.get(run_name({**r, "policy_set": "nominal"})) if r["same_as_nominal"] else None
         if twin is None:
-            runs.append(r)
+            tasks.append(RunTask(r, plan.spec(r), name_of(r), str(out), check_reference))
         else:
             results.append({**twin, **r, "name": name_of(r), "reused_from": twin["name"]})
-
-    def one(run: dict[str, Any]) -> dict[str, Any]:
-        spec, name = plan.spec(run), name_of(run)
-        retried: list[str] = []
-        while True:
-            res = run_graph(spec, out / name, timeout=120.0 + 0.05 * spec.horizon * spec.n_episodes)
-            why = start_up_failure(res.exit_codes, res.logs.get("quad_sim", ""))
-            if why is None or len(retried) >= START_UP_RETRIES:
-                break
-            retried.append(why)  # nothing was run yet: the same seeds again give the same run
-            shutil.rmtree(out / name)
-        row = {
-            **run,
-            "name": name,
-            "bag": str(res.bag),
-            "exit_codes": res.exit_codes,
-            "wall_s": round(res.wall_s, 2),
-            "domain": res.domain,
-            "ok": res.ok,
-            "attempts": 1 + len(retried),
-        }
-        if retried:
-            row["retried_because"] = retried
-        if not res.bag.joinpath("metadata.yaml").exists():
-            row["ok"] = False
-            row["error"] = f"no bag was written; see {out / name / 'logs'}"
-        elif check_reference:
-            row["max_abs_diff_vs_reference"] = reference_check(spec, res.bag)
-            late = killed_after_the_run(res.exit_codes, res.events)
-            # the kills themselves are reported as "<node> was killed by SIGKILL on stop"
-            others = [
-                p
-                for p in res.problems
-                if not any(p.startswith(f"{n} ") and p.endswith(" on stop") for n in late)
-            ]
-            if late and not row["ok"] and not others and row["max_abs_diff_vs_reference"] == 0:
-                # the bag is complete and equal to the reference: the data stand, the stop is
-                # reported (the node's stack at the SIGKILL is in its log)
-                row["ok"] = True
-                row["warnings"] = [
-                    f"{n} did not stop within 5 s of SIGINT after the run and was SIGKILLed" for n in late
-                ]
-        return row
-
-    with ThreadPoolExecutor(max_workers=max(1, plan.jobs)) as pool:
-        futures = [pool.submit(one, r) for r in runs]
-        for fut in as_completed(futures):
-            row = fut.result()
-            results.append(row)
-            if progress is not None:
-                progress(row)
+    own = backend is None
+    backend = backend or LocalBackend(max(1, plan.jobs), out / "workers")
+    try:
+        results += backend.run_all(tasks, progress)
+    finally:
+        if own:
+            backend.close()
     return sorted(results, key=lambda r: r["name"])

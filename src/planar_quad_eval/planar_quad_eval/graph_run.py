@@ -109,57 +109,75 @@ def _chain_topics(spec: GraphRunSpec) -> tuple[tuple[str, str, str], list[str]]:
     return vehicle, topics
 
 
-def _start_nodes(graph: Graph, spec: GraphRunSpec, bag: Path, domain: int) -> tuple[Any, Any, list[Any], Any]:
-    """Recorder, policy, suppressor (when asked for) and simulator, in that order."""
+@dataclass
+class NodeSpec:
+    """One node of a run: what ``ros2 run`` starts and the node's own ROS arguments."""
+
+    name: str
+    package: str
+    executable: str
+    params: dict[str, Any]
+    remaps: dict[str, str] | None = None
+
+
+def graph_nodes(spec: GraphRunSpec, bag: Path, domain: int) -> list[NodeSpec]:
+    """Recorder, policy, suppressor (when asked for) and simulator of a run, in start order:
+    the one description of a run's nodes, for a graph started per run and for a worker."""
     fleet = spec.fleet_size > 0
     vehicle, topics = _chain_topics(spec)
     chain = ["recorder", "policy"] + (["suppressor"] if spec.suppressor is not None else []) + ["quad_sim"]
     config = {"spec": asdict(spec), "domain": domain, "graph": chain}
-    recorder = graph.start(
-        "analyzer_node",
-        "recorder",
-        "recorder",
-        params={
-            "output": str(bag),
-            "stop_on_run_end": True,
-            "metadata_json": json.dumps(config),
-            "topics": topics,
-            "expected_publishers": [f"{t}=1" for t in topics],
-        },
-    )
-    policy = graph.start(
-        "policy_node",
-        "policy",
-        "policy",
-        params={"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
-        remaps=None if spec.suppressor is not None else {vehicle[2]: vehicle[1]},
-    )
-    others = []
+    nodes = [
+        NodeSpec(
+            "recorder",
+            "analyzer_node",
+            "recorder",
+            {
+                "output": str(bag),
+                "stop_on_run_end": True,
+                "metadata_json": json.dumps(config),
+                "topics": topics,
+                "expected_publishers": [f"{t}=1" for t in topics],
+            },
+        ),
+        NodeSpec(
+            "policy",
+            "policy_node",
+            "policy",
+            {"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
+            None if spec.suppressor is not None else {vehicle[2]: vehicle[1]},
+        ),
+    ]
     if spec.suppressor is not None:
         sup = {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
-        others.append(graph.start("suppressor_node", "suppressor", "suppressor", params=sup))
+        nodes.append(NodeSpec("suppressor", "suppressor_node", "suppressor", sup))
     fleet_params = {"fleet_size": spec.fleet_size, "seeds": list(spec.seeds or [spec.seed])} if fleet else {}
     chain_topics = tuple(bag_topic(t) for t in vehicle)
-    sim = graph.start(
-        "quad_sim",
-        "sim",
-        "quad_sim",
-        params={
-            "scenario": spec.scenario,
-            "seed": spec.seed,
-            "n_episodes": spec.n_episodes,
-            "horizon": spec.horizon,
-            "timing_mode": spec.timing_mode,
-            "cmd_timeout": spec.cmd_timeout,
-            "wait_for_subscribers": 2,
-            "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, chain_topics),
-            "wait_for_ready": [protocol.RECORDER_READY],
-            **fleet_params,
-            **spec.labels(),
-            **spec.sim_params,
-        },
-    )
-    return recorder, policy, others, sim
+    sim_params = {
+        "scenario": spec.scenario,
+        "seed": spec.seed,
+        "n_episodes": spec.n_episodes,
+        "horizon": spec.horizon,
+        "timing_mode": spec.timing_mode,
+        "cmd_timeout": spec.cmd_timeout,
+        "wait_for_subscribers": 2,
+        "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, chain_topics),
+        "wait_for_ready": [protocol.RECORDER_READY],
+        **fleet_params,
+        **spec.labels(),
+        **spec.sim_params,
+    }
+    nodes.append(NodeSpec("quad_sim", "quad_sim", "sim", sim_params))
+    return nodes
+
+
+def _start_nodes(graph: Graph, spec: GraphRunSpec, bag: Path, domain: int) -> tuple[Any, Any, list[Any], Any]:
+    """Recorder, policy, suppressor (when asked for) and simulator, in that order."""
+    started = [
+        graph.start(n.package, n.executable, n.name, n.params, n.remaps)
+        for n in graph_nodes(spec, bag, domain)
+    ]
+    return started[0], started[1], started[2:-1], started[-1]
 
 
 def run_graph(
@@ -198,7 +216,7 @@ def run_graph(
     result = GraphRunResult(
         bag=bag, exit_codes=codes, wall_s=wall, domain=domain, logs=logs, events=events, peak_rss_mb=peaks
     )
-    result.problems = _problems(result, codes)
+    result.problems = problems_of(result, codes)
     return result
 
 
@@ -271,7 +289,7 @@ def _describe_exit(code: int | None) -> str:
     return f"exited with code {code}"
 
 
-def _problems(result: GraphRunResult, codes: dict[str, int | None]) -> list[str]:
+def problems_of(result: GraphRunResult, codes: dict[str, int | None]) -> list[str]:
     out = []
     for ev in result.events:
         if ev["event"] == "timeout":

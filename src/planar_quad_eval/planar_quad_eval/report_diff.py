@@ -27,6 +27,7 @@ VOLATILE = {
     "analysis_wall_s",
     "started",
     "machine",
+    "backend",
     "bag",
     "bags",
     "bag_root",

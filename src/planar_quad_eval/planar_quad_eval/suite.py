@@ -1,10 +1,13 @@
 """``run_suite``: the paper's three protocols, CI-1, CI-2 and CI-3, into one report.
 
     ./ros2_ws/run_suite.sh [--quick] [--out DIR] [--only ci1 ci2 ci3] [--jobs 2]
+                           [--backend local|ray [--address ADDR]]
 
 CI-1 and CI-2 are batched Monte Carlo on the synthetic family (:mod:`synthetic_protocols`);
 CI-3 runs the planar quadrotor through the node graph (:mod:`ci3`), one graph per (scenario,
-noise, condition) in its own ROS domain, bags kept under ``DIR/ci3/``, analysis from the bags.
+noise, condition), handed to graph workers that each keep their node processes and ROS domain
+from run to run (:mod:`backends`: on this machine or on a Ray cluster), bags kept under
+``DIR/ci3/``, analysis from the bags.
 Writes ``DIR/report.json``, ``DIR/report.md`` and figures mirroring the paper's Fig. 2-4 and
 Tables II and IV, with the paper's published figure beside each of ours.
 """
@@ -23,6 +26,7 @@ from tqdm import tqdm
 
 from analyzer_node.jsonio import write_json
 from planar_quad_eval import ci3, ci3_summary, paper
+from planar_quad_eval.backends import BACKENDS, make_backend
 from planar_quad_eval.suite_report import ci3_figure, markdown
 from planar_quad_eval.synthetic_report import figures, run_synthetic
 from policy_node.policies import POLICY_SETS
@@ -55,7 +59,25 @@ def _parser() -> argparse.ArgumentParser:
         help="protocols to run (default ci1 ci2 ci3; sweep, the filter sweep of `sweep`, about 9 min in "
         "full, into DIR/sweep/)",
     )
-    ap.add_argument("--jobs", type=int, default=2, help="graph runs at a time (default 2, one per core)")
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="graph workers, i.e. graph runs at a time (default 2, one per core)",
+    )
+    ap.add_argument(
+        "--backend",
+        choices=list(BACKENDS),
+        default="local",
+        help="where the graph workers run: local (this machine, the default) or ray (one Ray actor "
+        "per worker; docs/workers.md)",
+    )
+    ap.add_argument(
+        "--address",
+        default=None,
+        help="--backend ray: the cluster to join (e.g. HEAD:6379; default: RAY_ADDRESS, else a new "
+        "local cluster)",
+    )
     ap.add_argument("--seed", type=int, default=0, help="synthetic Monte Carlo seed")
     ap.add_argument("--no-reference-check", action="store_true", help="skip the fleet reference comparison")
     ap.add_argument(
@@ -104,7 +126,9 @@ def _synthetic(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> N
     )
 
 
-def _ci3_set(args: argparse.Namespace, out: Path, policy_set: str, nominal_rows: list | None) -> dict:
+def _ci3_set(
+    args: argparse.Namespace, out: Path, policy_set: str, nominal_rows: list | None, backend: Any
+) -> dict:
     """One policy set's CI-3 through the graph, summarised from its bags."""
     plan = ci3.CI3Plan(**QUICK_PLAN, jobs=args.jobs) if args.quick else ci3.CI3Plan(jobs=args.jobs)
     plan.policy_set = policy_set
@@ -120,7 +144,9 @@ def _ci3_set(args: argparse.Namespace, out: Path, policy_set: str, nominal_rows:
         bar.update(1)
 
     t3 = time.monotonic()
-    rows = ci3.execute(plan, out / "ci3", progress, not args.no_reference_check, nominal_rows)
+    rows = ci3.execute(
+        plan, out / "ci3", progress, not args.no_reference_check, nominal_rows, backend=backend
+    )
     bar.close()
     graph_wall = time.monotonic() - t3
     print(f"CI-3 ({policy_set}): {len(todo)} graph runs in {graph_wall:.1f} s; analysing the bags ...")
@@ -137,14 +163,14 @@ def _ci3_set(args: argparse.Namespace, out: Path, policy_set: str, nominal_rows:
     return c3
 
 
-def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
+def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any], backend: Any) -> int:
     """CI-3 through the graph into the report (``ci3``: nominal policy; ``ci3_matched``), with
     Fig. 4; 1 when a run failed or differs from the reference."""
     sets = args.policy_sets or (["nominal"] if args.quick else list(POLICY_SETS))
     nominal_rows = None
     runs = []
     for ps in sets:
-        c3 = _ci3_set(args, out, ps, nominal_rows)
+        c3 = _ci3_set(args, out, ps, nominal_rows, backend)
         report["ci3" if ps == "nominal" else f"ci3_{ps}"] = c3
         report["figures"].append(ci3_figure(c3, out, ps) + f" (Fig. 4, {ps} policies)")
         runs += c3["runs"]
@@ -161,10 +187,28 @@ def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any]) -> int:
     return 0
 
 
+def _graph_protocols(args: argparse.Namespace, out: Path, report: dict[str, Any], backend: Any) -> int:
+    """CI-3 and/or the sweep on one set of graph workers."""
+    status = _ci3(args, out, report, backend) if "ci3" in args.only else 0
+    if "sweep" in args.only:
+        from planar_quad_eval.sweep import SweepPlan
+        from planar_quad_eval.sweep_cli import QUICK, run_sweep
+
+        plan = SweepPlan(**(QUICK if args.quick else {}), jobs=args.jobs)
+        sweep, sweep_status = run_sweep(plan, out / "sweep", args.quick, backend)
+        report["sweep"] = {k: sweep[k] for k in ("points", "pareto", "graph_wall_s", "figures")}
+        report["figures"] += [f"sweep/{f}" for f in sweep["figures"]]
+        status = status or sweep_status
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.jobs < 1:
         print(f"run_suite: error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    if args.address is not None and args.backend != "ray":
+        print(f"run_suite: error: --address {args.address!r} is for --backend ray", file=sys.stderr)
         return 2
     out = args.out or Path("runs") / datetime.now().strftime("suite-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
@@ -181,16 +225,14 @@ def main(argv: list[str] | None = None) -> int:
     }
     if {"ci1", "ci2"} & set(args.only):
         _synthetic(args, out, report)
-    status = _ci3(args, out, report) if "ci3" in args.only else 0
-    if "sweep" in args.only:
-        from planar_quad_eval.sweep import SweepPlan
-        from planar_quad_eval.sweep_cli import QUICK, run_sweep
-
-        plan = SweepPlan(**(QUICK if args.quick else {}), jobs=args.jobs)
-        sweep, sweep_status = run_sweep(plan, out / "sweep", args.quick)
-        report["sweep"] = {k: sweep[k] for k in ("points", "pareto", "graph_wall_s", "figures")}
-        report["figures"] += [f"sweep/{f}" for f in sweep["figures"]]
-        status = status or sweep_status
+    status = 0
+    if {"ci3", "sweep"} & set(args.only):
+        backend = make_backend(args.backend, args.jobs, out / "workers", args.address)
+        report["backend"] = args.backend
+        try:
+            status = _graph_protocols(args, out, report, backend)
+        finally:
+            backend.close()
     report["wall_s"] = round(time.monotonic() - t0, 1)
     write_json(out / "report.json", report)
     (out / "report.md").write_text(markdown(report))

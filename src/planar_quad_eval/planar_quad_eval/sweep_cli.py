@@ -29,8 +29,9 @@ QUICK = dict(
 )
 
 
-def run_sweep(plan: SweepPlan, out: Path, quick: bool) -> tuple[dict[str, Any], int]:
-    """Run, summarise and write the sweep into ``out``; (the report, exit status)."""
+def run_sweep(plan: SweepPlan, out: Path, quick: bool, backend: Any = None) -> tuple[dict[str, Any], int]:
+    """Run (on ``backend``, default local graph workers), summarise and write the sweep into
+    ``out``; (the report, exit status)."""
     out.mkdir(parents=True, exist_ok=True)
     runs = plan.runs()
     bar = tqdm(total=len(runs), desc="sweep graph runs", unit="run")
@@ -40,7 +41,7 @@ def run_sweep(plan: SweepPlan, out: Path, quick: bool) -> tuple[dict[str, Any], 
         bar.update(1)
 
     t0 = time.monotonic()
-    rows = ci3.execute(plan, out / "bags", progress, name_of=sweep_run_name)
+    rows = ci3.execute(plan, out / "bags", progress, name_of=sweep_run_name, backend=backend)
     bar.close()
     wall = time.monotonic() - t0
     rep = summarise(plan, rows, n_boot=100 if quick else 500)

@@ -68,6 +68,10 @@ PARAMS = [
 ]
 
 
+#: Wall seconds the node waits on stop for its last commands to be acknowledged.
+ACK_TIMEOUT = 2.0
+
+
 class PolicyNode(ManagedNode):
     """Subscribes ``quad/state``, publishes ``quad/cmd_raw``."""
 
@@ -92,6 +96,10 @@ class PolicyNode(ManagedNode):
         self.get_logger().info(
             f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}"
         )
+
+    def on_stop(self, executor) -> None:
+        """Let reliable subscribers (the suppressor, a recorder) acknowledge the last commands."""
+        self.wait_for_acks([self.pub], ACK_TIMEOUT)
 
     def _on_fleet_state(self, msg: FleetState) -> None:
         if msg.terminal:

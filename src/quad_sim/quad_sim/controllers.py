@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-import control
 import numpy as np
 
 from quad_sim.model import ACTION_DIM, STATE_DIM, jacobians_rk4
@@ -75,6 +74,8 @@ def lqr_gain(
     if np.any(np.diag(rm) <= 0):
         raise ValueError(f"LQR R weights must be > 0, got {list(np.diag(rm))!r}")
     a, b = jacobians_rk4(np.asarray(scenario.x_op), np.asarray(scenario.u_op), scenario.design, scenario.dt)
+    import control  # here, not at the top: 2.7 s of a node's start-up, needed by the LQR baseline only
+
     k, _, _ = control.dlqr(a, b, qm, rm)
     return np.asarray(k, dtype=float)
 

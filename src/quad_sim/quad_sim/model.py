@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 STATE_DIM = 6
 ACTION_DIM = 2
@@ -213,5 +212,7 @@ def discretize_zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray,
     block = np.zeros((n + m, n + m))
     block[:n, :n] = a
     block[:n, n:] = b
+    import scipy.linalg  # here, not at the top: the simulator node never needs it at run time
+
     phi = scipy.linalg.expm(block * dt)
     return phi[:n, :n], phi[:n, n:]

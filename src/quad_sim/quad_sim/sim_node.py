@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import time
 
-from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
@@ -104,6 +103,12 @@ PARAMS = [
         True,
         "Before the first episode, repeat a HANDSHAKE_EPISODE state until a command "
         "answering it returns through the whole chain (policy, suppressor, ...).",
+    ),
+    ParamSpec(
+        "handshake_period",
+        0.1,
+        "Wall seconds between two handshake probes while no answer has come back.",
+        number_in(0.0, None, lo_open=True),
     ),
     ParamSpec(
         "wait_for_topics",
@@ -268,9 +273,9 @@ class SimNode(SimHost):
         awaiting_handshake = (
             self.p["handshake"] and self.p["wait_for_command_publishers"] > 0 and not self.handshake_done
         )
-        if not missing and awaiting_handshake and now - self.t_handshake >= 0.1:
+        if not missing and awaiting_handshake and now - self.t_handshake >= self.p["handshake_period"]:
             self.t_handshake = now
-            self.driver.publish_handshake()  # peers are there: probe the whole chain, every 0.1 s
+            self.driver.publish_handshake()  # peers are there: probe the whole chain, every handshake_period
         if missing or awaiting_handshake:
             self.t_matched = None
             if now - self.t_start > self.p["startup_timeout"]:
@@ -319,15 +324,8 @@ class SimNode(SimHost):
         """Let reliable subscribers (a recorder) acknowledge the last messages before exit, for at
         most ``ack_timeout`` in all: a reader SIGKILLed mid-run stays matched until its lease
         expires and would hold every publisher's wait for seconds."""
-        deadline = time.monotonic() + self.p["ack_timeout"]
-        for pub in (self.driver.pub_state, self.pub_info):
-            left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(Duration(seconds=left)):  # at once when all is acknowledged
-                self.get_logger().warning(
-                    f"{pub.topic_name}: not every subscriber acknowledged the last messages within "
-                    f"ack_timeout={self.p['ack_timeout']} s (a reader that died?); exiting"
-                )
-                return
+        timeout = self.p["ack_timeout"]
+        self.wait_for_acks([self.driver.pub_state, self.pub_info], timeout, f"ack_timeout={timeout} s")
 
 
 def main(args: list[str] | None = None) -> int:

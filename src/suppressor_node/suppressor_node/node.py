@@ -181,6 +181,10 @@ PARAMS = [
 ]
 
 
+#: Wall seconds the node waits on stop for its last commands to be acknowledged.
+ACK_TIMEOUT = 2.0
+
+
 class SuppressorNode(SuppressorHost):
     """Input-side suppressor between any policy and any plant (see the module docstring)."""
 
@@ -251,6 +255,13 @@ class SuppressorNode(SuppressorHost):
         if not getattr(self, "_dims_checked", False):
             self.add_on_set_parameters_callback(self._check_dims)
             self._dims_checked = True
+
+    def on_stop(self, executor) -> None:
+        """Let reliable subscribers (the plant, a recorder) acknowledge the last commands, for at
+        most ACK_TIMEOUT seconds (a reader that died never does)."""
+        if self.channel is not None:
+            pubs = [getattr(self.channel, n, None) for n in ("pub", "pub_status")]
+            self.wait_for_acks([p for p in pubs if p is not None], ACK_TIMEOUT)
 
     def teardown_channel(self) -> None:
         """Undo :meth:`configure_channel` (a lifecycle ``cleanup``): topics and timers gone."""

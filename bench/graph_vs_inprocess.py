@@ -1,0 +1,135 @@
+"""The paper's CI-3 comparison through the graph (graph workers) and the same rollouts in-process.
+
+    python bench/graph_vs_inprocess.py [--jobs 2] [--repeat 1] [--quick]
+
+The comparison: white and injection beta 0.85 on the nominal policy, 4 scenarios x 4 noise
+levels x 3 seeds x 48 rollouts x 80 steps (32 graph runs, 368,640 vehicle-steps). In-process:
+the fleet reference runner (the same cores, no ROS) over every run, one after the other. Graph:
+``--jobs`` local graph workers from their start (processes, imports, discovery) to the last bag
+closed, as ``run_suite`` runs them; then every bag is compared with the in-process rollouts
+(largest |state difference|, which must be 0). Prints both times and their ratio; ``--repeat``
+alternates the two measurements.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+from analyzer_node.episodes import iter_episodes  # noqa: E402
+from planar_quad_eval import ci3  # noqa: E402
+from planar_quad_eval.backends import LocalBackend  # noqa: E402
+
+
+def _plan(quick: bool, jobs: int) -> ci3.CI3Plan:
+    if quick:
+        return ci3.CI3Plan(
+            scenarios=["nominal_hover"],
+            noise_levels=[0.0, 0.2],
+            seeds=[0],
+            rollouts=8,
+            horizon=40,
+            modes=["injection"],
+            betas=["stated"],
+            jobs=jobs,
+        )
+    return ci3.CI3Plan(modes=["injection"], betas=["stated"], jobs=jobs)
+
+
+def in_process(plan: ci3.CI3Plan) -> tuple[float, dict[str, list]]:
+    """Every run's rollouts by the fleet reference runner; (seconds, rollouts per run name)."""
+    from policy_node.policies import load_policy
+    from quad_sim.reference import rollout_fleet
+    from quad_sim.scenarios import get_scenario
+    from suppressor_node.core import FleetSuppressor, config_from_params
+
+    t0 = time.perf_counter()
+    out = {}
+    for run in plan.runs():
+        spec = plan.spec(run)
+        sc = get_scenario(spec.scenario)
+        policy = load_policy(
+            spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")
+        )
+        sup = FleetSuppressor(config_from_params(spec.suppressor or {}))
+        out[ci3.run_name(run)] = rollout_fleet(sc, spec.rollouts(), spec.horizon, policy, sup)
+    return time.perf_counter() - t0, out
+
+
+def through_graph(plan: ci3.CI3Plan, out: Path) -> tuple[float, float, list[dict]]:
+    """(seconds from the workers' start to the last bag, seconds of the first run, rows)."""
+    t0 = time.perf_counter()
+    first: list[float] = []
+    backend = LocalBackend(plan.jobs, out / "workers")
+    try:
+        rows = ci3.execute(
+            plan,
+            out,
+            lambda row: first.append(time.perf_counter() - t0),
+            check_reference=False,
+            backend=backend,
+        )
+    finally:
+        backend.close()
+    return time.perf_counter() - t0, first[0], rows
+
+
+def largest_difference(rows: list[dict], ref: dict[str, list]) -> float:
+    worst = 0.0
+    for row in rows:
+        got = {(ep.run["seed"], ep.episode): ep.states for ep in iter_episodes(row["bag"])}
+        for r in ref[row["name"]]:
+            x = got.get((r.seed, r.episode))
+            if x is None or x.shape != r.states.shape:
+                return float("inf")
+            worst = max(worst, float(np.max(np.abs(x - r.states))))
+    return worst
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2, help="graph workers (default 2)")
+    ap.add_argument("--repeat", type=int, default=1, help="alternating measurements of each (default 1)")
+    ap.add_argument("--quick", action="store_true", help="2 runs of 8 rollouts x 40 steps (a smoke run)")
+    args = ap.parse_args()
+    plan = _plan(args.quick, args.jobs)
+    runs = plan.runs()
+    steps = len(runs) * len(plan.seeds) * plan.rollouts * plan.horizon
+    print(f"{len(runs)} runs, {steps} vehicle-steps, {args.jobs} graph workers")
+    t_in, t_graph, t_first, diffs = [], [], [], []
+    for i in range(args.repeat):
+        t, ref = in_process(plan)
+        t_in.append(t)
+        out = Path(tempfile.mkdtemp(prefix="graph_vs_inprocess_"))
+        try:
+            tg, tf, rows = through_graph(plan, out)
+            failed = [r["name"] for r in rows if not r["ok"]]
+            diffs.append(largest_difference(rows, ref))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        t_graph.append(tg)
+        t_first.append(tf)
+        print(
+            f"[{i + 1}] in-process {t:.2f} s ({steps / t:.0f} vehicle-steps/s); graph {tg:.2f} s "
+            f"(first run done at {tf:.2f} s) = {tg / t:.2f}x; largest |state difference| {diffs[-1]:.3g}"
+            + (f"; FAILED runs {failed}" if failed else "")
+        )
+    mi, mg = statistics.median(t_in), statistics.median(t_graph)
+    print(
+        f"median: in-process {mi:.2f} s, graph {mg:.2f} s (workers' start to last bag) = {mg / mi:.2f}x "
+        f"the in-process time (target <= 4x); largest |state difference| {max(diffs):.3g}"
+    )
+    return 0 if max(diffs) == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,216 @@
+"""Where graph runs execute (docs/workers.md). No rclpy.
+
+- :class:`LocalBackend` (``--backend local``, the default): ``jobs`` graph workers on this
+  machine, each a thread driving one :class:`~planar_quad_eval.graph_worker.GraphWorker`.
+- :class:`RayBackend` (``--backend ray [--address ADDR]``): ``jobs`` Ray actors, each holding
+  its graph worker on whichever host Ray placed it, its domain leased on that host.
+
+Both run every task through :func:`planar_quad_eval.runs.run_row` (the same retries, the same
+reference check, the same row), so the report does not depend on the backend.
+"""
+
+from __future__ import annotations
+
+import io
+import queue
+import secrets
+import shutil
+import tarfile
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from planar_quad_eval.graph_worker import GraphWorker
+from planar_quad_eval.runs import RUN_RETRIES, RunTask, run_row
+
+BACKENDS = ("local", "ray")
+#: A file the driver writes into ``--out`` so a Ray worker can tell whether it sees the same
+#: folder (shared storage): when it does not, it writes under a folder of its own and ships the
+#: run's folder back.
+_MARK = ".planar_quad_out"
+
+Progress = Callable[[dict[str, Any]], None] | None
+
+
+class LocalBackend:
+    """``jobs`` graph workers on this machine; a task goes to the next free one."""
+
+    def __init__(self, jobs: int, log_dir: Path | str) -> None:
+        if jobs < 1:
+            raise ValueError(f"jobs={jobs} refused: expected at least 1 graph worker")
+        self.jobs, self.log_dir = jobs, Path(log_dir)
+        self.workers = [GraphWorker(self.log_dir / f"worker-{i}") for i in range(jobs)]
+
+    def run_all(self, tasks: list[RunTask], progress: Progress = None) -> list[dict[str, Any]]:
+        todo: queue.Queue[RunTask] = queue.Queue()
+        for t in tasks:
+            todo.put(t)
+        rows: list[dict[str, Any]] = []
+        lock = threading.Lock()
+        errors: list[BaseException] = []
+
+        def drive(worker: GraphWorker) -> None:
+            while not errors:
+                try:
+                    task = todo.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    row = run_row(task, worker.run)
+                except BaseException as exc:  # said by the caller, after the other workers stop
+                    errors.append(exc)
+                    return
+                with lock:
+                    rows.append(row)
+                    if progress is not None:
+                        progress(row)
+
+        threads = [threading.Thread(target=drive, args=(w,), daemon=True) for w in self.workers]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+        if errors:
+            raise errors[0]
+        return rows
+
+    def close(self) -> None:
+        for w in self.workers:
+            w.close()
+
+
+def _ray_actor_class() -> Any:
+    import ray
+
+    @ray.remote(num_cpus=1, max_restarts=0)
+    class RayGraphWorker:
+        """One graph worker on a Ray node; runs tasks, ships their folders back if need be."""
+
+        def __init__(self) -> None:
+            import tempfile
+
+            self.scratch = Path(tempfile.mkdtemp(prefix="planar_quad_ray_"))
+            self.worker = GraphWorker(self.scratch / "worker")
+
+        def host(self) -> str:
+            import socket
+
+            return socket.gethostname()
+
+        def run(self, task: RunTask, mark: str) -> tuple[dict[str, Any], bytes | None]:
+            shared = _sees(Path(task.out), mark)
+            local = (
+                task
+                if shared
+                else RunTask(task.run, task.spec, task.name, str(self.scratch / "out"), task.check_reference)
+            )
+            row = run_row(local, self.worker.run)
+            if shared:
+                return row, None
+            folder = Path(local.out) / task.name
+            buf = io.BytesIO()
+            with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+                tar.add(folder, arcname=task.name)
+            shutil.rmtree(folder, ignore_errors=True)
+            return row, buf.getvalue()
+
+        def close(self) -> None:
+            self.worker.close()
+            shutil.rmtree(self.scratch, ignore_errors=True)
+
+    return RayGraphWorker
+
+
+def _sees(out: Path, mark: str) -> bool:
+    try:
+        return (out / _MARK).read_text() == mark
+    except OSError:
+        return False
+
+
+class RayBackend:
+    """``jobs`` Ray actors, one graph worker each (see the module docstring). Connects to the
+    cluster at ``address`` (None: start a local one, or join ``RAY_ADDRESS``)."""
+
+    def __init__(
+        self, jobs: int, address: str | None = None, init_kwargs: dict[str, Any] | None = None
+    ) -> None:
+        import ray
+
+        if jobs < 1:
+            raise ValueError(f"jobs={jobs} refused: expected at least 1 Ray actor")
+        self._own = not ray.is_initialized()
+        if self._own:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, **(init_kwargs or {}))
+        cls = _ray_actor_class()
+        self.actors = [cls.remote() for _ in range(jobs)]
+        self.mark = secrets.token_hex(8)
+
+    def run_all(self, tasks: list[RunTask], progress: Progress = None) -> list[dict[str, Any]]:
+        import ray
+
+        outs = {Path(t.out) for t in tasks}
+        for out in outs:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / _MARK).write_text(self.mark)
+        todo = list(reversed(tasks))
+        free = list(self.actors)
+        pending: dict[Any, tuple[Any, RunTask, int]] = {}
+        rows: list[dict[str, Any]] = []
+        while todo or pending:
+            while todo and free:
+                task, actor = todo.pop(), free.pop()
+                pending[actor.run.remote(task, self.mark)] = (actor, task, 0)
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            actor, task, lost = pending.pop(ready[0])
+            try:
+                row, shipped = ray.get(ready[0])
+            except ray.exceptions.RayActorError:
+                # the actor (or its host) died: a new actor takes the task, same seeds
+                if lost >= RUN_RETRIES:
+                    raise
+                new = _ray_actor_class().remote()
+                self.actors[self.actors.index(actor)] = new
+                pending[new.run.remote(task, self.mark)] = (new, task, lost + 1)
+                continue
+            free.append(actor)
+            if shipped is not None:
+                row = _unpack(shipped, Path(task.out), task.name, row)
+            rows.append(row)
+            if progress is not None:
+                progress(row)
+        return rows
+
+    def close(self) -> None:
+        import ray
+
+        for a in self.actors:
+            try:
+                ray.get(a.close.remote(), timeout=30)
+            except Exception:
+                pass
+            ray.kill(a)
+        if self._own:
+            ray.shutdown()
+
+
+def _unpack(shipped: bytes, out: Path, name: str, row: dict[str, Any]) -> dict[str, Any]:
+    """Unpack a run folder shipped back by a Ray worker into ``out/name``; the row's bag path
+    then points there."""
+    target = out / name
+    shutil.rmtree(target, ignore_errors=True)
+    with tarfile.open(fileobj=io.BytesIO(shipped), mode="r:gz") as tar:
+        tar.extractall(out, filter="data")
+    return {**row, "bag": str(target / "bag")}
+
+
+def make_backend(kind: str, jobs: int, log_dir: Path, address: str | None = None) -> Any:
+    """The backend ``--backend`` names."""
+    if kind == "local":
+        if address is not None:
+            raise ValueError(f"--address {address!r} refused: it is for --backend ray")
+        return LocalBackend(jobs, log_dir)
+    if kind == "ray":
+        return RayBackend(jobs, address)
+    raise ValueError(f"backend {kind!r} unknown; expected one of {', '.join(BACKENDS)}")
