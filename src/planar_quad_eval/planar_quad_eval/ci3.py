@@ -1,8 +1,8 @@
 """CI-3 (paper Sec. IV): white vs filtered source noise on the planar quadrotor, through the node
 graph. No rclpy: graph runs are processes started with ``ros2 run`` (:mod:`graph_run`).
 
-One graph run per (scenario, noise level, condition), each in its own ``ROS_DOMAIN_ID``, in
-fleet mode (all seeds x rollouts of the run in one batch per message), its bag kept. The
+One graph run per (scenario, noise level, condition), on graph workers that each keep their
+node processes and ``ROS_DOMAIN_ID`` from run to run (:mod:`backends`), in fleet mode (all seeds x rollouts of the run in one batch per message), its bag kept. The
 conditions share the raw controller (the trained policy) and, through the seeding convention,
 the initial states and the source-noise realisation of every (seed, episode):
 
