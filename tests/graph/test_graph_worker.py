@@ -65,11 +65,11 @@ def _assert_same_run(a, b):
 
 
 def test_runs_on_one_worker_equal_graphs_started_for_each_and_carry_nothing_over(tmp_path):
-    fresh = {
-        name: run_graph(spec, tmp_path / f"fresh_{name}", timeout=120)
-        for name, spec in (("vehicle", VEHICLE), ("fleet", FLEET))
-    }
-    assert all(r.ok for r in fresh.values()), {n: r.problems for n, r in fresh.items()}
+    """Vehicle and fleet runs alternated on one worker: each vehicle run equal, episode by episode,
+    to a graph started for it alone; each fleet run equal to the other and to the in-process
+    reference bit for bit (as a graph started for it is: tests/graph/test_fleet_graph.py)."""
+    fresh = run_graph(VEHICLE, tmp_path / "fresh", timeout=120)
+    assert fresh.ok, fresh.problems
     with GraphWorker(tmp_path / "worker") as worker:
         order = ["vehicle", "fleet", "vehicle", "fleet"]
         results = [
@@ -78,10 +78,11 @@ def test_runs_on_one_worker_equal_graphs_started_for_each_and_carry_nothing_over
         ]
         assert worker.generation == 1  # one set of processes took every run
         pids = {n.name: n.pid for n in worker._procs.graph.nodes}
-    for res, name in zip(results, order, strict=True):
-        assert res.ok, res.problems
-        _assert_same_run(fresh[name].bag, res.bag)
-    assert reference_check(FLEET, results[1].bag) == 0.0
+    assert all(res.ok for res in results), [res.problems for res in results]
+    _assert_same_run(fresh.bag, results[0].bag)
+    _assert_same_run(fresh.bag, results[2].bag)
+    _assert_same_run(results[1].bag, results[3].bag)
+    assert reference_check(FLEET, results[1].bag) == 0.0 == reference_check(FLEET, results[3].bag)
     # a worker's logs: one file per node per run, the run's own lines only
     assert "episodes=3" in results[2].logs["quad_sim"] and "episodes=4" not in results[2].logs["quad_sim"]
     for pid in pids.values():  # and every process of it ended with the worker
@@ -90,10 +91,9 @@ def test_runs_on_one_worker_equal_graphs_started_for_each_and_carry_nothing_over
 
 
 def test_a_run_whose_node_dies_is_reported_and_the_next_run_gets_new_processes(tmp_path):
-    spec = GraphRunSpec(n_episodes=6, horizon=80, cmd_timeout=0.5)
+    spec = GraphRunSpec(n_episodes=3, horizon=80, cmd_timeout=0.5)
     with GraphWorker(tmp_path / "worker") as worker:
-        first = worker.run(GraphRunSpec(n_episodes=1, horizon=10, suppressor={"beta": 0.5}), tmp_path / "a")
-        assert first.ok, first.problems
+        worker.start()
         policy = worker._procs.procs["policy"]
         killer = _kill_when_logged(tmp_path / "b" / "logs" / "quad_sim.log", "handshake answered", policy.pid)
         broken = worker.run(spec, tmp_path / "b")

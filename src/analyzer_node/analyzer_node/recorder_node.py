@@ -169,7 +169,8 @@ class RecorderNode(ManagedNode):
             raise ValueError(f"parameter expected_publishers names topics that are not recorded: {unknown}")
         self.pub_ready = self.create_publisher(Bool, protocol.RECORDER_READY, LATCHED_QOS)
         self.pub_ready.publish(Bool(data=False))
-        self.ready_timer = self.create_timer(0.05, self._check_ready) if self.expected else None
+        # (every 10 ms: a simulator waiting for "ready" waits at most that long for this check)
+        self.ready_timer = self.create_timer(0.01, self._check_ready) if self.expected else None
         if self.p["flush_period"] > 0:
             self.flush_timer = self.create_timer(self.p["flush_period"], self.writer.flush)
         self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
@@ -206,10 +207,16 @@ class RecorderNode(ManagedNode):
         return on_msg
 
     def on_stop(self, executor) -> None:
+        """Drain, then close the bag. The drain ends once ``drain_seconds`` passed without a
+        message and a wait for one found none: a recorder descheduled for longer than the
+        quiet window (a busy machine) still takes what had arrived meanwhile."""
         quiet = self.p["drain_seconds"]
         self.t_last = t0 = time.monotonic()
-        while time.monotonic() - self.t_last < quiet and time.monotonic() - t0 < self.p["drain_timeout"]:
-            executor.spin_once(timeout_sec=0.02)
+        while time.monotonic() - t0 < self.p["drain_timeout"]:
+            before = self.t_last
+            executor.spin_once(timeout_sec=min(0.02, max(quiet, 0.001)))
+            if self.t_last == before and time.monotonic() - self.t_last >= quiet:
+                break
         self.writer.close()
         total = sum(self.writer.counts.values())
         self.get_logger().info(f"bag closed: {total} messages {self.writer.counts}")

@@ -42,6 +42,12 @@ class ManagedNode(Node):
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         if worker.NODE_ARGS is not None:  # a worker process builds this run's node
             kwargs.setdefault("cli_args", worker.NODE_ARGS)
+            # Nobody sets a worker node's parameters at run time (each run brings its own) or
+            # reads /rosout (its log is the run's file): without the 12 parameter service
+            # endpoints and the rosout publisher, a run makes and discovers 13 endpoints fewer
+            # per node (docs/workers.md).
+            kwargs.setdefault("start_parameter_services", False)
+            kwargs.setdefault("enable_rosout", False)
         super().__init__(node_name, **kwargs)
 
     finished: bool = False

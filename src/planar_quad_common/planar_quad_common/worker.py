@@ -105,17 +105,19 @@ def _peak_rss_mb() -> float:
     return 0.0
 
 
-def _wait_quiet(probe: Any, timeout: float) -> bool:
-    """Wait until the graph holds no topic endpoint but the ever-present ones."""
+def _wait_quiet(probe: Any, timeout: float, stop: dict[str, bool]) -> bool:
+    """Wait until the graph holds no topic endpoint but the ever-present ones (or the process
+    is asked to end: a driver that stops a worker after a death does not wait for it)."""
     deadline = time.monotonic() + timeout
-    while True:
+    while not stop["exit"]:
         topics = {name for name, _types in probe.get_topic_names_and_types()} - _ALWAYS_THERE
         if not topics:
             return True
         if time.monotonic() > deadline:
             print(f"worker: endpoints left in the graph after the run: {sorted(topics)}", file=sys.stderr)
             return False
-        time.sleep(0.002)
+        time.sleep(0.005)  # (each look at the graph costs about 0.1 ms of CPU)
+    return False
 
 
 _Serving = tuple[Callable[[], Any], _Requests, str, Callable[..., Any], Callable[..., int]]
@@ -180,7 +182,7 @@ def serve(
                     code = _one_run((factory, requests, prog, build_node, spin_node), req, first=runs == 0)
                     runs += 1
                     _answer(reply, {"id": req.get("id"), "event": "done", "exit_code": code})
-                    quiet = _wait_quiet(probe, QUIET_TIMEOUT)
+                    quiet = _wait_quiet(probe, QUIET_TIMEOUT, stop)
                 finally:
                     sys.stdout.flush()
                     sys.stderr.flush()

@@ -2,9 +2,10 @@
 graph. No rclpy: graph runs are processes started with ``ros2 run`` (:mod:`graph_run`).
 
 One graph run per (scenario, noise level, condition), on graph workers that each keep their
-node processes and ``ROS_DOMAIN_ID`` from run to run (:mod:`backends`), in fleet mode (all seeds x rollouts of the run in one batch per message), its bag kept. The
-conditions share the raw controller (the trained policy) and, through the seeding convention,
-the initial states and the source-noise realisation of every (seed, episode):
+node processes and ``ROS_DOMAIN_ID`` from run to run (:mod:`backends`), in fleet mode (all
+seeds x rollouts of the run in one batch per message), its bag kept. The conditions share
+the raw controller (the trained policy) and, through the seeding convention, the initial
+states and the source-noise realisation of every (seed, episode):
 
 - ``white``: beta = 1 (the unsuppressed path; identical in both suppressor modes);
 - ``injection`` at one fixed beta per reading of the paper's 0.85 (``paper.BETA_READINGS``:

@@ -46,9 +46,9 @@ ROLES = (
 #: simulator starts at once after the handshake (the recorder said it is ready; the chain
 #: answered) and probes every 20 ms; the recorder does not end on the run's last episode but
 #: when the worker ends it, after the chain's nodes saw every command of theirs acknowledged,
-#: so its drain only has to empty its own queue.
+#: so its drain only has to empty its own queue (10 ms without a message).
 WORKER_DEFAULTS = {"quad_sim": {"startup_settle": 0.0, "handshake_period": 0.02}}
-WORKER_OVERRIDES = {"recorder": {"stop_on_run_end": False, "drain_seconds": 0.05}}
+WORKER_OVERRIDES = {"recorder": {"stop_on_run_end": False, "drain_seconds": 0.01}}
 #: Wall seconds a node has to end after its run's ``end`` request (a SIGINT's grace).
 END_GRACE = 5.0
 #: Wall seconds the recorder has to close its bag once asked to.
@@ -140,6 +140,10 @@ class GraphWorker:
     @property
     def domain(self) -> int | None:
         return None if self._procs is None else self._procs.domain
+
+    def start(self) -> None:
+        """Start the processes now (a run starts them when they are not running)."""
+        self._processes()
 
     def _processes(self) -> _Processes:
         if self._procs is None:
@@ -287,7 +291,8 @@ class _RunSession:
         self._wait(chain, self.done, END_GRACE)  # ... and saw its last commands acknowledged
         self._end(["recorder"])  # it drains what it holds and closes the bag
         self._wait(["recorder"], self.done, RECORDER_GRACE)
-        self._wait(self.names, self.quiet, END_GRACE + 10.0)  # (an idle process has no run to end)
+        if not self.gone:  # (after a death the worker restarts anyway: its graph cannot empty soon)
+            self._wait(self.names, self.quiet, END_GRACE + 10.0)  # (an idle process has no run to end)
         codes: dict[str, int | None] = {n: self.done.get(n, self._code(n)) for n in self.names}
         healthy = not self.gone and all(self.quiet.get(n) for n in self.names)
         return codes, self.events, self.peaks, healthy
