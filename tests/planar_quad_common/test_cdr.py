@@ -114,3 +114,62 @@ def test_a_truncated_message_is_refused_by_name():
         cdr.decode_command_tuple(raw[:-4])
     with pytest.raises(ValueError, match="PlanarQuadState of 40 bytes is truncated"):
         cdr.decode_state_tuple(raw[:-4])
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 4, 7])
+def test_episode_info_encoder_gives_what_rclpy_reads(n):
+    """Strings of every length modulo 4 (the padding), every status, jitter set and not. (Not
+    compared byte for byte: rclpy leaves whatever was in memory in the padding bytes.)"""
+    from planar_quad_msgs.msg import EpisodeInfo
+
+    rng = np.random.default_rng(n)
+    msg = EpisodeInfo()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12 + n, 345678 * n
+    msg.header.frame_id = "f" * n
+    msg.scenario, msg.noise_kind, msg.condition = "s" * (n + 1), "w" * (n + 2), "c" * (n + 3)
+    msg.suppressor_mode, msg.timing_mode, msg.reason = "m" * n, "t" * (n + 1), "r" * (2 * n)
+    msg.seed, msg.episode, msg.n_episodes, msg.horizon = 2**32 - 1 - n, n, 144, 80
+    msg.dt, msg.noise_level, msg.beta = 0.02, float(rng.random()), float(rng.random())
+    msg.status, msg.steps_completed, msg.late_commands = n % 3, 80 - n, n
+    msg.initial_state = rng.normal(size=6)
+    if n % 2:
+        msg.period_jitter_p99, msg.period_max = float(rng.random()), float(rng.random())
+    raw = serialize_message(msg)
+    ours = cdr.encode_episode_info(
+        cdr.decode_episode_info(raw), msg.header.stamp.sec, msg.header.stamp.nanosec
+    )
+    assert len(ours) == len(raw) and deserialize_message(ours, EpisodeInfo) == msg
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "abc", "nominal_hover"])
+@pytest.mark.parametrize("n", [0, 1, 3, 144])
+def test_fleet_encoders_give_what_rclpy_reads_and_split_back(frame_id, n):
+    from planar_quad_common import fleet_cdr
+    from planar_quad_msgs.msg import FleetCommand, FleetState
+
+    rng = np.random.default_rng(n)
+    seeds, episodes = rng.integers(2**32, size=n), rng.integers(2**32, size=n)
+    active, x, u = rng.integers(2, size=n).astype(bool), rng.normal(size=(n, 6)), rng.normal(size=(n, 2))
+    hdr = cdr.header(7, 8, frame_id)
+    ro = fleet_cdr.rollouts(seeds, episodes)
+    assert fleet_cdr.slots_of(ro) == list(zip(seeds.tolist(), episodes.tolist(), strict=True))
+    raw = fleet_cdr.encode_fleet_state(hdr, 5, 9, bool(n % 2), ro, active, x)
+    msg = deserialize_message(raw, FleetState)
+    assert (msg.header.frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec) == (frame_id, 7, 8)
+    assert (msg.batch, msg.step, msg.terminal) == (5, 9, bool(n % 2))
+    assert list(msg.seed) == seeds.tolist() and list(msg.episode) == episodes.tolist()
+    assert list(msg.active) == active.tolist() and np.array_equal(np.asarray(msg.state), x.ravel())
+    assert len(raw) == len(serialize_message(msg)) and fleet_cdr.fleet_state_terminal(raw) == bool(n % 2)
+    batch, step, ro_back, x_back = cdr.split_fleet_state(raw)
+    assert (batch, step, ro_back) == (5, 9, ro) and np.array_equal(x_back, x)
+    cmd = fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), 5, 9, ro, u)
+    m = deserialize_message(cmd, FleetCommand)
+    assert (m.header.frame_id, m.batch, m.step, list(m.seed), list(m.episode)) == (
+        frame_id,
+        5,
+        9,
+        seeds.tolist(),
+        episodes.tolist(),
+    )
+    assert np.array_equal(np.asarray(m.u), u.ravel()) and len(cmd) == len(serialize_message(m))
+    assert cdr.split_fleet_command(cmd)[2] == ro

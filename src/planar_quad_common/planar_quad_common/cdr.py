@@ -362,3 +362,38 @@ def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
     # Bags recorded before these fields existed end here.
     r.period_jitter_p99, r.period_max = _2D.unpack_from(raw, off) if len(raw) >= off + 16 else (0.0, 0.0)
     return r
+
+
+def _put_string(buf: bytearray, text: str) -> None:
+    buf += b"\0" * (-(len(buf) - 4) % 4)
+    data = text.encode()
+    buf += _U32.pack(len(data) + 1) + data + b"\0"
+
+
+def _pad(buf: bytearray, n: int) -> None:
+    buf += b"\0" * (-(len(buf) - 4) % n)
+
+
+def encode_episode_info(r: EpisodeInfoRecord, sec: int, nanosec: int) -> bytes:
+    """An EpisodeInfo as rclpy serializes it (zeros in the padding, where rclpy leaves what was in
+    memory; tests/planar_quad_common/test_cdr.py), several times faster than filling and
+    publishing the message object."""
+    buf = bytearray(_ENCAPSULATION) + _STAMP.pack(sec, nanosec)
+    _put_string(buf, r.frame_id)
+    _put_string(buf, r.scenario)
+    _pad(buf, 4)
+    buf += _4U.pack(r.seed, r.episode, r.n_episodes, r.horizon)
+    _pad(buf, 8)
+    buf += _2D.pack(r.dt, r.noise_level)
+    _put_string(buf, r.noise_kind)
+    _pad(buf, 8)
+    buf += _F64.pack(r.beta)
+    for text in (r.condition, r.suppressor_mode, r.timing_mode):
+        _put_string(buf, text)
+    buf.append(r.status)
+    _pad(buf, 4)
+    buf += _II.pack(r.steps_completed, r.late_commands)
+    _put_string(buf, r.reason)
+    _pad(buf, 8)
+    buf += _F6.pack(*r.initial_state) + _2D.pack(r.period_jitter_p99, r.period_max)
+    return bytes(buf)

@@ -8,9 +8,11 @@ building message objects on the lockstep's critical path.
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
-from planar_quad_common import cdr, protocol
+from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import ManagedNode, run_node
 from planar_quad_common.params import ParamSpec, declare_params, one_of
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
@@ -85,7 +87,7 @@ class PolicyNode(ManagedNode):
         if self.p["fleet"]:
             self.pub = self.create_publisher(FleetCommand, protocol.FLEET_RAW_COMMAND, STREAM_WRITER_QOS)
             self.sub = self.create_subscription(
-                FleetState, protocol.FLEET_STATE, self._on_fleet_state, STREAM_QOS
+                FleetState, protocol.FLEET_STATE, self._on_fleet_state, STREAM_QOS, raw=True
             )
         else:
             self.pub = self.create_publisher(RotorCommand, protocol.RAW_COMMAND, STREAM_WRITER_QOS)
@@ -101,28 +103,21 @@ class PolicyNode(ManagedNode):
         """Let reliable subscribers (the suppressor, a recorder) acknowledge the last commands."""
         self.wait_for_acks([self.pub], ACK_TIMEOUT)
 
-    def _on_fleet_state(self, msg: FleetState) -> None:
-        if msg.terminal:
+    def _on_fleet_state(self, raw: bytes) -> None:
+        """One batched evaluation per FleetState, answered as bytes (:mod:`planar_quad_common.fleet_cdr`)."""
+        try:
+            if fleet_cdr.fleet_state_terminal(raw):
+                return
+            batch, step, rollouts, xs = cdr.split_fleet_state(raw)
+        except (ValueError, IndexError, struct.error) as exc:
+            self.get_logger().error(f"fleet state not answered: {exc}")
             return
-        n = len(msg.seed)
-        out = FleetCommand()
-        out.header = msg.header
-        out.batch, out.step, out.seed, out.episode = msg.batch, msg.step, msg.seed, msg.episode
-        xs = np.asarray(msg.state, dtype=float)
-        if xs.size != 6 * n:
-            self.get_logger().error(
-                f"fleet state batch {msg.batch} step {msg.step} has {xs.size} values for {n} "
-                f"slots (expected {6 * n}); not answered"
-            )
-            return
+        # (a copy: the states are a read-only view of the message's bytes)
         u = self._evaluate(
-            lambda x: policy_batch(self.policy, x),
-            xs.reshape(n, 6),
-            f"fleet batch {msg.batch} step {msg.step}",
+            lambda x: policy_batch(self.policy, x), np.array(xs), f"fleet batch {batch} step {step}"
         )
         if u is not None:
-            out.u = u.ravel().tolist()
-            self.pub.publish(out)
+            self.pub.publish(fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), batch, step, rollouts, u))
 
     def _on_state(self, raw: bytes) -> None:
         try:

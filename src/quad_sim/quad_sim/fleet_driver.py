@@ -6,13 +6,13 @@ ended (bounds, bad command) stays in the batch, inactive, until the whole batch 
 
 from __future__ import annotations
 
+import struct
 import time
 from collections.abc import Callable, Iterable
 
 import numpy as np
-from rosgraph_msgs.msg import Clock
 
-from planar_quad_common import protocol
+from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS, episode_burst_qos
 from planar_quad_msgs.msg import FleetCommand, FleetState
 from quad_sim.sim_core import FleetSimulator, fleet_slots, sim_time
@@ -32,8 +32,9 @@ class FleetDriver(Driver):
         self.info_qos = episode_burst_qos(self.p["fleet_size"])
         self.pub_state = node.create_publisher(FleetState, protocol.FLEET_STATE, STREAM_WRITER_QOS)
         self.sub_cmd = node.create_subscription(
-            FleetCommand, protocol.FLEET_COMMAND, self._on_cmd, STREAM_QOS
+            FleetCommand, protocol.FLEET_COMMAND, self._on_cmd, STREAM_QOS, raw=True
         )
+        self._rollouts: tuple[int, bytes] = (-1, b"")
 
     @property
     def n_rollouts(self) -> int:
@@ -77,23 +78,28 @@ class FleetDriver(Driver):
             else:
                 self.completed += 1
 
-    def _on_cmd(self, msg: FleetCommand) -> None:
-        if msg.batch == protocol.HANDSHAKE_BATCH:
+    def _on_cmd(self, raw: bytes) -> None:
+        try:
+            batch, step, _, u = cdr.split_fleet_command(raw)
+        except (ValueError, IndexError, struct.error) as exc:
+            self.node.refuse_message("fleet command", exc)
+            return
+        if batch == protocol.HANDSHAKE_BATCH:
             self.node.handshake_answered()
             return
-        if not self.running or msg.batch != self.batch or msg.step != self.fleet.step:
+        if not self.running or batch != self.batch or step != self.fleet.step:
             self.stale += 1
             return
         n = len(self.fleet.slots)
-        if len(msg.u) != 2 * n:
+        if u.size != 2 * n:
             self.stale += 1
             self.node.get_logger().warning(
-                f"fleet command for batch {msg.batch} step {msg.step} has {len(msg.u)} "
+                f"fleet command for batch {batch} step {step} has {u.size} "
                 f"values, expected {2 * n} (2 per slot); ignored"
             )
             return
         was_active = self.fleet.active.copy()
-        self.fleet.apply(np.asarray(msg.u, dtype=float).reshape(n, 2))
+        self.fleet.apply(np.array(u, dtype=float))  # (a copy: u is a view of the message)
         ended = np.flatnonzero(was_active & ~self.fleet.active)
         self._end_slots(ended, lambda i: self.fleet.reasons[int(i)])
         if self.fleet.done:
@@ -119,19 +125,24 @@ class FleetDriver(Driver):
         self._start_next_batch()
 
     def _publish_state(self, terminal: bool = False) -> None:
+        """The batch's FleetState (and /clock), as bytes (:mod:`planar_quad_common.fleet_cdr`)."""
         f = self.fleet
-        msg = FleetState()
         sec, nanosec = stamp_parts(sim_time(self.batch, f.step, f.horizon, self.scenario.dt))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.header.frame_id = self.scenario.key
-        msg.batch = self.batch
-        msg.step = f.step
-        msg.terminal = terminal
-        msg.seed = [s for s, _ in f.slots]
-        msg.episode = [e for _, e in f.slots]
-        msg.active = f.active.tolist()
-        msg.state = f.states.ravel().tolist()
+        if self._rollouts[0] != self.batch:  # the batch's seed and episode arrays, once per batch
+            self._rollouts = (
+                self.batch,
+                fleet_cdr.rollouts([s for s, _ in f.slots], [e for _, e in f.slots]),
+            )
+        raw = fleet_cdr.encode_fleet_state(
+            cdr.header(sec, nanosec, self.scenario.key),
+            self.batch,
+            f.step,
+            terminal,
+            self._rollouts[1],
+            f.active,
+            f.states,
+        )
         self.t_sent = time.monotonic()
-        self.pub_state.publish(msg)
+        self.pub_state.publish(raw)
         if self.p["publish_clock"]:
-            self.node.pub_clock.publish(Clock(clock=msg.header.stamp))
+            self.node.pub_clock.publish(cdr.encode_clock(sec, nanosec))

@@ -20,7 +20,7 @@ import numpy as np
 from planar_quad_common import cdr, protocol
 from planar_quad_common.node import ManagedNode
 from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS, STREAM_WRITER_QOS
-from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
+from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
 from quad_sim.scenarios import Scenario
 from quad_sim.sim_core import EpisodeSimulator, sim_time
 
@@ -39,6 +39,8 @@ class SimHost(ManagedNode):
     driver: Driver
     pub_info: Any
     pub_clock: Any
+    #: x_0 of each rollout between its STARTED record and its last (see :meth:`publish_info`).
+    _x0: dict[tuple[int, int], np.ndarray]
 
     def publish_info(
         self,
@@ -50,32 +52,32 @@ class SimHost(ManagedNode):
         late: int = 0,
         jitter: tuple[float, float] | None = None,
     ) -> None:
-        """The latched EpisodeInfo of one rollout; ``jitter`` is (p99 period deviation, max period)."""
-        msg = EpisodeInfo()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_parts(
-            sim_time(episode, 0, self.p["horizon"], self.scenario.dt)
+        """The latched EpisodeInfo of one rollout; ``jitter`` is (p99 period deviation, max period).
+        Published as bytes (:func:`planar_quad_common.cdr.encode_episode_info`): a fleet batch
+        starts and ends with one per rollout, 288 per CI-3 run."""
+        r = cdr.EpisodeInfoRecord()
+        r.frame_id = r.scenario = self.scenario.key
+        r.seed, r.episode, r.n_episodes, r.horizon = seed, episode, self.driver.n_rollouts, self.p["horizon"]
+        r.dt, r.noise_level, r.noise_kind = (
+            self.scenario.dt,
+            float(self.p["noise_level"]),
+            self.p["noise_kind"],
         )
-        msg.header.frame_id = self.scenario.key
-        msg.scenario = self.scenario.key
-        msg.seed = seed
-        msg.episode = episode
-        msg.n_episodes = self.driver.n_rollouts
-        msg.horizon = self.p["horizon"]
-        msg.dt = self.scenario.dt
-        msg.noise_level = float(self.p["noise_level"])
-        msg.noise_kind = self.p["noise_kind"]
-        msg.beta = float(self.p["beta"])
-        msg.condition = self.p["condition"]
-        msg.suppressor_mode = self.p["suppressor_mode"]
-        msg.timing_mode = self.p["timing_mode"]
-        msg.status = status
-        msg.steps_completed = steps
-        msg.late_commands = late
-        if jitter is not None:
-            msg.period_jitter_p99, msg.period_max = jitter
-        msg.reason = reason
-        msg.initial_state = self.scenario.initial_state(seed, episode)
-        self.pub_info.publish(msg)
+        r.beta, r.condition = float(self.p["beta"]), self.p["condition"]
+        r.suppressor_mode, r.timing_mode = self.p["suppressor_mode"], self.p["timing_mode"]
+        r.status, r.steps_completed, r.late_commands, r.reason = status, steps, late, reason
+        r.period_jitter_p99, r.period_max = (
+            (float(jitter[0]), float(jitter[1])) if jitter is not None else (0.0, 0.0)
+        )
+        # the rollout's x_0, drawn once for its two records (its seeded draw costs 0.2 ms)
+        x0 = self._x0.pop((seed, episode), None) if status != protocol.STATUS_STARTED else None
+        if x0 is None:
+            x0 = self.scenario.initial_state(seed, episode)
+            if status == protocol.STATUS_STARTED:
+                self._x0[(seed, episode)] = x0
+        r.initial_state = tuple(float(v) for v in x0)
+        sec, nanosec = stamp_parts(sim_time(episode, 0, self.p["horizon"], self.scenario.dt))
+        self.pub_info.publish(cdr.encode_episode_info(r, sec, nanosec))
 
     def handshake_answered(self) -> None:
         raise NotImplementedError

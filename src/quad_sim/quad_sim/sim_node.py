@@ -223,6 +223,7 @@ class SimNode(SimHost):
         super().__init__("quad_sim")
         self.p = declare_params(self, PARAMS, self._on_change)
         self.scenario = get_scenario(self.p["scenario"])
+        self._x0 = {}
         self.driver: Driver = make_driver(self)
         self.pub_info = self.create_publisher(EpisodeInfo, protocol.EPISODE, self.driver.info_qos)
         self.pub_clock = self.create_publisher(Clock, protocol.CLOCK, CLOCK_QOS)

@@ -10,13 +10,14 @@ watchdog and the safe command, and calls :meth:`Channel.publish_safe` when one i
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from rclpy.qos import QoSProfile
 
-from planar_quad_common import cdr, protocol
+from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import ManagedNode
 from planar_quad_common.qos import LATCHED_QOS, latched_qos
 from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, SuppressorStatus
@@ -256,100 +257,109 @@ class FleetChannel(Channel):
         super().__init__(node)
         self.core = self.fleet = FleetSuppressor(node.config())
         self.pub = node.create_publisher(FleetCommand, protocol.FLEET_COMMAND, pub_qos)
-        self.sub = node.create_subscription(FleetCommand, protocol.FLEET_RAW_COMMAND, self._on_raw, qos)
+        self.sub = node.create_subscription(
+            FleetCommand, protocol.FLEET_RAW_COMMAND, self._on_raw, qos, raw=True
+        )
+        # as bytes, of which only status, seed and episode are read: a batch starts and ends with
+        # one record per rollout (288 per CI-3 run)
         self.sub_info = node.create_subscription(
-            EpisodeInfo, protocol.EPISODE, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH)
+            EpisodeInfo, protocol.EPISODE, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH), raw=True
         )
         self.batch: int | None = None
-        self.last_fleet: FleetCommand | None = None
+        self.last_fleet: tuple[bytes, int, int, bytes, int] | None = None
+        self._rollouts: bytes = b""
+        self._slots: list[tuple[int, int]] = []
         self.ended: set[tuple[int, int]] = set()
 
-    def _on_episode(self, msg: EpisodeInfo) -> None:
+    def _on_episode(self, raw: bytes) -> None:
         """Once every rollout of the current batch has ended no command is due: the watchdog rests."""
-        if msg.status == protocol.STATUS_STARTED:
+        try:
+            if raw[1] == 1:  # little-endian CDR, what every publisher on these machines writes
+                status, ids = cdr.episode_info_status(raw), cdr.decode_episode_ids(raw)
+            else:
+                from rclpy.serialization import deserialize_message
+
+                msg = deserialize_message(raw, EpisodeInfo)
+                status, ids = msg.status, (msg.seed, msg.episode)
+        except Exception as exc:  # truncated or garbled bytes: refused, counted, the node goes on
+            self.node.refuse_message("episode info", exc)
+            return
+        if status == protocol.STATUS_STARTED:
             self.node.watchdog.episode_started(self.last_fleet is not None)
             return
-        self.ended.add((int(msg.seed), int(msg.episode)))
+        self.ended.add((int(ids[0]), int(ids[1])))
         if self.fleet.slots and all(slot in self.ended for slot in self.fleet.slots):
             self.node.watchdog.rest()
 
-    def _on_raw(self, msg: FleetCommand) -> None:
+    def _on_raw(self, raw: bytes) -> None:
         self.node.watchdog.raw_arrived()
-        n = len(msg.seed)
-        slots = list(zip(msg.seed, msg.episode, strict=False))
-        u = np.asarray(msg.u, dtype=float)
-        if len(msg.episode) != n or u.size != 2 * n:
+        try:
+            batch, step, rollouts, view = cdr.split_fleet_command(raw)
+        except (ValueError, IndexError, struct.error) as exc:
             self.rejected += 1
-            self.node.get_logger().warning(
-                f"refused fleet command (batch {msg.batch}, step {msg.step}): {n} seeds, "
-                f"{len(msg.episode)} episodes and {u.size} values (expected 2 per slot)"
-            )
+            self.node.get_logger().warning(f"refused fleet command: {exc}")
             return
-        if msg.batch != self.batch or slots != self.fleet.slots or msg.batch == protocol.HANDSHAKE_BATCH:
-            self.batch = msg.batch
+        u = np.array(view)  # (the message's bytes are read-only)
+        if rollouts != self._rollouts:  # a new batch's seeds and episodes (or other ones)
+            self._rollouts, self._slots = rollouts, fleet_cdr.slots_of(rollouts)
+        slots, n = self._slots, len(self._slots)
+        if batch != self.batch or slots != self.fleet.slots or batch == protocol.HANDSHAKE_BATCH:
+            self.batch = batch
             self.fleet.reset(slots)
             self.ended.difference_update(slots)
             self.last_step = None
             self.last_valid = None
-        if self.last_step is not None and msg.step <= self.last_step:
+        if self.last_step is not None and step <= self.last_step:
             self.duplicates += 1
             return
-        jump = msg.step - self.fleet.next_step
+        jump = step - self.fleet.next_step
         if jump > self.node.p["max_step_skip"]:
             self.rejected += 1
             self.node.get_logger().warning(
-                f"refused fleet command (batch {msg.batch}, step {msg.step}): it jumps {jump} steps past the "
+                f"refused fleet command (batch {batch}, step {step}): it jumps {jump} steps past the "
                 f"next expected step; expected at most max_step_skip={self.node.p['max_step_skip']}"
             )
             return
-        u = u.reshape(n, 2)
         bad = ~np.all(np.isfinite(u), axis=1)
         if bad.any():
             # A slot whose rollout ended (or whose policy failed) is held; the others go on.
             self.rejected += int(bad.sum())
             held = self._held(n)
             u = np.where(bad[:, None], held, u)
-        res = self.fleet.step(u, msg.step)
+        res = self.fleet.step(u, step)
         u_app = np.where(bad[:, None], u, res.u_app)
         bad_out = ~np.all(np.isfinite(u_app), axis=1)
         if bad_out.any():  # the boundary check, per slot (see VehicleChannel._finite_or_held)
             self.rejected += int(bad_out.sum())
             self.node.get_logger().warning(
-                f"non-finite applied command for {int(bad_out.sum())} slot(s) of batch {msg.batch} step "
-                f"{msg.step}; holding their last valid applied command"
+                f"non-finite applied command for {int(bad_out.sum())} slot(s) of batch {batch} step "
+                f"{step}; holding their last valid applied command"
             )
             held = self._held(n)
             u_app = np.where(bad_out[:, None], held, u_app)
             self.fleet.sent_instead(u_app)
-        self.last_step = msg.step
+        self.last_step = step
         self.last_valid = u_app
-        self._publish(msg, u_app)
-        if msg.batch == protocol.HANDSHAKE_BATCH:
+        self._publish((cdr.header_bytes(raw), batch, step, rollouts, n), u_app)
+        if batch == protocol.HANDSHAKE_BATCH:
             self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
 
     def _held(self, n: int) -> np.ndarray:
         """Per slot, what goes out in place of a refused command: the last valid, or the safe one."""
         return self.last_valid if self.last_valid is not None else np.tile(self.node.safe_command(), (n, 1))
 
-    def _publish(self, template: FleetCommand, u_app: np.ndarray) -> None:
-        out = FleetCommand()
-        out.header = template.header
-        out.batch, out.step, out.seed, out.episode = (
-            template.batch,
-            template.step,
-            template.seed,
-            template.episode,
-        )
-        out.u = np.asarray(u_app, dtype=float).ravel().tolist()
-        self.last_fleet = out
-        self.node.publish(self.pub, out)
+    def _publish(self, template: tuple[bytes, int, int, bytes, int], u_app: np.ndarray) -> None:
+        """``template``: (header, batch, step, rollouts, n) of the command answered."""
+        hdr, batch, step, rollouts, _ = template
+        self.last_fleet = template
+        self.node.publish(self.pub, fleet_cdr.encode_fleet_command(hdr, batch, step, rollouts, u_app))
 
     def can_publish_safe(self) -> bool:
         return self.last_fleet is not None
 
     def publish_safe(self, safe: np.ndarray) -> None:
         assert self.last_fleet is not None
-        u = np.tile(safe, (len(self.last_fleet.seed), 1))
+        u = np.tile(safe, (self.last_fleet[4], 1))
         if len(self.fleet.slots) == len(u):
             self.fleet.sent_instead(u)
             self.last_valid = u

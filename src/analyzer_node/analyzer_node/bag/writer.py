@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -10,6 +11,13 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.types import make_typestore
+
+
+@functools.lru_cache(maxsize=4)
+def _store(msgdefs: tuple[tuple[str, str], ...]) -> Any:
+    """The writer's type store for these definitions, parsed once per process (a recorder that
+    writes run after run: 20-40 ms a bag otherwise); writers only read it."""
+    return make_typestore(dict(msgdefs))
 
 
 class BagWriter:
@@ -37,7 +45,7 @@ class BagWriter:
         self.chunk_messages = int(chunk_messages)
         if self.path.exists():
             raise BagError(f"bag output {str(self.path)!r} already exists; choose a new directory")
-        store = make_typestore(msgdefs)
+        store = _store(tuple(sorted((msgdefs or {}).items())))
         unknown = sorted(t for t in set(topics.values()) if t not in store.types)
         if unknown:
             raise BagError(
