@@ -139,7 +139,8 @@ def main() -> int:
         graph.append(tg)
         print(
             f"[{i + 1}] in-process cold {cold[-1]:.2f} s, warm {t:.2f} s ({steps / t:.0f} vehicle-steps/s); "
-            f"graph {tg:.2f} s (first run done at {tf:.2f} s) = {tg / cold[-1]:.2f}x cold, {tg / t:.2f}x warm; "
+            f"graph {tg:.2f} s (first run done at {tf:.2f} s) = {tg / cold[-1]:.2f}x cold, "
+            f"{tg / t:.2f}x warm; "
             f"largest |state difference| {diffs[-1]:.3g}" + (f"; FAILED runs {failed}" if failed else "")
         )
     mc, mw, mg = (statistics.median(x) for x in (cold, warm, graph))

@@ -135,12 +135,29 @@ def test_the_quick_suite_on_a_local_ray_cluster_gives_the_local_backends_report(
     fixture's run). Retries may differ between the two; nothing else may."""
     import ray
 
+    from planar_quad_eval import ci3
+    from planar_quad_eval.backends import RayBackend
+
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         out = tmp_path / "ray"
         assert run_suite.main(["--quick", "--only", "ci3", "--backend", "ray", "--out", str(out)]) == 0
+        # where an actor cannot see --out, each run's folder comes back to the driver
+        backend = RayBackend(2, ship_bags=True)
+        try:
+            small = ci3.CI3Plan(
+                **{**run_suite.QUICK_PLAN, "scenarios": ["nominal_hover"], "noise_levels": [0.2]}
+            )
+            small.modes, small.betas = ["injection"], ["stated"]
+            shipped = ci3.execute(small, tmp_path / "shipped", backend=backend)
+        finally:
+            backend.close()
     finally:
         ray.shutdown()
+    assert len(shipped) == 2 and all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in shipped)
+    for r in shipped:
+        assert Path(r["bag"]).parent == tmp_path / "shipped" / r["name"]
+        assert (Path(r["bag"]) / "metadata.yaml").exists() and (Path(r["bag"]).parent / "logs").is_dir()
     local, on_ray = suite[1], json.loads((out / "report.json").read_text())
     assert on_ray["backend"] == "ray" and local["backend"] == "local"
     assert all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in on_ray["ci3"]["runs"])

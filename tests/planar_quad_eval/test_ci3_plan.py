@@ -108,3 +108,46 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
     )
     res.problems.append("episode 0 is incomplete")  # anything else still fails the run
     assert not any(runs.run_row(t, runner)["ok"] for t in tasks)
+
+
+def test_a_failed_run_is_run_again_with_the_same_spec_and_the_row_says_so(tmp_path, monkeypatch):
+    from planar_quad_eval import ci3, runs
+    from planar_quad_eval.graph_run import GraphRunResult
+
+    monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
+    plan = ci3.CI3Plan(
+        scenarios=["nominal_hover"],
+        noise_levels=[0.1],
+        seeds=[3],
+        rollouts=2,
+        horizon=2,
+        modes=["injection"],
+        betas=["stated"],
+        jobs=1,
+    )
+    run = plan.runs()[1]
+    seen = []
+
+    def runner(spec, out, timeout):
+        seen.append(spec)
+        bag = out / "bag"
+        bag.mkdir(parents=True)
+        (bag / "metadata.yaml").write_text("x")
+        codes = {"quad_sim": 0, "policy": -9 if len(seen) == 1 else 0, "suppressor": 0, "recorder": 0}
+        events = [{"node": "policy", "event": "exited", "exit_code": -9, "t": 0.1}] if len(seen) == 1 else []
+        res = GraphRunResult(bag=bag, exit_codes=codes, wall_s=1.0, domain=7, logs={}, events=events)
+        res.problems = ["policy was killed by SIGKILL at t = 0.1 s mid-run (not restarted)"] if events else []
+        return res
+
+    row = runs.run_row(runs.RunTask(run, plan.spec(run), "r", str(tmp_path)), runner)
+    assert len(seen) == 2 and seen[0] == seen[1] and seen[0].seeds == [3]  # the same seeds again
+    assert row["ok"] and row["attempts"] == 2
+    assert row["retried_because"] == ["policy was killed by SIGKILL at t = 0.1 s mid-run (not restarted)"]
+    seen.clear()
+
+    def always_failing(spec, out, timeout):
+        seen.clear()  # every attempt is a first one: it fails
+        return runner(spec, out, timeout)
+
+    row = runs.run_row(runs.RunTask(run, plan.spec(run), "s", str(tmp_path)), always_failing)
+    assert not row["ok"] and row["attempts"] == 1 + runs.RUN_RETRIES

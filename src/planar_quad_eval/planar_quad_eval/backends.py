@@ -123,6 +123,8 @@ def _ray_actor_class() -> Any:
 
 
 def _sees(out: Path, mark: str) -> bool:
+    if not mark:
+        return False
     try:
         return (out / _MARK).read_text() == mark
     except OSError:
@@ -131,10 +133,15 @@ def _sees(out: Path, mark: str) -> bool:
 
 class RayBackend:
     """``jobs`` Ray actors, one graph worker each (see the module docstring). Connects to the
-    cluster at ``address`` (None: start a local one, or join ``RAY_ADDRESS``)."""
+    cluster at ``address`` (None: start a local one, or join ``RAY_ADDRESS``). ``ship_bags``:
+    every run's folder comes back to the driver even where the actor sees ``--out``."""
 
     def __init__(
-        self, jobs: int, address: str | None = None, init_kwargs: dict[str, Any] | None = None
+        self,
+        jobs: int,
+        address: str | None = None,
+        init_kwargs: dict[str, Any] | None = None,
+        ship_bags: bool = False,
     ) -> None:
         import ray
 
@@ -146,6 +153,7 @@ class RayBackend:
         cls = _ray_actor_class()
         self.actors = [cls.remote() for _ in range(jobs)]
         self.mark = secrets.token_hex(8)
+        self.ship_bags = ship_bags
 
     def run_all(self, tasks: list[RunTask], progress: Progress = None) -> list[dict[str, Any]]:
         import ray
@@ -161,7 +169,7 @@ class RayBackend:
         while todo or pending:
             while todo and free:
                 task, actor = todo.pop(), free.pop()
-                pending[actor.run.remote(task, self.mark)] = (actor, task, 0)
+                pending[actor.run.remote(task, "" if self.ship_bags else self.mark)] = (actor, task, 0)
             ready, _ = ray.wait(list(pending), num_returns=1)
             actor, task, lost = pending.pop(ready[0])
             try:
@@ -172,7 +180,7 @@ class RayBackend:
                     raise
                 new = _ray_actor_class().remote()
                 self.actors[self.actors.index(actor)] = new
-                pending[new.run.remote(task, self.mark)] = (new, task, lost + 1)
+                pending[new.run.remote(task, "" if self.ship_bags else self.mark)] = (new, task, lost + 1)
                 continue
             free.append(actor)
             if shipped is not None:
