@@ -171,9 +171,16 @@ class Probe:
         req = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
         )
-        fut = client.call_async(req)
-        self.executor.spin_until_future_complete(fut, timeout_sec=10)
-        return fut.result().results
+        # A request sent before the server's response writer has matched this client's reader
+        # gets an answer that never arrives (wait_for_service sees only the request topic; seen
+        # once in a CI run): setting parameters is idempotent, so ask again, three times at most.
+        for _attempt in range(3):
+            fut = client.call_async(req)
+            self.executor.spin_until_future_complete(fut, timeout_sec=10)
+            if fut.done() and fut.result() is not None:
+                return fut.result().results
+            client.remove_pending_request(fut)
+        raise AssertionError(f"{node_name}/set_parameters did not answer three requests of 10 s each")
 
     def close(self) -> None:
         import rclpy
