@@ -25,12 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-from analyzer_node.episodes import iter_episodes  # noqa: E402
-from planar_quad_eval import ci3  # noqa: E402
+from planar_quad_eval import ci3, runs  # noqa: E402
 from planar_quad_eval.backends import LocalBackend  # noqa: E402
 
 
@@ -51,21 +48,8 @@ def _plan(quick: bool, jobs: int) -> ci3.CI3Plan:
 
 def in_process(plan: ci3.CI3Plan) -> tuple[float, dict[str, list]]:
     """Every run's rollouts by the fleet reference runner; (seconds, rollouts per run name)."""
-    from policy_node.policies import load_policy
-    from quad_sim.reference import rollout_fleet
-    from quad_sim.scenarios import get_scenario
-    from suppressor_node.core import FleetSuppressor, config_from_params
-
     t0 = time.perf_counter()
-    out = {}
-    for run in plan.runs():
-        spec = plan.spec(run)
-        sc = get_scenario(spec.scenario)
-        policy = load_policy(
-            spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")
-        )
-        sup = FleetSuppressor(config_from_params(spec.suppressor or {}))
-        out[ci3.run_name(run)] = rollout_fleet(sc, spec.rollouts(), spec.horizon, policy, sup)
+    out = {ci3.run_name(run): runs.reference_rollouts(plan.spec(run)) for run in plan.runs()}
     return time.perf_counter() - t0, out
 
 
@@ -88,15 +72,7 @@ def through_graph(plan: ci3.CI3Plan, out: Path) -> tuple[float, float, list[dict
 
 
 def largest_difference(rows: list[dict], ref: dict[str, list]) -> float:
-    worst = 0.0
-    for row in rows:
-        got = {(ep.run["seed"], ep.episode): ep.states for ep in iter_episodes(row["bag"])}
-        for r in ref[row["name"]]:
-            x = got.get((r.seed, r.episode))
-            if x is None or x.shape != r.states.shape:
-                return float("inf")
-            worst = max(worst, float(np.max(np.abs(x - r.states))))
-    return worst
+    return max(runs.largest_difference(row["bag"], ref[row["name"]]) for row in rows)
 
 
 def _cold(quick: bool, jobs: int) -> float:
@@ -120,9 +96,9 @@ def main() -> int:
     if args.in_process_only:
         in_process(plan)
         return 0
-    runs = plan.runs()
-    steps = len(runs) * len(plan.seeds) * plan.rollouts * plan.horizon
-    print(f"{len(runs)} runs, {steps} vehicle-steps, {args.jobs} graph workers")
+    n_runs = len(plan.runs())
+    steps = n_runs * len(plan.seeds) * plan.rollouts * plan.horizon
+    print(f"{n_runs} runs, {steps} vehicle-steps, {args.jobs} graph workers")
     in_process(plan)  # warm-up: imports, policy files in the page cache
     cold, warm, graph, diffs = [], [], [], []
     for i in range(args.repeat):

@@ -72,20 +72,9 @@ def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
     assert killed_after_the_run(ok, [{"node": "policy", "event": "exited"}]) == []
 
 
-def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_path, monkeypatch):
-    """The launcher reports the kill as a problem "... on stop"; the bag, equal to the reference,
-    stands (seen: a policy hung in rclpy's event handler at exit, its stack in the log)."""
-    from planar_quad_eval import ci3, runs
-    from planar_quad_eval.graph_run import GraphRunResult
-
-    bag = tmp_path / "r" / "bag"
-    bag.mkdir(parents=True)
-    (bag / "metadata.yaml").write_text("x")
-    codes = {"quad_sim": 0, "policy": -9, "suppressor": 0, "recorder": 0}
-    res = GraphRunResult(bag=bag, exit_codes=codes, wall_s=1.0, domain=7, logs={"quad_sim": ""}, events=[])
-    res.problems = ["policy was killed by SIGKILL on stop"]
-    monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
-    plan = ci3.CI3Plan(
+def _tiny_plan(**changes):
+    """A one-scenario plan of two 2-step runs (white and beta 0.85), for run_row with a fake runner."""
+    base = dict(
         scenarios=["nominal_hover"],
         noise_levels=[0.0],
         seeds=[0],
@@ -95,6 +84,23 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
         betas=["stated"],
         jobs=1,
     )
+    return CI3Plan(**{**base, **changes})
+
+
+def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_path, monkeypatch):
+    """The launcher reports the kill as a problem "... on stop"; the bag, equal to the reference,
+    stands (seen: a policy hung in rclpy's event handler at exit, its stack in the log)."""
+    from planar_quad_eval import runs
+    from planar_quad_eval.graph_run import GraphRunResult
+
+    bag = tmp_path / "r" / "bag"
+    bag.mkdir(parents=True)
+    (bag / "metadata.yaml").write_text("x")
+    codes = {"quad_sim": 0, "policy": -9, "suppressor": 0, "recorder": 0}
+    res = GraphRunResult(bag=bag, exit_codes=codes, wall_s=1.0, domain=7, logs={"quad_sim": ""}, events=[])
+    res.problems = ["policy was killed by SIGKILL on stop"]
+    monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
+    plan = _tiny_plan()
     tasks = [runs.RunTask(r, plan.spec(r), "r", str(tmp_path)) for r in plan.runs()]
 
     def runner(spec, out, timeout):
@@ -111,20 +117,11 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
 
 
 def test_a_failed_run_is_run_again_with_the_same_spec_and_the_row_says_so(tmp_path, monkeypatch):
-    from planar_quad_eval import ci3, runs
+    from planar_quad_eval import runs
     from planar_quad_eval.graph_run import GraphRunResult
 
     monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
-    plan = ci3.CI3Plan(
-        scenarios=["nominal_hover"],
-        noise_levels=[0.1],
-        seeds=[3],
-        rollouts=2,
-        horizon=2,
-        modes=["injection"],
-        betas=["stated"],
-        jobs=1,
-    )
+    plan = _tiny_plan(noise_levels=[0.1], seeds=[3], rollouts=2)
     run = plan.runs()[1]
     seen = []
 

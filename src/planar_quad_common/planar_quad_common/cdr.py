@@ -364,14 +364,15 @@ def decode_episode_info(raw: bytes) -> EpisodeInfoRecord:
     return r
 
 
+def _pad(buf: bytearray, n: int) -> None:
+    """Zeros up to the next multiple of ``n`` (CDR alignment counts from after the encapsulation)."""
+    buf += b"\0" * (-(len(buf) - 4) % n)
+
+
 def _put_string(buf: bytearray, text: str) -> None:
-    buf += b"\0" * (-(len(buf) - 4) % 4)
+    _pad(buf, 4)
     data = text.encode()
     buf += _U32.pack(len(data) + 1) + data + b"\0"
-
-
-def _pad(buf: bytearray, n: int) -> None:
-    buf += b"\0" * (-(len(buf) - 4) % n)
 
 
 def encode_episode_info(r: EpisodeInfoRecord, sec: int, nanosec: int) -> bytes:

@@ -14,12 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from planar_quad_common import cdr
-
-_ENC = b"\x00\x01\x00\x00"
-
-
-def _pad(buf: bytearray, n: int) -> None:
-    buf += b"\0" * (-(len(buf) - 4) % n)
+from planar_quad_common.cdr import _ENCAPSULATION, _pad
 
 
 def _f64_seq(buf: bytearray, values: np.ndarray) -> None:
@@ -54,7 +49,7 @@ def encode_fleet_state(
     state: np.ndarray,
 ) -> bytes:
     """A FleetState: ``hdr`` from :func:`planar_quad_common.cdr.header`, ``state`` (n, 6)."""
-    buf = bytearray(_ENC) + hdr
+    buf = bytearray(_ENCAPSULATION) + hdr
     _pad(buf, 4)
     buf += cdr._STATE_TAIL.pack(batch, step, terminal)
     _pad(buf, 4)
@@ -67,7 +62,7 @@ def encode_fleet_state(
 
 def encode_fleet_command(hdr: bytes, batch: int, step: int, rollouts_bytes: bytes, u: np.ndarray) -> bytes:
     """A FleetCommand: ``hdr`` the answered message's (:func:`planar_quad_common.cdr.header_bytes`)."""
-    buf = bytearray(_ENC) + hdr
+    buf = bytearray(_ENCAPSULATION) + hdr
     _pad(buf, 4)
     buf += cdr._II.pack(batch, step) + rollouts_bytes
     _f64_seq(buf, np.asarray(u).ravel())

@@ -33,6 +33,9 @@ from planar_quad_common import worker
 from planar_quad_common.dds_profile import use_graph_profile
 
 RCLError = rclpy_implementation.RCLError
+#: Wall seconds a chain node (policy, suppressor) waits on stop for its last commands to be
+#: acknowledged (:meth:`ManagedNode.wait_for_acks`; a reader that died never acknowledges).
+CHAIN_ACK_TIMEOUT = 2.0
 
 
 class ManagedNode(Node):

@@ -11,6 +11,7 @@ reference check, the same row), so the report does not depend on the backend.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import queue
 import secrets
@@ -39,8 +40,7 @@ class LocalBackend:
     def __init__(self, jobs: int, log_dir: Path | str) -> None:
         if jobs < 1:
             raise ValueError(f"jobs={jobs} refused: expected at least 1 graph worker")
-        self.jobs, self.log_dir = jobs, Path(log_dir)
-        self.workers = [GraphWorker(self.log_dir / f"worker-{i}") for i in range(jobs)]
+        self.workers = [GraphWorker(Path(log_dir) / f"worker-{i}") for i in range(jobs)]
 
     def run_all(self, tasks: list[RunTask], progress: Progress = None) -> list[dict[str, Any]]:
         todo: queue.Queue[RunTask] = queue.Queue()
@@ -93,18 +93,9 @@ def _ray_actor_class() -> Any:
             self.scratch = Path(tempfile.mkdtemp(prefix="planar_quad_ray_"))
             self.worker = GraphWorker(self.scratch / "worker")
 
-        def host(self) -> str:
-            import socket
-
-            return socket.gethostname()
-
         def run(self, task: RunTask, mark: str) -> tuple[dict[str, Any], bytes | None]:
             shared = _sees(Path(task.out), mark)
-            local = (
-                task
-                if shared
-                else RunTask(task.run, task.spec, task.name, str(self.scratch / "out"), task.check_reference)
-            )
+            local = task if shared else dataclasses.replace(task, out=str(self.scratch / "out"))
             row = run_row(local, self.worker.run)
             if shared:
                 return row, None
@@ -214,10 +205,9 @@ def _unpack(shipped: bytes, out: Path, name: str, row: dict[str, Any]) -> dict[s
 
 
 def make_backend(kind: str, jobs: int, log_dir: Path, address: str | None = None) -> Any:
-    """The backend ``--backend`` names."""
+    """The backend ``--backend`` names (``address``: for ``ray`` only; run_suite refuses it
+    with ``local``)."""
     if kind == "local":
-        if address is not None:
-            raise ValueError(f"--address {address!r} refused: it is for --backend ray")
         return LocalBackend(jobs, log_dir)
     if kind == "ray":
         return RayBackend(jobs, address)

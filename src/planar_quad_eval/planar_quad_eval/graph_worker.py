@@ -23,16 +23,13 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from planar_quad_eval.graph_run import (
     GraphRunResult,
     GraphRunSpec,
-    NodeSpec,
     graph_nodes,
     problems_of,
 )
-from planar_quad_eval.launcher import Graph, NodeProcess, domain_lease, ros2_executable, stop_all
+from planar_quad_eval.launcher import Graph, NodeProcess, domain_lease, ros_args, stop_all, wait_all
 from planar_quad_eval.shm import remove_stale_segments
 
 #: The processes of a worker, in start order: (name, package, executable).
@@ -55,10 +52,6 @@ END_GRACE = 5.0
 RECORDER_GRACE = 15.0
 
 
-class WorkerError(RuntimeError):
-    """A worker process that ended or broke its protocol."""
-
-
 class _Processes:
     """The worker's processes in one domain, their replies gathered on one queue."""
 
@@ -72,24 +65,9 @@ class _Processes:
         self.graph = Graph(self.domain, log_dir, extra_env=env)
         self.replies: queue.Queue[tuple[str, dict[str, Any] | None]] = queue.Queue()
         self.procs: dict[str, NodeProcess] = {}
-        log_dir.mkdir(parents=True, exist_ok=True)
         for name, package, executable in ROLES:
-            log_path = log_dir / f"{name}.worker.log"
-            with open(log_path, "a") as log:
-                proc = subprocess.Popen(
-                    [ros2_executable(), "run", package, executable],
-                    stdin=subprocess.PIPE,
-                    stdout=subprocess.PIPE,
-                    stderr=log,
-                    env=self.graph.env(),
-                    start_new_session=True,
-                    text=True,
-                    bufsize=1,
-                )
-            node = NodeProcess(name, proc.args, proc, log_path)
-            self.graph.nodes.append(node)
-            self.procs[name] = node
-            threading.Thread(target=self._read, args=(name, proc), daemon=True).start()
+            node = self.procs[name] = self.graph.start(package, executable, name, pipes=True)
+            threading.Thread(target=self._read, args=(name, node.proc), daemon=True).start()
 
     def _read(self, name: str, proc: subprocess.Popen) -> None:
         assert proc.stdout is not None
@@ -118,9 +96,7 @@ class _Processes:
                 node.proc.stdin.close()
             except (BrokenPipeError, OSError):
                 pass
-        deadline = time.monotonic() + END_GRACE
-        for node in self.procs.values():
-            node.wait(max(0.0, deadline - time.monotonic()))
+        wait_all(list(self.procs.values()), END_GRACE)
         codes = stop_all(list(self.procs.values()))
         remove_stale_segments(self.graph.t_created)
         self.stack.close()
@@ -168,12 +144,9 @@ class GraphWorker:
         t0 = time.monotonic()
         nodes = graph_nodes(spec, bag, procs.domain)
         for n in nodes:
-            n.params = {**WORKER_DEFAULTS.get(n.name, {}), **n.params, **WORKER_OVERRIDES.get(n.name, {})}
-        for n in nodes:
-            procs.send(
-                n.name,
-                {"op": "run", "id": run_id, "args": _ros_args(n, logs), "log": str(logs / f"{n.name}.log")},
-            )
+            params = {**WORKER_DEFAULTS.get(n.name, {}), **n.params, **WORKER_OVERRIDES.get(n.name, {})}
+            args = ros_args(n.name, params, n.remaps, logs)
+            procs.send(n.name, {"op": "run", "id": run_id, "args": args, "log": str(logs / f"{n.name}.log")})
         session = _RunSession(procs, run_id, [n.name for n in nodes], t0)
         codes, events, peaks, healthy = session.follow(timeout)
         wall = time.monotonic() - t0
@@ -211,18 +184,8 @@ class GraphWorker:
         self.close()
 
 
-def _ros_args(node: NodeSpec, logs: Path) -> list[str]:
-    """The node-local ROS arguments of a run: its params file and remaps."""
-    pfile = logs / f"{node.name}.params.yaml"
-    pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": node.params}}, sort_keys=True))
-    args = ["--ros-args", "--params-file", str(pfile)]
-    for src, dst in (node.remaps or {}).items():
-        args += ["-r", f"{src}:={dst}"]
-    return args
-
-
 class _RunSession:
-    """Follows one run's replies: the simulator's end, the recorder's, then the chain's."""
+    """Follows one run's replies: the simulator's end, then the chain's, then the recorder's."""
 
     def __init__(self, procs: _Processes, run_id: int, names: list[str], t0: float) -> None:
         self.procs, self.run_id, self.names, self.t0 = procs, run_id, names, t0
@@ -236,7 +199,7 @@ class _RunSession:
         return round(time.monotonic() - self.t0, 3)
 
     def _take(self, timeout: float) -> None:
-        """Handle the replies that arrive within ``timeout`` seconds (at least one wait)."""
+        """Handle the next reply, if one arrives within ``timeout`` seconds."""
         try:
             name, msg = self.procs.replies.get(timeout=timeout)
         except queue.Empty:

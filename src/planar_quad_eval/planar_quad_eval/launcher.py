@@ -74,6 +74,27 @@ def ros2_executable() -> str:
     return exe
 
 
+def ros_args(
+    name: str,
+    params: dict[str, Any] | None,
+    remaps: dict[str, str] | None,
+    params_dir: Path,
+    params_files: list[str | Path] | None = None,
+) -> list[str]:
+    """A node's ``--ros-args``: the given params files, ``params`` written to
+    ``params_dir/<name>.params.yaml``, and ``-r from:=to`` for each remap."""
+    args = ["--ros-args"]
+    for f in params_files or []:
+        args += ["--params-file", str(f)]
+    if params:
+        pfile = Path(params_dir) / f"{name}.params.yaml"
+        pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True))
+        args += ["--params-file", str(pfile)]
+    for src, dst in (remaps or {}).items():
+        args += ["-r", f"{src}:={dst}"]
+    return args
+
+
 @dataclass
 class NodeProcess:
     """One started node: its command, process and log file."""
@@ -155,28 +176,28 @@ class Graph:
         params: dict[str, Any] | None = None,
         remaps: dict[str, str] | None = None,
         params_files: list[str | Path] | None = None,
+        pipes: bool = False,
     ) -> NodeProcess:
-        """``ros2 run package executable --ros-args [--params-file F] [-r from:=to]``."""
+        """``ros2 run package executable --ros-args [--params-file F] [-r from:=to]``. ``pipes``:
+        stdin and stdout are pipes to this process (a graph worker's requests and answers) and
+        only stderr goes to the log."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        argv = [ros2_executable(), "run", package, executable, "--ros-args"]
-        for f in params_files or []:
-            argv += ["--params-file", str(f)]
-        if params:
-            pfile = self.log_dir / f"{name}.params.yaml"
-            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True))
-            argv += ["--params-file", str(pfile)]
-        for src, dst in (remaps or {}).items():
-            argv += ["-r", f"{src}:={dst}"]
+        argv = [ros2_executable(), "run", package, executable]
+        argv += ros_args(name, params, remaps, self.log_dir, params_files)
         log_path = self.log_dir / f"{name}.log"
         with open(log_path, "w") as log:
-            proc = subprocess.Popen(
-                argv,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                env=self.env(),
-                start_new_session=True,
+            streams: dict[str, Any] = (
+                {
+                    "stdin": subprocess.PIPE,
+                    "stdout": subprocess.PIPE,
+                    "stderr": log,
+                    "text": True,
+                    "bufsize": 1,
+                }
+                if pipes
+                else {"stdin": subprocess.DEVNULL, "stdout": log, "stderr": subprocess.STDOUT}
             )
+            proc = subprocess.Popen(argv, env=self.env(), start_new_session=True, **streams)
         node = NodeProcess(name, argv, proc, log_path)
         self.nodes.append(node)
         return node

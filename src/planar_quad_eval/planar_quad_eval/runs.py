@@ -26,22 +26,31 @@ class RunTask:
     check_reference: bool = True
 
 
-def reference_check(spec: GraphRunSpec, bag: Path) -> float:
-    """Largest |state difference| between the bag and the fleet reference runner (inf if the
-    bag lacks a rollout)."""
+def reference_rollouts(spec: GraphRunSpec) -> list[Any]:
+    """The run's rollouts by the in-process fleet reference runner (the same cores, no ROS)."""
     from policy_node.policies import load_policy
     from quad_sim.reference import rollout_fleet
     from quad_sim.scenarios import get_scenario
     from suppressor_node.core import FleetSuppressor, config_from_params
 
     sc = get_scenario(spec.scenario)
-    ref = rollout_fleet(
+    return rollout_fleet(
         sc,
         spec.rollouts(),
         spec.horizon,
         load_policy(spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")),
         FleetSuppressor(config_from_params(spec.suppressor or {})),
     )
+
+
+def reference_check(spec: GraphRunSpec, bag: Path) -> float:
+    """Largest |state difference| between the bag and the fleet reference runner (inf if the
+    bag lacks a rollout)."""
+    return largest_difference(bag, reference_rollouts(spec))
+
+
+def largest_difference(bag: Path | str, ref: list[Any]) -> float:
+    """Largest |state difference| between the bag and rollouts ``ref`` (inf if the bag lacks one)."""
     got = {(ep.run["seed"], ep.episode): ep.states for ep in iter_episodes(bag)}
     worst = 0.0
     for r in ref:

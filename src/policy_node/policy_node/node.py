@@ -13,7 +13,7 @@ import struct
 import numpy as np
 
 from planar_quad_common import cdr, fleet_cdr, protocol
-from planar_quad_common.node import ManagedNode, run_node
+from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
 from planar_quad_common.params import ParamSpec, declare_params, one_of
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
@@ -70,10 +70,6 @@ PARAMS = [
 ]
 
 
-#: Wall seconds the node waits on stop for its last commands to be acknowledged.
-ACK_TIMEOUT = 2.0
-
-
 class PolicyNode(ManagedNode):
     """Subscribes ``quad/state``, publishes ``quad/cmd_raw``."""
 
@@ -101,7 +97,7 @@ class PolicyNode(ManagedNode):
 
     def on_stop(self, executor) -> None:
         """Let reliable subscribers (the suppressor, a recorder) acknowledge the last commands."""
-        self.wait_for_acks([self.pub], ACK_TIMEOUT)
+        self.wait_for_acks([self.pub], CHAIN_ACK_TIMEOUT)
 
     def _on_fleet_state(self, raw: bytes) -> None:
         """One batched evaluation per FleetState, answered as bytes (:mod:`planar_quad_common.fleet_cdr`)."""

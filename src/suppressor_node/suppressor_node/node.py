@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from planar_quad_common.node import run_node
+from planar_quad_common.node import CHAIN_ACK_TIMEOUT, run_node
 from planar_quad_common.params import ParamSpec, declare_params, int_at_least, number_in, one_of
 from planar_quad_common.qos import WRITER_DEPTH, stream_qos
 from suppressor_node import diagnostics
@@ -181,10 +181,6 @@ PARAMS = [
 ]
 
 
-#: Wall seconds the node waits on stop for its last commands to be acknowledged.
-ACK_TIMEOUT = 2.0
-
-
 class SuppressorNode(SuppressorHost):
     """Input-side suppressor between any policy and any plant (see the module docstring)."""
 
@@ -258,10 +254,10 @@ class SuppressorNode(SuppressorHost):
 
     def on_stop(self, executor) -> None:
         """Let reliable subscribers (the plant, a recorder) acknowledge the last commands, for at
-        most ACK_TIMEOUT seconds (a reader that died never does)."""
+        most CHAIN_ACK_TIMEOUT seconds (a reader that died never does)."""
         if self.channel is not None:
             pubs = [getattr(self.channel, n, None) for n in ("pub", "pub_status")]
-            self.wait_for_acks([p for p in pubs if p is not None], ACK_TIMEOUT)
+            self.wait_for_acks([p for p in pubs if p is not None], CHAIN_ACK_TIMEOUT)
 
     def teardown_channel(self) -> None:
         """Undo :meth:`configure_channel` (a lifecycle ``cleanup``): topics and timers gone."""
