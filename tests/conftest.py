@@ -12,46 +12,110 @@ from planar_quad_eval.launcher import Graph, domain_lease
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
 
 
+def _children(pid: int | str = "self") -> list[int]:
+    """PIDs of a process's live children (zombies left out); in the controller of a ``-n``
+    session: its workers (and the load, if any: the controller runs no test)."""
+    from pathlib import Path
+
+    pids: list[int] = []
+    try:
+        for task in Path(f"/proc/{pid}/task").iterdir():
+            pids += [int(p) for p in (task / "children").read_text().split()]
+    except (FileNotFoundError, ProcessLookupError):
+        return []
+    return [p for p in pids if not exited(p)]
+
+
+def exited(pid: int) -> bool:
+    """True once ``pid`` has exited (a zombie, or reaped), without reaping it."""
+    from pathlib import Path
+
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+
+
+WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """SIGTERM (a CI timeout, a killed shell) ends the session as Ctrl-C does: the fixtures'
     teardowns still stop every node and the load they started (the default ended pytest at
-    once and left them running)."""
+    once and left them running). In the controller of a ``-n`` session, SIGTERM or Ctrl-C first
+    hands SIGTERM to the workers and waits until they have no process left (xdist itself would
+    end them 15 s later, their nodes still running). One signal is enough: a second one while the
+    teardowns run is ignored (they are bounded)."""
     import signal
+    import time
+
+    controller = not hasattr(config, "workerinput")
+    interrupted: list[int] = []
 
     def interrupt(signum: int, frame: object) -> None:
+        if interrupted:
+            return
+        interrupted.append(signum)
+        workers = []
+        if controller and config.pluginmanager.hasplugin("dsession"):
+            hog = config.stash.get(_LOAD, None)
+            workers = [pid for pid in _children() if hog is None or pid != hog.pid]
+        for pid in workers:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        # A worker whose teardowns are done has no process left (its nodes, a Ray cluster are
+        # its children); it then waits for the controller to end it. Twice in a row, 0.3 s apart:
+        # a worker that was starting a process when the signal came.
+        deadline, clear = time.monotonic() + WORKER_TEARDOWN_SECONDS, 0
+        while workers and clear < 2 and time.monotonic() < deadline:
+            time.sleep(0.3)
+            clear = clear + 1 if not any(_children(pid) for pid in workers) else 0
         raise KeyboardInterrupt(f"signal {signum}")
 
     signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGINT, interrupt)
+    if controller:
+        _start_load(config)
 
 
-@pytest.fixture(scope="session", autouse=True)
-def load() -> Iterator[None]:
+_LOAD = pytest.StashKey["object"]()
+
+
+def _start_load(config: pytest.Config) -> None:
     """``PLANAR_QUAD_LOAD=N``: the whole session runs beside N busy processes at normal priority
-    (bench/cpu_hog.py; 2 loads both cores of these machines), stopped at the end; they also end
-    by themselves after ``PLANAR_QUAD_LOAD_SECONDS`` (default 3600)."""
+    (bench/cpu_hog.py; 2 loads both cores of these machines), started once by the session's
+    controller (not per worker) and stopped at its end; they also end by themselves after
+    ``PLANAR_QUAD_LOAD_SECONDS`` (default 3600)."""
     n = int(os.environ.get("PLANAR_QUAD_LOAD", "0") or 0)
     if n <= 0:
-        yield
         return
-    import signal
     import subprocess
     import sys
     from pathlib import Path
 
     hog = Path(__file__).resolve().parents[1] / "bench" / "cpu_hog.py"
     seconds = os.environ.get("PLANAR_QUAD_LOAD_SECONDS", "3600")
-    proc = subprocess.Popen(
+    config.stash[_LOAD] = subprocess.Popen(
         [sys.executable, str(hog), "--procs", str(n), "--seconds", seconds], start_new_session=True
     )
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Stop the load :func:`_start_load` started (also after Ctrl-C or SIGTERM)."""
+    import signal
+    import subprocess
+
+    proc = config.stash.get(_LOAD, None)
+    if proc is None:
+        return
+    os.killpg(proc.pid, signal.SIGTERM)
     try:
-        yield
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
 
 
 @pytest.fixture

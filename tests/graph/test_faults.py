@@ -50,22 +50,27 @@ class Killer:
                     if m.episode != PlanarQuadState.HANDSHAKE_EPISODE:
                         last[0] = (m.episode, m.step)
 
-                # The newest state only (depth 1): the kill point follows the chain, not a
-                # backlog. Every status, in publish order (a deep reliable queue): the probe may
-                # lag the chain by seconds under load, so the test goes by their order, never by
-                # when they arrived.
-                probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1)
-                probe.node.create_subscription(
+                # Every status, in publish order (a deep reliable queue): the probe may lag the
+                # chain by seconds under load, so the test goes by their order, never by when
+                # they arrived. The status subscription first, and the state one only once it has
+                # found the suppressor's writer: the simulator starts on the probe's state
+                # subscription, and a loaded run once ended before the status one had matched.
+                status_sub = probe.node.create_subscription(
                     SuppressorStatus,
                     "/quad/suppressor/status",
                     self.status.append,
                     100_000,
                 )
-                # ... and not before a raw status came: the simulator waits for the probe's state
-                # subscription only, and under load the status one matched after the kill.
+                assert probe.spin_until(lambda: status_sub.get_publisher_count() > 0, 60), (
+                    "the probe never found the suppressor's status writer"
+                )
+                # The newest state only (depth 1): the kill point follows the chain, not a backlog.
+                probe.node.create_subscription(PlanarQuadState, "/quad/state", on_state, 1)
+                # ... and not before a raw status came (the writer may match the probe later
+                # than the probe matched it).
                 assert probe.spin_until(
                     lambda: last[0] >= self.at and any(not m.watchdog_active for m in self.status), 60
-                ), "the run never reached the kill point"
+                ), ("the run never reached the kill point", last[0], len(self.status))
                 os.killpg(nodes[self.victim].pid, signal.SIGKILL)
                 self.t_kill_wall = time.time()
                 # The reader keeps what arrived after its writers ended: spin until the test

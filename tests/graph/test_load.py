@@ -1,4 +1,4 @@
-"""A 10 kHz command flood into the suppressor: bounded memory, responsive afterwards."""
+"""A flood of 100,000 commands at 10 kHz into the suppressor: bounded memory, responsive afterwards."""
 
 import time
 from pathlib import Path
@@ -18,7 +18,10 @@ def _rss_kib(pid: int) -> int:
     raise AssertionError(f"no VmRSS for pid {pid}")
 
 
-def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph, probe):
+FLOOD, RATE = 100_000, 10_000
+
+
+def test_a_flood_of_100k_commands_at_10khz_keeps_memory_bounded_and_the_node_answers(graph, probe):
     sup = graph.start(
         "suppressor_node",
         "suppressor",
@@ -33,11 +36,13 @@ def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph,
     )
     pub = probe.publisher(RotorCommand, "/quad/cmd_raw")
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), sup.log()
+    # 100,000 commands paced at 10 kHz (10 s); a loaded machine publishes them more slowly, and
+    # the test goes by their count, never by the rate it hoped for (bounded: 120 s).
     rss, sent, refused = [], 0, 0
     t0 = time.monotonic()
     next_sample = t0
-    while (now := time.monotonic()) - t0 < 10.0:
-        due = int((now - t0) * 10_000)
+    while sent < FLOOD and (now := time.monotonic()) - t0 < 120.0:
+        due = min(FLOOD, int((now - t0) * RATE))
         while sent < due:
             msg = RotorCommand(episode=0, step=sent)
             msg.u = [0.1, -0.1]
@@ -47,15 +52,15 @@ def test_flood_of_10khz_for_10s_keeps_memory_bounded_and_the_node_answers(graph,
                 refused += 1
             sent += 1
         if now >= next_sample:
-            rss.append((now - t0, _rss_kib(sup.pid)))
+            rss.append((sent, _rss_kib(sup.pid)))
             next_sample += 0.5
         probe.executor.spin_once(timeout_sec=0)
     rate = sent / (time.monotonic() - t0)
     print(f"flood: {sent} commands ({refused} refused) at {rate:.0f} msg/s; suppressor VmRSS kiB: {rss}")
-    assert rate >= 9_000, f"the flood reached only {rate:.0f} msg/s"
+    assert sent == FLOOD, f"only {sent} of {FLOOD} commands published in 120 s"
     assert sup.proc.poll() is None, sup.log()
-    first = max(k for t, k in rss if t < 5.0)
-    last = max(k for t, k in rss if t >= 5.0)
+    first = max(k for n, k in rss if n < FLOOD // 2)
+    last = max(k for n, k in rss if n >= FLOOD // 2)
     assert last <= first * 1.1 + 4096, rss  # no growth in the second half beyond noise
     # Afterwards: a new listener gets answers to fresh commands promptly.
     out = probe.collect(RotorCommand, "/quad/cmd")

@@ -195,18 +195,24 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
     )
     from std_msgs.msg import Bool
 
-    from planar_quad_common.qos import LATCHED_QOS
+    from rclpy.duration import Duration
+
+    from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
 
     ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
-    pub = probe.publisher(RotorCommand, "/quad/cmd")
+    # A writer like the graph's (1000 samples kept for re-sending), matched both ways. Every 250
+    # commands, until the recorder's reader has them all (acknowledged: in its queue of 1000),
+    # so a recorder starved of CPU falls behind, never loses any. A 100-sample writer flooding
+    # it lost 597 of 3000 once (a loaded CI run).
+    pub = probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
     assert probe.spin_until(lambda: any(m.data for m in ready), 30), rec.log()
+    assert probe.wait_matched(pub), rec.log()
     for k in range(3000):
         msg = RotorCommand(episode=0, step=k)
         msg.u = [float(k), -float(k)]
         pub.publish(msg)
-        if k % 100 == 0:
-            probe.spin_for(0.01)
-    probe.spin_for(0.5)  # reliable delivery of the last samples
+        if k % 250 == 249:
+            assert pub.wait_for_all_acked(Duration(seconds=30)), (k, rec.log())
     os.killpg(rec.pid, signal.SIGINT)
     assert rec.proc.wait(timeout=30) == 0, rec.log()
     meta = read_metadata(tmp_path / "bag")

@@ -142,8 +142,9 @@ def test_the_quick_suite_on_a_local_ray_cluster_gives_the_local_backends_report(
     try:
         out = tmp_path / "ray"
         assert run_suite.main(["--quick", "--only", "ci3", "--backend", "ray", "--out", str(out)]) == 0
-        # where an actor cannot see --out, each run's folder comes back to the driver
-        backend = RayBackend(2, ship_bags=True)
+        # where an actor cannot see --out, each run's folder comes back to the driver (one
+        # actor: its graph's start-up is most of this part)
+        backend = RayBackend(1, ship_bags=True)
         try:
             small = ci3.CI3Plan(
                 **{**run_suite.QUICK_PLAN, "scenarios": ["nominal_hover"], "noise_levels": [0.2]}
