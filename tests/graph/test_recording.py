@@ -193,9 +193,8 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
             "expected_publishers": ["/quad/cmd=1"],
         },
     )
-    from std_msgs.msg import Bool
-
     from rclpy.duration import Duration
+    from std_msgs.msg import Bool
 
     from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
 
