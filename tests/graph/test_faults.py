@@ -54,7 +54,8 @@ class Killer:
                 # chain by seconds under load, so the test goes by their order, never by when
                 # they arrived. The status subscription first, and the state one only once it has
                 # found the suppressor's writer: the simulator starts on the probe's state
-                # subscription, and a loaded run once ended before the status one had matched.
+                # subscription, and a busy CI run once never saw the kill point (most likely
+                # its status subscription had not matched before the run ended).
                 status_sub = probe.node.create_subscription(
                     SuppressorStatus,
                     "/quad/suppressor/status",

@@ -202,7 +202,7 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
     # A writer like the graph's (1000 samples kept for re-sending), matched both ways. Every 250
     # commands, until the recorder's reader has them all (acknowledged: in its queue of 1000),
     # so a recorder starved of CPU falls behind, never loses any. A 100-sample writer flooding
-    # it lost 597 of 3000 once (a loaded CI run).
+    # it lost 597 of 3000 once (the suite in two workers).
     pub = probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
     assert probe.spin_until(lambda: any(m.data for m in ready), 30), rec.log()
     assert probe.wait_matched(pub), rec.log()
