@@ -36,6 +36,17 @@ def exited(pid: int) -> bool:
         return True
 
 
+def rss_kib(pid: int) -> int:
+    """A process's resident set (VmRSS) in KiB, for the memory-bound tests."""
+    from pathlib import Path
+
+    status = Path(f"/proc/{pid}/status").read_text()
+    for line in status.splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise AssertionError(f"no VmRSS for pid {pid}: {status[:300]}")
+
+
 WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s
 
 

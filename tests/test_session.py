@@ -58,12 +58,14 @@ def test_sigterm_to_the_controller_ends_both_workers_nodes(tmp_path):
         assert len(pids) == 2 and all(not exited(p) for p in pids), proc.poll()
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=120)[0].decode()
+        left = [p for p in pids if not exited(p)]
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+        for f in held.iterdir():  # the test's own nodes: never left behind, whatever happened
+            text = f.read_text()
+            if text and not exited(int(text)):
+                os.killpg(int(text), signal.SIGKILL)
     assert "KeyboardInterrupt: signal 15" in out, out[-2000:]
-    left = [p for p in pids if not exited(p)]
-    for p in left:  # the test's own: never left behind, whatever it found
-        os.killpg(p, signal.SIGKILL)
     assert not left, out[-2000:]

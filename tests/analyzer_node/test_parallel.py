@@ -7,10 +7,10 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import exited
 from synthetic import write_fleet_run, write_run
 
 from analyzer_node import parallel
@@ -120,14 +120,6 @@ sys.exit(main(sys.argv[2:]))
 """
 
 
-def _alive(pid: int) -> bool:
-    status = Path(f"/proc/{pid}/status")
-    try:
-        return "State:\tZ" not in status.read_text()
-    except OSError:
-        return False
-
-
 def test_ctrl_c_ends_a_parallel_analysis_with_one_message_and_no_worker_left(tmp_path):
     if parallel.default_jobs() < 2:
         pytest.skip("one core: the analysis never forks")
@@ -156,4 +148,4 @@ def test_ctrl_c_ends_a_parallel_analysis_with_one_message_and_no_worker_left(tmp
     assert "analyze: interrupted; no report written" in err and "Traceback" not in err
     assert not (out_dir / "report.json").exists()
     workers = {int(line) for line in ready.read_text().split()}
-    assert workers and not any(_alive(pid) for pid in workers)
+    assert workers and all(exited(pid) for pid in workers)

@@ -1,21 +1,14 @@
 """A flood of 100,000 commands at 10 kHz into the suppressor: bounded memory, responsive afterwards."""
 
 import time
-from pathlib import Path
 
 import pytest
+from conftest import rss_kib
 
 from planar_quad_common.node import RCLError
 from planar_quad_msgs.msg import RotorCommand, SuppressorStatus
 
 pytestmark = pytest.mark.graph
-
-
-def _rss_kib(pid: int) -> int:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1])
-    raise AssertionError(f"no VmRSS for pid {pid}")
 
 
 FLOOD, RATE = 100_000, 10_000
@@ -52,7 +45,7 @@ def test_a_flood_of_100k_commands_at_10khz_keeps_memory_bounded_and_the_node_ans
                 refused += 1
             sent += 1
         if now >= next_sample:
-            rss.append((sent, _rss_kib(sup.pid)))
+            rss.append((sent, rss_kib(sup.pid)))
             next_sample += 0.5
         probe.executor.spin_once(timeout_sec=0)
     rate = sent / (time.monotonic() - t0)

@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import run_refused
+from conftest import rss_kib, run_refused
 from geometry_msgs.msg import Twist
 
 from planar_quad_common.protocol import HANDSHAKE_EPISODE
@@ -129,13 +129,6 @@ def test_watchdog_rests_at_every_episode_end_even_with_the_policy_dead(graph, pr
         assert len(out) == n, (e, len(out) - n, time.monotonic() - t0)  # rests once the episode ended
 
 
-def _rss_mb(pid: int) -> float:
-    for line in open(f"/proc/{pid}/status"):
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise AssertionError(f"no VmRSS for pid {pid}: {open(f'/proc/{pid}/status').read()[:300]}")
-
-
 def _flood(pub, seconds: float = 8.0, limit: int = 1_000_000) -> int:
     """Publish as fast as this process can, bounded in time and count; returns the count. The
     probe's own writer may be refused too when the flooded node falls behind (its history is
@@ -160,9 +153,9 @@ def test_memory_stays_bounded_under_a_twist_flood(graph, probe):
     node = _start(graph, {"message_type": "twist", "beta": 0.5})
     pub = probe.publisher(Twist, "/quad/cmd_raw")
     _matched(probe, pub)
-    before = _rss_mb(node.pid)
+    before = rss_kib(node.pid)
     sent = _flood(pub)
-    grown = _rss_mb(node.pid) - before
+    grown = (rss_kib(node.pid) - before) / 1024  # MB
     # The EventsExecutor grew ~6.5 MB per second of flood here (78 MB in 12 s at 68 kHz)
     assert grown < 10.0, (grown, sent, node.log()[-1000:])
     assert node.proc.poll() is None and "Traceback" not in node.log()
