@@ -123,7 +123,7 @@ def test_a_fleet_batch_filters_each_slot_as_one_vehicle():
         ),
         (
             "[{type: rate_limit, max_increase: [1, 2, 3], max_decrease: 1}]",
-            "max_increase=[1, 2, 3]: expected a positive number or a list of 2",
+            "max_increase=[1, 2, 3]: expected a number >= 0 or a list of 2",
         ),
         ("[{type: clamp, min: 1, max: -1}]", "stage 0 (clamp): min=1 exceeds max=-1"),
         ("[{type: deadband, widht: 0.1}]", "stage 0 (deadband): unknown key(s) widht; expected width"),

@@ -203,13 +203,16 @@ class AnyBag:
             raise BagError(f"{str(self.path)!r} has no topic {topic!r}; it has: {have}")
 
     def messages(self, topics: list[str]) -> Iterator[tuple[str, int, Any]]:
-        """``(topic, receive time ns, decoded message)`` of ``topics``, in the bag's order."""
+        """``(topic, receive time ns, decoded message)`` of ``topics``, in the order written
+        (MCAP storage; rosbag2's SQLite storage: in time order)."""
         for t in topics:
             self.check(t)
+        kinds: dict[str, str] = {}
         if self.rosbag2:
             with self._rosbags() as reader:
                 conns = [c for c in reader.connections if c.topic in topics]
                 for conn, t_ns, raw in reader.messages(connections=conns):
+                    self._one_type(kinds, conn.topic, conn.msgtype, t_ns)
                     yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
             return
         from mcap.reader import make_reader
@@ -218,5 +221,18 @@ class AnyBag:
         for f in self.files:
             with f.open("rb") as fh:
                 reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-                for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+                # in the order written, so a clock that went backwards shows (time order would
+                # interleave two episodes silently)
+                for schema, channel, message, decoded in reader.iter_decoded_messages(
+                    topics=topics, log_time_order=False
+                ):
+                    self._one_type(kinds, channel.topic, schema.name if schema else "?", message.log_time)
                     yield channel.topic, int(message.log_time), decoded
+
+    def _one_type(self, kinds: dict[str, str], topic: str, kind: str, t_ns: int) -> None:
+        """BagError when ``topic`` turns out to hold a second message type."""
+        if kinds.setdefault(topic, kind) != kind:
+            raise BagError(
+                f"{str(self.path)!r}: topic {topic} holds two message types, {kinds[topic]} and {kind} "
+                f"(at t = {int(t_ns)} ns); expected one per topic"
+            )

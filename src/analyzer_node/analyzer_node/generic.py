@@ -92,6 +92,11 @@ def read_streams(bag: AnyBag, spec: GenericSpec) -> tuple[dict[str, Stream], lis
                 continue
             if key not in fields:
                 fields[key] = expand(msg, sp.fields)
+                if not fields[key]:
+                    raise BagError(
+                        f"{str(bag.path)!r}: {key} fields {', '.join(sp.fields)} of {topic} hold no number "
+                        f"in its first message (an empty array?); expected at least one"
+                    )
             times[key].append(t_ns)
             values[key].append([value_at(msg, f) for f in fields[key]])
     out = {}
@@ -99,9 +104,36 @@ def read_streams(bag: AnyBag, spec: GenericSpec) -> tuple[dict[str, Stream], lis
         if not times[key]:
             raise BagError(f"{str(bag.path)!r}: topic {sp.topic} ({key}) has no messages")
         out[key] = Stream(
-            sp.topic, fields[key], np.asarray(times[key], dtype=np.int64), np.asarray(values[key])
+            sp.topic,
+            fields[key],
+            np.asarray(times[key], dtype=np.int64),
+            np.asarray(values[key], dtype=float),
         )
+        check_stream(str(bag.path), key, out[key])
     return out, starts
+
+
+def check_stream(bag: str, key: str, s: Stream) -> None:
+    """BagError when a stream breaks what the analysis assumes, saying where: a non-finite
+    sample (the metrics and the fit would be NaN, or drop it silently), or time going
+    backwards (a clock reset: episodes then overlap in time and commands cannot be aligned to
+    states by time)."""
+    bad = ~np.isfinite(s.v)
+    if bad.any():
+        i, j = (int(a[0]) for a in np.nonzero(bad))
+        raise BagError(
+            f"{bag!r}: {key} topic {s.topic} has {int(bad.any(axis=1).sum())} message(s) with non-finite "
+            f"values, the first at message {i} (t = {int(s.t[i])} ns), field {s.fields[j]} = {s.v[i, j]}; "
+            "expected finite numbers (drop or repair those messages)"
+        )
+    back = np.nonzero(np.diff(s.t) < 0)[0]
+    if back.size:
+        i = int(back[0]) + 1
+        raise BagError(
+            f"{bag!r}: time goes backwards on {s.topic} ({key}) at message {i}: t = {int(s.t[i])} ns after "
+            f"{int(s.t[i - 1])} ns ({back.size} time(s) in all; a clock reset between episodes?); episodes "
+            "would overlap in time and commands could not be aligned to states: split the bag there"
+        )
 
 
 def align(state: Stream, cmd: Stream) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

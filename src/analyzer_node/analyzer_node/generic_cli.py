@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +97,11 @@ def run(args: argparse.Namespace) -> int:
         except BagError as exc:
             print(f"analyze: error: {exc}", file=sys.stderr)
             bags.append({"bag": str(b), "error": str(exc)})
+        except Exception as exc:  # noqa: BLE001 - one bad bag never costs the others their report
+            traceback.print_exc(file=sys.stderr)
+            msg = f"{type(exc).__name__}: {exc} (an unexpected failure; the traceback is on stderr)"
+            print(f"analyze: error: {b}: {msg}", file=sys.stderr)
+            bags.append({"bag": str(b), "error": msg})
     args.out.mkdir(parents=True, exist_ok=True)
     rep = {"schema": SCHEMA, "bags": bags}
     write_json(Path(args.out) / "report.json", rep)

@@ -23,7 +23,7 @@ from planar_quad_common.node import ManagedNode, run_node
 from planar_quad_common.params import (
     ParamSpec,
     declare_params,
-    int_at_least,
+    int_in,
     number_in,
     parse_topic_counts,
     parsed_by,
@@ -94,15 +94,15 @@ PARAMS = [
     ParamSpec(
         "flush_period",
         0.1,
-        "Seconds between chunk flushes: a crash loses at most this much (0 = off).",
-        number_in(0.0, None),
+        "Seconds between chunk flushes, in [0, 3600]: a crash loses at most this much (0 = off).",
+        number_in(0.0, 3600.0),
         True,
     ),
     ParamSpec(
         "chunk_messages",
         32,
-        "Messages per MCAP chunk: a crash loses at most one chunk (0 = 1 MiB chunks).",
-        int_at_least(0),
+        "Messages per MCAP chunk, in [0, 1000000]: a crash loses at most one chunk (0 = 1 MiB chunks).",
+        int_in(0, 1_000_000),
         True,
     ),
     ParamSpec(
@@ -127,7 +127,11 @@ PARAMS = [
         True,
     ),
     ParamSpec(
-        "queue_depth", 1000, "Subscription history depth (KEEP_LAST) per topic.", int_at_least(1), True
+        "queue_depth",
+        1000,
+        "Subscription history depth (KEEP_LAST) per topic, in [1, 100000].",
+        int_in(1, 100_000),
+        True,
     ),
 ]
 

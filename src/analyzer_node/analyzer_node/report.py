@@ -247,13 +247,25 @@ def _positive(text: str) -> int:
     return value
 
 
+def _resamples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of bootstrap resamples >= 1")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze", description=__doc__.splitlines()[0])
     ap.add_argument(
         "bags", nargs="+", help="rosbag2 directories (any robot's: with --state, also MCAP files)"
     )
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples for the CIs")
+    ap.add_argument(
+        "--bootstrap", type=_resamples, default=2000, help="bootstrap resamples for the CIs (>= 1)"
+    )
     ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     ap.add_argument(
         "--jobs",

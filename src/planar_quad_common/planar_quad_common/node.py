@@ -235,6 +235,8 @@ def build_node(factory: Callable[[], ManagedNode], prog: str) -> tuple[ManagedNo
         refused = undeclared_overrides(node)
     except (ParameterException, ValueError) as exc:
         refused = _startup_refusal(exc)
+    except RCLError as exc:  # node-local arguments rcl cannot parse (a worker's params file)
+        refused = _rcl_error_text(exc)
     if refused:
         print(f"{prog}: error: {refused}", file=sys.stderr, flush=True)
         if node is not None:

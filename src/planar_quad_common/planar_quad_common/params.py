@@ -16,6 +16,8 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from planar_quad_common.excerpt import excerpt
+
 Check = Callable[[Any], "str | None"]
 
 
@@ -40,45 +42,63 @@ def one_of(*choices: str) -> Check:
     return lambda v: None if v in choices else f"expected one of {', '.join(map(repr, choices))}"
 
 
-def int_at_least(lo: int) -> Check:
-    """Refuse anything but integers >= lo (bool is not an integer here)."""
-    return lambda v: (
-        None if isinstance(v, int) and not isinstance(v, bool) and v >= lo else f"expected an integer >= {lo}"
-    )
+class Ranged:
+    """A numeric check that knows its range, as the text documentation and the descriptor's
+    ``additional_constraints`` show (every numeric parameter has one)."""
+
+    def __init__(self, check: Callable[[Any], str | None], span: str) -> None:
+        self.check, self.span = check, span
+
+    def __call__(self, v: Any) -> str | None:
+        return self.check(v)
 
 
-def int_in(lo: int, hi: int) -> Check:
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def int_in(lo: int, hi: int) -> Ranged:
     """Refuse anything but integers in [lo, hi] (e.g. what a message's uint32 field can carry)."""
-    return lambda v: (
-        None
-        if isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
-        else f"expected an integer in [{lo}, {hi}]"
+    span = f"[{lo}, {hi}]"
+    return Ranged(lambda v: None if _is_int(v) and lo <= v <= hi else f"expected an integer in {span}", span)
+
+
+def _finite(v: Any) -> bool:
+    return (
+        not isinstance(v, bool)
+        and isinstance(v, (int, float))
+        and v == v
+        and v not in (float("inf"), float("-inf"))
     )
 
 
 def number_in(
     lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False
-) -> Check:
+) -> Ranged:
     """Refuse non-finite numbers and numbers outside the interval given."""
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    span = f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
     def check(v: Any) -> str | None:
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float))
-            or v != v
-            or v in (float("inf"), float("-inf"))
-        ):
+        if not _finite(v):
             return "expected a finite number"
-        left = "(" if lo_open else "["
-        right = ")" if hi_open else "]"
-        span = f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
         if lo is not None and (v < lo or (lo_open and v == lo)):
             return f"expected a value in {span}"
         if hi is not None and (v > hi or (hi_open and v == hi)):
             return f"expected a value in {span}"
         return None
 
-    return check
+    return Ranged(check, span)
+
+
+def zero_or_in(lo: float, hi: float) -> Ranged:
+    """0 (off) or a number in [lo, hi] (a period whose tiny values would only burn CPU)."""
+    span = f"0 or [{lo}, {hi}]"
+    inside = number_in(lo, hi)
+    return Ranged(
+        lambda v: None if _finite(v) and (v == 0 or inside(v) is None) else f"expected {span}", span
+    )
 
 
 def parse_topic_counts(entries: list[str]) -> dict[str, int]:
@@ -121,33 +141,24 @@ def declare_params(
     node: Node,
     specs: Sequence[ParamSpec],
     on_change: Callable[[dict[str, Any]], None] | None = None,
+    locked: Callable[[], bool] | None = None,
 ) -> dict[str, Any]:
     """Declare ``specs`` with descriptors, validate every set (start-up and runtime) in a
-    set-parameters callback, and call ``on_change`` with the accepted new values."""
+    set-parameters callback, and call ``on_change`` with the accepted new values.
+
+    A declared parameter cannot be deleted (``ros2 param delete``, a set to NOT_SET): rclpy
+    would undeclare it and the node would read None. ``locked``: read-only specs are not
+    marked read-only in their descriptors but refused while ``locked()`` is true (a lifecycle
+    node: while configured), so they can be corrected while it is not."""
     table = {s.name: s for s in specs}
+    declaring = {"now": True}
 
     def validate(params: list[Parameter[Any]]) -> SetParametersResult:
         for p in params:
             spec = table.get(p.name)
-            if spec is None or p.value is None:
-                continue  # None: a typed parameter left unset (its default is derived by the node)
-            want = _param_type(spec.default)
-            if p.type_ != want:
-                return SetParametersResult(
-                    successful=False,
-                    reason=(
-                        f"parameter {p.name}={p.value!r} refused: expected "
-                        f"{_TYPE_WORDS.get(want, want.name)}, "
-                        f"got {_TYPE_WORDS.get(p.type_, p.type_.name)}"
-                    ),
-                )
-            if spec.check is None:
-                continue
-            reason = spec.check(p.value)
+            reason = None if spec is None else _refusal(p, spec, declaring["now"], locked)
             if reason is not None:
-                return SetParametersResult(
-                    successful=False, reason=f"parameter {p.name}={p.value!r} refused: {reason}"
-                )
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)
@@ -175,11 +186,12 @@ def declare_params(
             s.default,
             ParameterDescriptor(
                 description=s.description,
-                read_only=s.read_only,
-                additional_constraints=s.constraints,
+                read_only=s.read_only and locked is None,
+                additional_constraints=s.constraints or _span(s.check),
                 dynamic_typing=not typed_unset,
             ),
         )
+    declaring["now"] = False
     if on_change is not None:
         node.add_post_set_parameters_callback(
             lambda params: on_change({p.name: p.value for p in params if p.name in table})
@@ -197,6 +209,31 @@ _TYPE_WORDS = {
     Parameter.Type.STRING_ARRAY: "a list of strings",
     Parameter.Type.BOOL_ARRAY: "a list of booleans",
 }
+
+
+def _refusal(
+    p: Parameter[Any], spec: ParamSpec, declaring: bool, locked: Callable[[], bool] | None
+) -> str | None:
+    """Why a value of a declared parameter is refused, or None."""
+    if p.value is None:
+        if declaring:
+            return None  # a typed parameter left unset at declaration (the node derives it)
+        return f"parameter {p.name} cannot be deleted: the node needs a value; set one instead"
+    if spec.read_only and locked is not None and locked():
+        return f"parameter {p.name} is read-only while the node is configured (clean it up first)"
+    want = _param_type(spec.default)
+    if p.type_ != want:
+        return (
+            f"parameter {p.name}={excerpt(p.value)} refused: expected "
+            f"{_TYPE_WORDS.get(want, want.name)}, got {_TYPE_WORDS.get(p.type_, p.type_.name)}"
+        )
+    reason = None if spec.check is None else spec.check(p.value)
+    return None if reason is None else f"parameter {p.name}={excerpt(p.value)} refused: {reason}"
+
+
+def _span(check: Check | None) -> str:
+    """The range a check documents (``Ranged``), or ''."""
+    return f"range {check.span}" if isinstance(check, Ranged) else ""
 
 
 def _param_type(default: Any) -> Parameter.Type:

@@ -32,6 +32,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from planar_quad_common.excerpt import excerpt
+
 #: Node-local ROS arguments (``--ros-args ...``) the next node is built with (read by
 #: :class:`planar_quad_common.node.ManagedNode`); set for each run a worker is handed.
 NODE_ARGS: list[str] | None = None
@@ -57,32 +59,42 @@ class _Requests:
         threading.Thread(target=self._read, name="worker-requests", daemon=True).start()
 
     def _read(self) -> None:
-        for line in sys.stdin:
-            try:
-                req = json.loads(line)
-            except json.JSONDecodeError as exc:
-                print(f"worker: refused request {line.strip()!r}: {exc}", file=sys.stderr, flush=True)
-                continue
-            if req.get("op") == "run":
-                self.runs.put(req)
-            elif req.get("op") == "end":
-                with self.lock:
-                    self.ended.add(req.get("id"))
-                    if req.get("id") == self.current:
-                        self.stop["requested"] = True
-                        if self.wake is not None:
-                            self.wake()
-            else:
-                print(f"worker: refused request with op {req.get('op')!r}", file=sys.stderr, flush=True)
-        with self.lock:
-            self.stop["requested"] = self.stop["exit"] = True
-            if self.wake is not None:
-                self.wake()
-        self.runs.put(None)
+        try:
+            for line in sys.stdin:
+                self._take(line)
+        finally:  # end of input (a driver or an actor gone) ends the process, whatever came before
+            with self.lock:
+                self.stop["requested"] = self.stop["exit"] = True
+                if self.wake is not None:
+                    self.wake()
+            self.runs.put(None)
+
+    def _take(self, line: str) -> None:
+        """One request line; anything but a JSON object with a known ``op`` is refused by name
+        (on the process's stderr) and the next line read."""
+        try:
+            req = json.loads(line)
+        except (json.JSONDecodeError, RecursionError) as exc:
+            _say(f"refused request {excerpt(line.strip())}: {excerpt(str(exc), 120)}")
+            return
+        if not isinstance(req, dict):
+            _say(f"refused request {excerpt(line.strip())}: expected a JSON object with an 'op'")
+            return
+        if req.get("op") == "run":
+            self.runs.put(req)
+        elif req.get("op") == "end":
+            with self.lock:
+                self.ended.add(_hashable(req.get("id")))
+                if _hashable(req.get("id")) == self.current:
+                    self.stop["requested"] = True
+                    if self.wake is not None:
+                        self.wake()
+        else:
+            _say(f"refused request with op {excerpt(req.get('op'))}: expected 'run' or 'end'")
 
     def begin(self, run_id: Any) -> None:
         with self.lock:
-            self.current = run_id
+            self.current = run_id = _hashable(run_id)
             self.stop["requested"] = self.stop["exit"] or run_id in self.ended
 
     def next(self) -> dict[str, Any] | None:
@@ -92,6 +104,15 @@ class _Requests:
             except queue.Empty:
                 continue
         return None
+
+
+def _say(text: str) -> None:
+    print(f"worker: {text}", file=sys.stderr, flush=True)
+
+
+def _hashable(run_id: Any) -> Any:
+    """A run id as a set member (ids are numbers or strings; anything else by its JSON text)."""
+    return run_id if isinstance(run_id, (int, float, str, type(None))) else json.dumps(run_id)
 
 
 def _peak_rss_mb() -> float:
@@ -145,6 +166,26 @@ def _one_run(ctx: _Serving, req: dict[str, Any], first: bool) -> int:
         node.destroy_node()
 
 
+def _refusal(req: dict[str, Any]) -> str | None:
+    """Why a run request cannot be run (its node arguments or its log path), or None."""
+    args, log = req.get("args") or [], req.get("log")
+    if not isinstance(args, list) or not all(isinstance(a, str) for a in args):
+        return f"args={excerpt(args)}: expected a list of strings (--ros-args ...)"
+    for flag, value in zip(args, args[1:], strict=False):
+        if flag == "--params-file" and not os.path.isfile(value):
+            what = "a directory" if os.path.isdir(value) else "not found"
+            return f"params file {value!r} is {what}: expected a YAML parameter file"
+    if log is not None:
+        if not isinstance(log, str):
+            return f"log={excerpt(log)}: expected a file path"
+        try:
+            with open(log, "a"):
+                pass
+        except OSError as exc:
+            return f"log file {log!r} cannot be written: {exc.strerror}"
+    return None
+
+
 def _answer(reply: Any, message: dict[str, Any]) -> None:
     reply.write(json.dumps(message) + "\n")
     reply.flush()
@@ -175,19 +216,27 @@ def serve(
             requests.begin(req.get("id"))
             sys.stdout.flush()
             sys.stderr.flush()
-            with open(req.get("log") or os.devnull, "a") as log:
-                os.dup2(log.fileno(), 1)
-                os.dup2(log.fileno(), 2)
-                try:
-                    code = _one_run((factory, requests, prog, build_node, spin_node), req, first=runs == 0)
-                    runs += 1
-                    _answer(reply, {"id": req.get("id"), "event": "done", "exit_code": code})
-                    quiet = _wait_quiet(probe, QUIET_TIMEOUT, stop)
-                finally:
-                    sys.stdout.flush()
-                    sys.stderr.flush()
-                    os.dup2(own_log, 1)
-                    os.dup2(own_log, 2)
+            refused = _refusal(req)
+            if refused is not None:  # answered as a node that refused its start-up values
+                _say(f"run {excerpt(req.get('id'))} refused: {refused}")
+                _answer(reply, {"id": req.get("id"), "event": "done", "exit_code": 2, "error": refused})
+                quiet = _wait_quiet(probe, QUIET_TIMEOUT, stop)
+            else:
+                with open(req.get("log") or os.devnull, "a") as log:
+                    os.dup2(log.fileno(), 1)
+                    os.dup2(log.fileno(), 2)
+                    try:
+                        code = _one_run(
+                            (factory, requests, prog, build_node, spin_node), req, first=runs == 0
+                        )
+                        runs += 1
+                        _answer(reply, {"id": req.get("id"), "event": "done", "exit_code": code})
+                        quiet = _wait_quiet(probe, QUIET_TIMEOUT, stop)
+                    finally:
+                        sys.stdout.flush()
+                        sys.stderr.flush()
+                        os.dup2(own_log, 1)
+                        os.dup2(own_log, 2)
             _answer(
                 reply, {"id": req.get("id"), "event": "quiet", "quiet": quiet, "peak_rss_mb": _peak_rss_mb()}
             )

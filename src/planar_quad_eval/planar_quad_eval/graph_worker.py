@@ -223,6 +223,8 @@ class _RunSession:
             return
         if msg.get("event") == "done":
             self.done[name] = int(msg["exit_code"])
+            if msg.get("error"):  # the worker refused the run's arguments or log path
+                self.events.append({"node": name, "event": "refused", "error": msg["error"], "t": self._t()})
         elif msg.get("event") == "quiet":
             self.quiet[name] = bool(msg.get("quiet"))
             self.peaks[name] = float(msg.get("peak_rss_mb", 0.0))

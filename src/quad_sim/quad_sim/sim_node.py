@@ -17,7 +17,6 @@ from planar_quad_common.node import run_node
 from planar_quad_common.params import (
     ParamSpec,
     declare_params,
-    int_at_least,
     int_in,
     number_in,
     one_of,
@@ -48,9 +47,9 @@ PARAMS = [
     ParamSpec(
         "fleet_size",
         0,
-        "0: one vehicle per message (quad/state, quad/cmd). N > 0: fleet mode, N rollouts "
+        "0: one vehicle per message (quad/state, quad/cmd). N in [1, 100000]: fleet mode, N rollouts "
         "per FleetState/FleetCommand message (quad/fleet/state, quad/fleet/cmd); lockstep only.",
-        int_at_least(0),
+        int_in(0, 100_000),
         True,
     ),
     ParamSpec(
@@ -83,20 +82,20 @@ PARAMS = [
     ParamSpec(
         "cmd_timeout",
         1.0,
-        "Wall seconds without the expected command before the episode is aborted.",
-        number_in(0.0, None, lo_open=True),
+        "Wall seconds without the expected command before the episode is aborted, in (0, 3600].",
+        number_in(0.0, 3600.0, lo_open=True),
     ),
     ParamSpec(
         "startup_timeout",
         30.0,
-        "Wall seconds to wait for peers before giving up (exit code 1).",
-        number_in(0.0, None, lo_open=True),
+        "Wall seconds to wait for peers before giving up (exit code 1), in (0, 3600].",
+        number_in(0.0, 3600.0, lo_open=True),
     ),
     ParamSpec(
         "startup_settle",
         0.2,
-        "Wall seconds to wait after the handshake before the first episode.",
-        number_in(0.0, None),
+        "Wall seconds to wait after the handshake before the first episode, in [0, 60].",
+        number_in(0.0, 60.0),
     ),
     ParamSpec(
         "handshake",
@@ -107,8 +106,8 @@ PARAMS = [
     ParamSpec(
         "handshake_period",
         0.1,
-        "Wall seconds between two handshake probes while no answer has come back.",
-        number_in(0.0, None, lo_open=True),
+        "Wall seconds between two handshake probes while no answer has come back, in [0.001, 60].",
+        number_in(0.001, 60.0),
     ),
     ParamSpec(
         "wait_for_topics",
@@ -127,26 +126,26 @@ PARAMS = [
     ParamSpec(
         "wait_for_subscribers",
         1,
-        "State subscribers (policy, recorder, ...) required before the run starts.",
-        int_at_least(0),
+        "State subscribers (policy, recorder, ...) required before the run starts, in [0, 1000].",
+        int_in(0, 1000),
     ),
     ParamSpec(
         "wait_for_command_publishers",
         1,
-        "Command publishers required before the run starts.",
-        int_at_least(0),
+        "Command publishers required before the run starts, in [0, 1000].",
+        int_in(0, 1000),
     ),
     ParamSpec(
         "state_limit",
         100.0,
-        "Abort the episode when any |state component| exceeds this (0 disables).",
-        number_in(0.0, None),
+        "Abort the episode when any |state component| exceeds this, in [0, 1e9] (0 disables).",
+        number_in(0.0, 1e9),
     ),
     ParamSpec(
         "realtime_factor",
         1.0,
-        "Realtime mode: wall-clock speed-up of the control timer (1 = real time).",
-        number_in(0.0, None, lo_open=True),
+        "Realtime mode: wall-clock speed-up of the control timer, in (0, 1000] (1 = real time).",
+        number_in(0.0, 1000.0, lo_open=True),
         True,
     ),
     ParamSpec("publish_clock", True, "Publish /clock with the simulation time."),
@@ -162,16 +161,14 @@ PARAMS = [
         0,
         "Realtime mode: run the simulator under SCHED_FIFO with this priority (1-99; "
         "needs CAP_SYS_NICE, else a warning and normal scheduling). 0 = normal scheduling.",
-        lambda v: (
-            None
-            if isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 99
-            else "expected an integer in [0, 99]"
-        ),
+        int_in(0, 99),
         True,
     ),
     # Labels copied into EpisodeInfo so that a recorded bag describes its own run.
     ParamSpec("condition", "", "Run condition label recorded in EpisodeInfo (e.g. white, filtered)."),
-    ParamSpec("noise_level", 0.0, "Label: source-noise std in normalised units.", number_in(0.0, None)),
+    ParamSpec(
+        "noise_level", 0.0, "Label: source-noise std in normalised units, in [0, 1e6].", number_in(0.0, 1e6)
+    ),
     ParamSpec("noise_kind", "none", "Label: source-noise kind.", one_of("none", "white", "ou")),
     ParamSpec(
         "beta", 1.0, "Label: suppressor smoothing factor in (0, 1].", number_in(0.0, 1.0, lo_open=True)

@@ -1,14 +1,18 @@
 """The filter chain: the stages of :mod:`suppressor_node.filters` in order, built from their
 list of mappings (YAML/JSON text in the ``filter_chain`` parameter), refused by name when bad.
-No rclpy."""
+A text is parsed once (later uses copy the parsed chain), bounded in stages and characters, and
+a refusal quotes at most a short excerpt of it. No rclpy."""
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 from typing import Any
 
 import numpy as np
 
+from planar_quad_common.excerpt import excerpt
 from suppressor_node.filters import (
     STAGE_TYPES,
     Clamp,
@@ -21,10 +25,18 @@ from suppressor_node.filters import (
     StateSpace,
 )
 
+#: The most stages a chain may have: each runs on every command (1000 stages blocked a 50 Hz
+#: node for seconds).
+MAX_STAGES = 64
+#: The longest ``filter_chain`` text, in characters (64 stages of a long mapping each fit).
+MAX_CHAIN_CHARS = 16384
+
 
 def _build(i: int, spec: Any, dim: int, dt: float) -> Stage:
     if not isinstance(spec, dict) or "type" not in spec:
-        raise StageError(f"stage {i}: {spec!r}: expected a mapping with a 'type' ({', '.join(STAGE_TYPES)})")
+        raise StageError(
+            f"stage {i}: {excerpt(spec)}: expected a mapping with a 'type' ({', '.join(STAGE_TYPES)})"
+        )
     kind, args = spec["type"], {k: v for k, v in spec.items() if k != "type"}
     label = f"stage {i} ({kind})"
     allowed = {
@@ -35,7 +47,7 @@ def _build(i: int, spec: Any, dim: int, dt: float) -> Stage:
         "clamp": {"min", "max"},
     }
     if kind not in allowed:
-        raise StageError(f"stage {i}: type {kind!r} unknown; expected one of {', '.join(STAGE_TYPES)}")
+        raise StageError(f"stage {i}: type {excerpt(kind)} unknown; expected one of {', '.join(STAGE_TYPES)}")
     extra = sorted(set(args) - allowed[kind])
     if extra:
         raise StageError(
@@ -46,7 +58,7 @@ def _build(i: int, spec: Any, dim: int, dt: float) -> Stage:
     except (TypeError, ValueError) as exc:
         if isinstance(exc, StageError):
             raise
-        raise StageError(f"{label}: {exc}") from None
+        raise StageError(f"{label}: {excerpt(str(exc), 200)}") from None
 
 
 def _smoother(label: str, args: dict[str, Any], dim: int, dt: float) -> Stage:
@@ -55,7 +67,7 @@ def _smoother(label: str, args: dict[str, Any], dim: int, dt: float) -> Stage:
     if "tau" in args:
         tau = float(args["tau"])
         if not (np.isfinite(tau) and tau > 0):
-            raise StageError(f"{label}: tau={args['tau']!r}: expected a time constant > 0 s")
+            raise StageError(f"{label}: tau={excerpt(args['tau'])}: expected a time constant > 0 s")
         return Smoother(label, 1.0 - np.exp(-dt / tau))
     return Smoother(label, args["beta"])
 
@@ -83,10 +95,11 @@ class FilterChain:
         for s in self.stages:
             s.reset()
 
-    def hold(self, y: np.ndarray) -> None:
-        """Continue from ``y`` (a command another source sent): every stage at rest on it."""
+    def hold(self, y: np.ndarray, dy: np.ndarray | None = None) -> None:
+        """Continue from ``y``, the output sent last (reached by the change ``dy``; None: at
+        rest, e.g. after a command another source sent): every stage on it."""
         for s in self.stages:
-            s.hold(y)
+            s.hold(y, dy)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         y = np.asarray(x, dtype=float)
@@ -116,21 +129,64 @@ class FilterChain:
 
 
 def parse_chain(spec: str | list[Any], dim: int, dt: float) -> FilterChain:
-    """A chain from its list of stage mappings, or that list as YAML/JSON text; StageError
-    naming the stage and the value when one is refused."""
+    """A fresh chain from its list of stage mappings, or that list as YAML/JSON text (parsed
+    once per text: later calls copy it); StageError naming the stage and the value when one is
+    refused, or the bound a chain exceeds."""
     if isinstance(spec, str):
-        import yaml
+        return copy.deepcopy(_parsed_text(spec, dim, dt))
+    return _chain_of(spec, dim, dt)
 
-        try:
-            spec = yaml.safe_load(spec) if spec.strip() else []
-        except yaml.YAMLError as exc:
-            raise StageError(f"filter_chain is not YAML: {str(exc).splitlines()[0]}") from None
+
+def check_chain(text: str, dim: int, dt: float) -> None:
+    """StageError if ``text`` is no valid chain (parsed once per text, nothing copied)."""
+    _parsed_text(text, dim, dt)
+
+
+@functools.cache
+def _no_alias_loader() -> type:
+    """PyYAML's safe loader without aliases (a 374-byte alias bomb is a list of millions once
+    expanded, and so is its printout)."""
+    import yaml
+
+    class NoAliasLoader(yaml.SafeLoader):
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            if self.check_event(yaml.AliasEvent):
+                anchor = self.peek_event().anchor
+                raise StageError(
+                    f"filter_chain: YAML aliases (*{excerpt(anchor, 20)}) are not accepted; "
+                    "write each stage out"
+                )
+            return super().compose_node(parent, index)
+
+    return NoAliasLoader
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed_text(text: str, dim: int, dt: float) -> FilterChain:
+    """The chain of a ``filter_chain`` text, parsed and checked once (callers copy it)."""
+    import yaml
+
+    if len(text) > MAX_CHAIN_CHARS:
+        raise StageError(
+            f"filter_chain of {len(text)} characters refused: at most {MAX_CHAIN_CHARS} "
+            f"(MAX_CHAIN_CHARS), {excerpt(text, 60)}"
+        )
+    try:
+        spec = yaml.load(text, Loader=_no_alias_loader()) if text.strip() else []  # noqa: S506
+    except yaml.YAMLError as exc:
+        raise StageError(f"filter_chain is not YAML: {excerpt(str(exc).splitlines()[0], 200)}") from None
+    return _chain_of(spec, dim, dt)
+
+
+def _chain_of(spec: Any, dim: int, dt: float) -> FilterChain:
     if not isinstance(spec, list):
         raise StageError(
-            f"filter_chain={spec!r}: expected a list of stages, e.g. [{{type: smoother, beta: 0.85}}]"
+            f"filter_chain={excerpt(spec)}: expected a list of stages, e.g. [{{type: smoother, beta: 0.85}}]"
         )
+    if len(spec) > MAX_STAGES:
+        raise StageError(f"filter_chain of {len(spec)} stages refused: at most {MAX_STAGES} (MAX_STAGES)")
     if not (np.isfinite(dt) and dt > 0):
-        raise StageError(f"step_period={dt!r}: expected a period > 0 s")
+        raise StageError(f"step_period={excerpt(dt)}: expected a period > 0 s")
     return FilterChain([_build(i, s, dim, dt) for i, s in enumerate(spec)], dim)
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from planar_quad_common.seeding import STREAM_NOISE, episode_rng
-from suppressor_node.chain import FilterChain, parse_chain
+from suppressor_node.chain import FilterChain, check_chain, parse_chain
 from suppressor_node.filters import Smoother
 
 MODES = ("command", "injection")
@@ -133,7 +133,8 @@ class SuppressorConfig:
             raise ValueError(f"mode {self.mode!r} unknown; expected one of {', '.join(MODES)}")
         if self.dim < 1:
             raise ValueError(f"action dimension {self.dim!r} must be >= 1")
-        self.make_chain()  # refuses a bad chain now, naming the stage and the value
+        if self.chain.strip():  # refuses a bad chain now, naming the stage and the value
+            check_chain(self.chain, self.dim, self.step_period)
 
     def make_chain(self) -> FilterChain:
         """A fresh chain of this configuration (the default: one smoother at ``beta``)."""
@@ -154,34 +155,65 @@ class StepResult:
 
 class _Path:
     """What the one-vehicle and the fleet suppressor share: staged reconfiguration and the
-    paper's mixing of the policy command, the noise and the smoother."""
+    paper's mixing of the policy command, the noise and the smoother.
+
+    One rule for every runtime change of the chain or of ``enabled``: the new chain starts from
+    the last output actually sent (and the change that reached it), so no stage's limit is
+    exceeded across the change. "Output" is the chain's own: the command in command mode, the
+    filtered noise in injection mode (0 while disabled). ``enabled`` false is the one bypass:
+    ``u_pi`` goes out untouched from the next step."""
 
     config: SuppressorConfig
     _pending: SuppressorConfig
     smoother: FilterChain
+    #: The chain-domain value sent last and the change that reached it (None: none yet).
+    last_out: np.ndarray | None = None
+    last_change: np.ndarray | None = None
 
     def reconfigure(self, **changes: Any) -> None:
         """Validate and stage changes (see the class docstring for when each applies)."""
         self._pending = replace(self._pending, **changes)
+        resumed = self._pending.enabled and not self.config.enabled
         self.config = replace(self.config, beta=self._pending.beta, enabled=self._pending.enabled)
         if not self.config.chain.strip():  # beta drives the default chain's smoother
             stage = self.smoother.stages[0]
             assert isinstance(stage, Smoother)
             stage.beta = self.config.beta
+        if resumed:  # the chain's state is stale: it goes on from what went out while disabled
+            self._continue(self.smoother)
 
     def apply_chain_now(self) -> None:
         """Take a staged filter chain at once instead of at the next reset (message types without
-        episodes): the new chain starts from the next input."""
+        episodes): the new chain starts from the last output sent."""
         self.config = replace(self.config, chain=self._pending.chain)
-        self.smoother = self.config.make_chain()
+        self.smoother = self._continue(self.config.make_chain())
+
+    def _continue(self, chain: FilterChain) -> FilterChain:
+        if self.last_out is not None:
+            chain.hold(self.last_out, self.last_change)
+        return chain
+
+    def _sent(self, out: np.ndarray, change: np.ndarray | None = None) -> None:
+        """Record the chain-domain value that went out (``change``: None computes it)."""
+        if change is None:
+            prev = self.last_out
+            change = out - prev if prev is not None and prev.shape == out.shape else np.zeros_like(out)
+        self.last_out, self.last_change = out, change
 
     def sent_instead(self, u_sent: np.ndarray) -> None:
-        """Another command than the filter's output went out (the watchdog's safe command): in
-        command mode the filter continues from what was sent, so resumed input starts from it
-        instead of jumping back to the pre-timeout output. In injection mode the filter shapes
-        the noise alone, which the safe command did not touch: its state is kept."""
-        if self.config.enabled and self.config.mode == "command":
-            self.smoother.hold(np.array(u_sent, dtype=float))
+        """Another command than the filter's output went out (the watchdog's safe command, a held
+        one): in command mode the filter continues from what was sent, at rest, so resumed input
+        starts from it instead of jumping back to the pre-timeout output. In injection mode the
+        filter shapes the noise alone, which the safe command did not touch: its state is kept."""
+        if self.config.mode == "command":
+            u = np.array(u_sent, dtype=float)
+            self._sent(u, np.zeros_like(u))
+            if self.config.enabled:
+                self.smoother.hold(u)
+
+    def _forget_output(self) -> None:
+        """A new episode or batch: its chain starts from its first input."""
+        self.last_out = self.last_change = None
 
     def _mix(self, u_pi: np.ndarray, eta: np.ndarray) -> StepResult:
         """``u_raw = u_pi + eta``, and ``u_app`` by mode: the smoothed command, or ``u_pi``
@@ -189,10 +221,14 @@ class _Path:
         u_raw = u_pi + eta
         if not self.config.enabled:
             u_app = u_pi.copy()
+            self._sent(u_app if self.config.mode == "command" else np.zeros_like(eta))
         elif self.config.mode == "command":
             u_app = self.smoother(u_raw)
+            self._sent(u_app)
         else:
-            u_app = u_pi + self.smoother(eta)
+            shaped = self.smoother(eta)
+            u_app = u_pi + shaped
+            self._sent(shaped)
         return StepResult(u_pi=u_pi, eta=eta, u_raw=u_raw, u_app=u_app)
 
 
@@ -219,6 +255,7 @@ class Suppressor(_Path):
         self.noise.reset(episode)
         self.episode = int(episode)
         self.next_step = 0
+        self._forget_output()
 
     def step(self, u_pi: np.ndarray, step: int | None = None) -> StepResult:
         """Apply the suppressor to the policy command of ``step`` (default: the next step)."""
@@ -263,6 +300,7 @@ class FleetSuppressor(_Path):
             self.noise.append(src)
         self.smoother = self.config.make_chain()
         self.next_step = 0
+        self._forget_output()
 
     def step(self, u_pi: np.ndarray, step: int | None = None) -> StepResult:
         """Apply the suppressor to the fleet's policy commands ``(n, dim)`` of ``step``."""

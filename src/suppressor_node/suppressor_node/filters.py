@@ -13,9 +13,11 @@ Stages (per-axis values are a number or a list of ``dim`` numbers; ``dt`` is the
 - ``lowpass``: a second-order biquad with its -3 dB point at ``cutoff_hz``: ``kind:
   butterworth`` (Q = 1/sqrt 2) or ``critical`` (two equal real poles), both by the bilinear
   transform with the cutoff prewarped; it starts at rest on the first input (``y_0 = x_0``);
-- ``rate_limit``: ``-max_decrease dt <= y_t - y_{t-1} <= max_increase dt`` (units per second),
-  optionally ``|du_t - du_{t-1}| <= max_jerk dt^2``; the first input passes;
-- ``deadband``: ``|x| < width`` becomes 0 (per axis);
+- ``rate_limit``: ``-max_decrease dt <= y_t - y_{t-1} <= max_increase dt`` (units per second,
+  each >= 0: 0 locks that direction of an axis), optionally ``|du_t - du_{t-1}| <= max_jerk dt^2``
+  with braking in time, so the output never passes a target it approaches (``brake_cap``); the
+  first input passes;
+- ``deadband``: ``|x| < width`` becomes 0 (per axis; width >= 0, 0 is no deadband);
 - ``clamp``: ``min <= y <= max`` (per axis).
 
 Each linear stage (smoother, lowpass) gives its state-space form ``z+ = A z + B x``,
@@ -29,6 +31,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from planar_quad_common.excerpt import excerpt
 
 STAGE_TYPES = ("smoother", "lowpass", "rate_limit", "deadband", "clamp")
 LINEAR_TYPES = ("smoother", "lowpass")
@@ -60,19 +64,40 @@ class StageError(ValueError):
     """A chain stage refused: names the stage, the value and what was expected."""
 
 
-def _axis(stage: str, key: str, v: Any, dim: int, positive: bool = True) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
+def _axis(stage: str, key: str, v: Any, dim: int, sign: str = "positive") -> np.ndarray:
+    """A per-axis value (a number or ``dim`` of them): ``sign`` is ``positive`` (> 0),
+    ``nonnegative`` (>= 0: 0 locks a rate limit's axis, switches a deadband's off) or ``any``."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = np.full(dim + 1, np.nan)  # refused below, naming the value
     if a.ndim == 0:
         a = np.full(dim, float(a))
-    if a.shape != (dim,) or not np.all(np.isfinite(a)) or (positive and np.any(a <= 0)):
-        want = "a positive number" if positive else "a finite number"
-        raise StageError(f"{stage}: {key}={v!r}: expected {want} or a list of {dim} of them")
+    bad_sign = (sign == "positive" and np.any(a <= 0)) or (sign == "nonnegative" and np.any(a < 0))
+    if a.shape != (dim,) or not np.all(np.isfinite(a)) or bad_sign:
+        want = {"positive": "a positive number", "nonnegative": "a number >= 0"}.get(sign, "a finite number")
+        raise StageError(f"{stage}: {key}={excerpt(v)}: expected {want} or a list of {dim} of them")
     return a
+
+
+def brake_cap(d: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """The largest step ``v`` toward a target ``d >= 0`` away from which the output can still
+    stop without passing it when a step may shrink by at most ``j`` per step: the travel
+    ``v + (v - j) + (v - 2j) + ...`` (its positive terms) is at most ``d``. On
+    ``v in (m j, (m + 1) j]`` that travel is ``(m + 1) v - j m (m + 1) / 2``, reaching
+    ``j (m + 1)(m + 2) / 2`` at the piece's end: ``m`` is the first piece that reaches ``d``."""
+    d = np.maximum(np.asarray(d, dtype=float), 0.0)
+    m = np.maximum(np.ceil(np.sqrt(2.0 * d / j + 0.25) - 1.5), 0.0)
+    # sqrt's rounding may land one piece off: step to the piece whose end first reaches d
+    m = np.where(j * (m + 1) * (m + 2) / 2 < d, m + 1, m)
+    m = np.where((m > 0) & (j * m * (m + 1) / 2 >= d), m - 1, m)
+    return (d + j * m * (m + 1) / 2) / (m + 1)
 
 
 class Stage:
     """One stage: ``__call__`` filters, ``reset`` forgets the state (the next input starts it),
-    ``hold`` continues from an output another command set; ``hits`` counts limit actions."""
+    ``hold(y, dy)`` continues from an output ``y`` sent last (reached by a last change ``dy``,
+    None: at rest); ``hits`` counts limit actions."""
 
     kind = "stage"
     linear = False
@@ -84,7 +109,7 @@ class Stage:
     def reset(self) -> None:
         pass
 
-    def hold(self, y: np.ndarray) -> None:
+    def hold(self, y: np.ndarray, dy: np.ndarray | None = None) -> None:
         pass
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -106,7 +131,7 @@ class Smoother(Stage):
         super().__init__(label)
         if not (0.0 < float(beta) <= 1.0):
             raise StageError(
-                f"{label}: beta={beta!r} is outside (0, 1]: 1 passes the input, smaller smooths more"
+                f"{label}: beta={excerpt(beta)} is outside (0, 1]: 1 passes the input, smaller smooths more"
             )
         self.beta = float(beta)
         self.state: np.ndarray | None = None
@@ -114,7 +139,7 @@ class Smoother(Stage):
     def reset(self) -> None:
         self.state = None
 
-    def hold(self, y: np.ndarray) -> None:
+    def hold(self, y: np.ndarray, dy: np.ndarray | None = None) -> None:
         self.state = np.array(y, dtype=float)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -145,11 +170,11 @@ class LowPass(Stage):
         nyq = 0.5 / dt
         if not (0.0 < float(cutoff_hz) < nyq):
             raise StageError(
-                f"{label}: cutoff_hz={cutoff_hz!r}: expected a frequency in (0, {nyq:g}) Hz "
+                f"{label}: cutoff_hz={excerpt(cutoff_hz)}: expected a frequency in (0, {nyq:g}) Hz "
                 f"(the Nyquist frequency at step_period {dt})"
             )
         if kind not in ("butterworth", "critical"):
-            raise StageError(f"{label}: kind={kind!r}: expected butterworth or critical")
+            raise StageError(f"{label}: kind={excerpt(kind)}: expected butterworth or critical")
         fc, fs = float(cutoff_hz), 1.0 / dt
         w = 2.0 * fs * np.tan(np.pi * fc / fs)  # prewarped analog cutoff, rad/s
         if kind == "butterworth":
@@ -166,7 +191,7 @@ class LowPass(Stage):
     def reset(self) -> None:
         self.z = None
 
-    def hold(self, y: np.ndarray) -> None:
+    def hold(self, y: np.ndarray, dy: np.ndarray | None = None) -> None:
         y = np.asarray(y, dtype=float)
         self.z = self._zi.reshape(2, *([1] * y.ndim)) * y[None]
 
@@ -192,7 +217,9 @@ class LowPass(Stage):
 
 
 class RateLimit(Stage):
-    """Per-axis rate (and optional jerk) limits on the output's step-to-step change."""
+    """Per-axis rate (and optional jerk) limits on the output's step-to-step change. With a jerk
+    limit the output brakes in time (:func:`brake_cap`): a step or a ramp toward a target that
+    does not turn back is never passed."""
 
     kind = "rate_limit"
 
@@ -201,8 +228,8 @@ class RateLimit(Stage):
     ) -> None:
         super().__init__(label)
         self.dt = dt
-        self.up = _axis(label, "max_increase", max_increase, dim) * dt
-        self.down = _axis(label, "max_decrease", max_decrease, dim) * dt
+        self.up = _axis(label, "max_increase", max_increase, dim, "nonnegative") * dt
+        self.down = _axis(label, "max_decrease", max_decrease, dim, "nonnegative") * dt
         self.jerk = None if max_jerk is None else _axis(label, "max_jerk", max_jerk, dim) * dt * dt
         self.raw = {"max_increase": max_increase, "max_decrease": max_decrease, "max_jerk": max_jerk}
         self.prev: np.ndarray | None = None
@@ -211,8 +238,12 @@ class RateLimit(Stage):
     def reset(self) -> None:
         self.prev, self.du = None, None
 
-    def hold(self, y: np.ndarray) -> None:
-        self.prev, self.du = np.array(y, dtype=float), np.zeros_like(np.asarray(y, dtype=float))
+    def hold(self, y: np.ndarray, dy: np.ndarray | None = None) -> None:
+        """Continue from ``y``, moving by ``dy`` (None: at rest), which the rate bounds clip: a
+        new limit below the current rate wins over the jerk limit."""
+        self.prev = np.array(y, dtype=float)
+        du = np.zeros_like(self.prev) if dy is None else np.asarray(dy, dtype=float)
+        self.du = np.clip(du, -self.down, self.up)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -223,11 +254,23 @@ class RateLimit(Stage):
         want = x - self.prev
         lo, hi = -self.down, self.up
         if self.jerk is not None:
-            lo, hi = np.maximum(lo, self.du - self.jerk), np.minimum(hi, self.du + self.jerk)
-            lo = np.minimum(lo, hi)  # a jerk bound tighter than the rate bound: the jerk wins
-        du = np.clip(want, lo, hi)
+            j, du = self.jerk, self.du
+            # toward the target no faster than it can still be stopped at (braking at most by
+            # the jerk limit per step), never away from it faster than braking needs
+            hi = np.minimum(np.minimum(hi, du + j), np.maximum(brake_cap(want, j), du - j))
+            lo = np.maximum(np.maximum(lo, du - j), np.minimum(-brake_cap(-want, j), du + j))
+            lo = np.minimum(lo, hi)  # a jerk bound tighter than the rate bound: the rate wins
+            du = np.clip(want, lo, hi)
+            # arrived with a last step a rounding error above j: stop there, not an ulp past it
+            du = np.where(np.abs(du - want) <= 1e-9 * j, want, du)
+        else:
+            du = np.clip(want, lo, hi)
         self.hits += int(np.count_nonzero(du != want))
-        self.prev, self.du = self.prev + du, du
+        # a step within the way to the target never passes it (prev + du may round past x)
+        nxt = self.prev + du
+        nxt = np.where((want >= 0) & (du <= want), np.minimum(nxt, x), nxt)
+        nxt = np.where((want < 0) & (du >= want), np.maximum(nxt, x), nxt)
+        self.prev, self.du = nxt, du
         return self.prev.copy()
 
     def describe(self) -> dict[str, Any]:
@@ -241,7 +284,7 @@ class Deadband(Stage):
 
     def __init__(self, label: str, dim: int, width: Any) -> None:
         super().__init__(label)
-        self.width = _axis(label, "width", width, dim)
+        self.width = _axis(label, "width", width, dim, "nonnegative")
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -260,10 +303,10 @@ class Clamp(Stage):
 
     def __init__(self, label: str, dim: int, min: Any, max: Any) -> None:  # noqa: A002 - YAML keys
         super().__init__(label)
-        self.lo = _axis(label, "min", min, dim, positive=False)
-        self.hi = _axis(label, "max", max, dim, positive=False)
+        self.lo = _axis(label, "min", min, dim, "any")
+        self.hi = _axis(label, "max", max, dim, "any")
         if np.any(self.lo > self.hi):
-            raise StageError(f"{label}: min={min!r} exceeds max={max!r} on some axis")
+            raise StageError(f"{label}: min={excerpt(min)} exceeds max={excerpt(max)} on some axis")
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)

@@ -3,8 +3,10 @@
     ros2 run suppressor_node suppressor_lifecycle --ros-args --params-file ...
 
 ``configure`` builds the topics, core and timers from the parameters (a bad value fails the
-transition, saying why, and the node stays unconfigured); ``activate`` starts answering, with a
-fresh filter state; ``deactivate`` stops publishing (inputs are dropped, not filtered);
+transition, saying why, and the node stays unconfigured: the "start-up" parameters are read-only
+only while configured, so a bad one can be corrected and configure tried again); ``activate``
+starts answering, with a fresh filter state; ``deactivate`` stops publishing (inputs are dropped,
+not filtered);
 ``cleanup`` and ``shutdown`` remove the topics and timers. Parameters are those of
 :mod:`suppressor_node.node`.
 """
@@ -26,7 +28,8 @@ class LifecycleSuppressorNode(SuppressorNode, LifecycleNode):
     def __init__(self) -> None:
         super(SuppressorNode, self).__init__("suppressor")  # the Node chain, without configuring
         self.active = False
-        self.declare()
+        # start-up parameters are read-only while configured, and can be corrected while not
+        self.declare(locked=lambda: self.channel is not None)
 
     def publish(self, pub: Any, msg: Any) -> bool:
         return super().publish(pub, msg) if self.active else False

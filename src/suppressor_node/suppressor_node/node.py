@@ -11,6 +11,7 @@ its status.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, run_node
-from planar_quad_common.params import ParamSpec, declare_params, int_at_least, number_in, one_of
+from planar_quad_common.params import ParamSpec, declare_params, int_in, number_in, one_of, zero_or_in
 from planar_quad_common.qos import WRITER_DEPTH, stream_qos
 from suppressor_node import diagnostics
 from suppressor_node.adapters import ADAPTERS, STAMP_POLICIES
@@ -35,6 +36,10 @@ FLEET = "fleet_command"
 MAX_NOISE_STD = 1e6
 #: Shortest safe_command_period (its timer also runs the watchdog check).
 MIN_SAFE_PERIOD = 0.001
+#: Bounds of the node's parameters (docs/suppressor.md): what a robot's stack can need, and no
+#: value that stalls the node or takes its memory (an action_dim of 1e8 took 1.2 GB).
+MAX_SECONDS, MAX_ACTION_DIM, MAX_QOS_DEPTH, MAX_STEP_SKIP = 3600.0, 1024, 100_000, 10_000
+U32_MAX = 2**32 - 1
 #: What the watchdog sends while raw commands are missing (``timeout_action``).
 TIMEOUT_ACTIONS = ("safe", "hold", "ramp")
 
@@ -81,15 +86,16 @@ PARAMS = [
     ParamSpec(
         "seed",
         0,
-        "Noise seed; eta of (seed, episode) is the same in paired conditions. Next episode.",
-        int_at_least(0),
+        "Noise seed (uint32, as the messages carry); eta of (seed, episode) is the same in paired "
+        "conditions. Next episode.",
+        int_in(0, U32_MAX),
     ),
     ParamSpec("enabled", True, "false: pass u_pi through untouched (no noise, no smoothing)."),
     ParamSpec(
         "watchdog_timeout",
         0.5,
-        "Seconds without a raw command before safe_command is sent (0 = off).",
-        number_in(0.0, None),
+        "Seconds without a raw command before safe_command is sent, in [0, 3600] (0 = off).",
+        number_in(0.0, MAX_SECONDS),
     ),
     ParamSpec(
         "safe_command",
@@ -101,9 +107,9 @@ PARAMS = [
     ParamSpec(
         "safe_command_period",
         0.02,
-        "Seconds between safe commands while the watchdog is active, at least 0.001 (the timer also "
+        "Seconds between safe commands while the watchdog is active, in [0.001, 60] (the timer also "
         "checks the watchdog; a shorter period only burns CPU).",
-        number_in(MIN_SAFE_PERIOD, None),
+        number_in(MIN_SAFE_PERIOD, 60.0),
         True,
     ),
     ParamSpec(
@@ -116,7 +122,11 @@ PARAMS = [
         True,
     ),
     ParamSpec(
-        "action_dim", 2, "Command length (fixed by rotor_command = 2 and twist = 6).", int_at_least(1), True
+        "action_dim",
+        2,
+        f"Command length in [1, {MAX_ACTION_DIM}] (fixed by rotor_command = 2 and twist = 6).",
+        int_in(1, MAX_ACTION_DIM),
+        True,
     ),
     ParamSpec(
         "qos_reliability",
@@ -128,17 +138,18 @@ PARAMS = [
     ParamSpec(
         "qos_depth",
         100,
-        "KEEP_LAST depth of the command topics' subscription (the graph's STREAM_QOS depth); its "
-        "publishers keep at least 1000 samples for reliable re-sends.",
-        int_at_least(1),
+        f"KEEP_LAST depth of the command topics' subscription in [1, {MAX_QOS_DEPTH}] (the graph's "
+        "STREAM_QOS depth); its publishers keep at least 1000 samples for reliable re-sends.",
+        int_in(1, MAX_QOS_DEPTH),
         True,
     ),
     ParamSpec(
         "max_step_skip",
         1000,
-        "Most steps a counted command may jump past the next expected step; a larger jump is refused "
-        "as a bad counter (the noise stream would have to draw every skipped step).",
-        int_at_least(0),
+        f"Most steps a counted command may jump past the next expected step, in [0, {MAX_STEP_SKIP}]; a "
+        "larger jump is refused as a bad counter (the noise stream draws every skipped step: 10000 "
+        "steps take about 40 ms).",
+        int_in(0, MAX_STEP_SKIP),
     ),
     ParamSpec("publish_status", True, "Publish SuppressorStatus for every step."),
     ParamSpec(
@@ -160,8 +171,9 @@ PARAMS = [
     ParamSpec(
         "diagnostics_period",
         1.0,
-        "Seconds between diagnostic_msgs/DiagnosticArray reports on /diagnostics (0 = none).",
-        number_in(0.0, None),
+        "Seconds between diagnostic_msgs/DiagnosticArray reports on /diagnostics: 0 (none) or in "
+        "[0.1, 3600].",
+        zero_or_in(0.1, MAX_SECONDS),
         True,
     ),
     ParamSpec(
@@ -174,8 +186,9 @@ PARAMS = [
     ParamSpec(
         "step_period",
         0.02,
-        "Seconds per step, the period tau, cutoff_hz and per-second rate limits refer to (the plant's dt).",
-        number_in(1e-6, None),
+        "Seconds per step, the period tau, cutoff_hz and per-second rate limits refer to (the plant's dt), "
+        "in [1e-06, 60].",
+        number_in(1e-6, 60.0),
         True,
     ),
 ]
@@ -192,14 +205,18 @@ class SuppressorNode(SuppressorHost):
         self.declare()
         self.configure_channel()
 
-    def declare(self) -> None:
-        """Declare and validate the parameters (what exists before a lifecycle configure)."""
-        self.p = declare_params(self, PARAMS, self._on_change)
+    def declare(self, locked: Callable[[], bool] | None = None) -> None:
+        """Declare and validate the parameters (what exists before a lifecycle configure;
+        ``locked``: read-only parameters are refused only while it says so)."""
+        self.p = declare_params(self, PARAMS, self._on_change, locked)
         self.watchdog = Watchdog(self.get_logger())
         self.channel: Channel | None = None
 
     def configure_channel(self) -> None:
         """Topics, the core, the timers: what a lifecycle ``configure`` builds."""
+        clash = _beta_and_chain(self.p["beta"], self.p["filter_chain"])
+        if clash is not None:
+            raise ValueError(clash)
         reliable = self.p["qos_reliability"] == "reliable"
         qos = stream_qos(self.p["qos_depth"], reliable=reliable)
         # Its writers keep WRITER_DEPTH samples or more to re-send what a stalled reader missed.
@@ -282,6 +299,9 @@ class SuppressorNode(SuppressorHost):
     def _check_dims(self, params) -> SetParametersResult:
         names = {prm.name: prm.value for prm in params}
         chain = names.get("filter_chain", self.p["filter_chain"])
+        clash = _beta_and_chain(names.get("beta", self.p["beta"]), chain)
+        if clash is not None and ("beta" in names or "filter_chain" in names):
+            return SetParametersResult(successful=False, reason=clash)
         for prm in params:
             if prm.name == "safe_command" and len(prm.value) != self.dim:
                 return SetParametersResult(
@@ -295,12 +315,6 @@ class SuppressorNode(SuppressorHost):
                     return SetParametersResult(
                         successful=False, reason=f"parameter filter_chain refused: {exc}"
                     )
-            if prm.name == "beta" and str(chain).strip():
-                return SetParametersResult(
-                    successful=False,
-                    reason="parameter beta refused: beta drives the default chain only, and filter_chain "
-                    "is set (change the chain's own stages instead)",
-                )
         return SetParametersResult(successful=True)
 
     def config(self) -> SuppressorConfig:
@@ -369,6 +383,17 @@ class SuppressorNode(SuppressorHost):
         st.values = [KeyValue(key=k, value=v) for k, v in values]
         arr.status = [st]
         self.pub_diag.publish(arr)
+
+
+def _beta_and_chain(beta: Any, chain: Any) -> str | None:
+    """Why ``beta`` and ``filter_chain`` cannot be set together, or None: beta drives the
+    default chain only, so with a chain it would be ignored (at start-up as at runtime)."""
+    if beta is None or chain is None or not str(chain).strip() or beta == 1.0:
+        return None
+    return (
+        f"parameters beta={beta} and filter_chain refused together: beta drives the default chain only "
+        "and a filter_chain replaces it (leave beta at 1.0 and give the chain a smoother stage)"
+    )
 
 
 def main(args: list[str] | None = None) -> int:
