@@ -10,6 +10,11 @@ import pytest
 from planar_quad_eval.launcher import Graph, domain_lease
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
+# rcl's log files of the test process and of the nodes it starts outside a Graph (whose own go
+# beside their logs) stay in the workspace, not in ~/.ros/log (900 files after one suite)
+os.environ.setdefault(
+    "ROS_LOG_DIR", str(__import__("pathlib").Path(__file__).resolve().parents[1] / "ros2_ws" / "log" / "rcl")
+)
 
 
 def _children(pid: int | str = "self") -> list[int]:
@@ -45,6 +50,21 @@ def rss_kib(pid: int) -> int:
         if line.startswith("VmRSS:"):
             return int(line.split()[1])
     raise AssertionError(f"no VmRSS for pid {pid}: {status[:300]}")
+
+
+def quiet(box: list, seconds: float):
+    """A predicate for ``Probe.spin_until``: true once ``box`` got no new message for ``seconds``
+    (a quiet window that follows the messages actually seen, not a guessed sleep)."""
+    import time
+
+    seen = {"n": len(box), "t": time.monotonic()}
+
+    def check() -> bool:
+        if len(box) != seen["n"]:
+            seen["n"], seen["t"] = len(box), time.monotonic()
+        return time.monotonic() - seen["t"] >= seconds
+
+    return check
 
 
 WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s

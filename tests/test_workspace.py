@@ -34,22 +34,39 @@ def test_ros2_run_stand_in_lookup_and_errors():
 
 @pytest.mark.graph
 def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
+    """Without ROS_DOMAIN_ID the demo leases a safe domain, as every run does (it used to pick
+    one of 100-199, inside the range whose ports fall in the ephemeral range, with no lease):
+    while it runs, that domain's lease is held, so domain_lease cannot take it."""
+    import fcntl
+    import signal
+
+    from planar_quad_eval.launcher import _LOCK_DIR, SAFE_DOMAINS
+
     bag = tmp_path / "demo_bag"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_DOMAIN_ID", None)
-    from planar_quad_eval.launcher import domain_lease
-
-    with domain_lease() as domain:
-        env["ROS_DOMAIN_ID"] = str(domain)
-        out = subprocess.run(
-            [str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            env=env,
-            start_new_session=True,
-        )
-    assert out.returncode == 0, out.stderr[-3000:]
+    demo = subprocess.Popen(
+        [str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        first = demo.stdout.readline()
+        assert first.startswith("lockstep demo in ROS_DOMAIN_ID="), first + demo.stderr.read()[-2000:]
+        domain = int(first.split("=")[1])
+        assert domain in SAFE_DOMAINS
+        with open(_LOCK_DIR / f"{domain}.lock", "w") as fh, pytest.raises(OSError):
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by the demo
+        rest, err = demo.communicate(timeout=120)
+    finally:
+        if demo.poll() is None:
+            os.killpg(demo.pid, signal.SIGINT)
+            demo.wait(timeout=30)
+    assert demo.returncode == 0, err[-3000:]
+    assert f"(domain {domain})" in rest
     run = load_run(bag)
     assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
     missing = run.missing_steps([0, 1], 80)

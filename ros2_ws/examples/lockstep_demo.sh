@@ -8,7 +8,9 @@ WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
 source "$WS/env.sh"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((100 + RANDOM % 100))}"
+# shellcheck source=lease_domain.sh
+source "$WS/examples/lease_domain.sh"   # ROS_DOMAIN_ID, if not set: a safe domain, leased
+echo "lockstep demo in ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 BAG="${1:-runs/demo-$(date +%Y%m%d-%H%M%S)}"
 EPISODES="${2:-4}"
 pids=()

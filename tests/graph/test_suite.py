@@ -49,12 +49,26 @@ def test_report_has_every_protocol_and_the_paper_beside_it(suite):
             len(c1["alphas"]) == 21
             and len(c1["kappa_v"]) == len(c1["trace_sigma"]) == len(c1["g_peak"]) == 21
         )
-        assert -1 <= c1["corr_trace"] <= 1 and len(c1["corr_trace_ci"]) == 2
+        # the correlation of the two series the report gives, recomputed here (on their values
+        # or their logs, whichever the protocol reports)
+        k, tr = np.asarray(c1["kappa_v"]), np.asarray(c1["trace_sigma"])
+        pearson = [np.corrcoef(k, tr)[0, 1], np.corrcoef(np.log(k), np.log(tr))[0, 1]]
+        assert min(abs(c1["corr_trace"] - p) for p in pearson) < 1e-9, (c1["corr_trace"], pearson)
+        assert len(c1["corr_trace_ci"]) == 2
         spec = rep["synthetic_families"][key]
         a10 = np.asarray(spec["a_cl"]["10"])
         assert np.allclose(np.sort(np.linalg.eigvals(a10).real), np.sort(spec["lambda"]))
     for s in rep["ci3"]["structure"].values():
-        assert len(s["a_cl"]) == 6 and s["rho"] < 1 and s["g_peak"] >= 1 and s["kappa_v"] >= 1
+        # recomputed from the reported closed loop: rho, kappa(V) of unit eigenvectors, and
+        # G_peak = max_k ||A^k||_2 (k up to 2000 covers these loops' decay)
+        a = np.asarray(s["a_cl"])
+        assert a.shape == (6, 6) and s["rho"] == pytest.approx(max(abs(np.linalg.eigvals(a))), rel=1e-9)
+        assert s["kappa_v"] == pytest.approx(np.linalg.cond(np.linalg.eig(a)[1]), rel=1e-6)
+        powers, g = np.eye(6), 1.0
+        for _ in range(2000):
+            powers = powers @ a
+            g = max(g, np.linalg.norm(powers, 2))
+        assert s["g_peak"] == pytest.approx(g, rel=1e-9)
     for r in rep["ci3"]["rows"]:
         assert {"action_var_reduction_pct", "cov_reduction_pct", "scenario", "noise_level", "seed"} <= set(r)
         assert {"state_rms", "position_rms", "pitch_rms", "control_rms"} <= set(r["white"])

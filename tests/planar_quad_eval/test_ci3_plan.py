@@ -12,8 +12,8 @@ def test_each_reading_is_one_beta_at_every_noise_level():
     plan = CI3Plan()
     filtered = [r for r in plan.runs() if r["beta_tag"] != "white"]
     assert {r["beta_tag"] for r in filtered} == {"stated", "retention"}
-    for r in filtered:
-        assert r["beta"] == paper.BETA_READINGS[r["beta_tag"]]
+    for r in filtered:  # the paper's 0.85 read as stated, and as the weight it retains
+        assert r["beta"] == {"stated": 0.85, "retention": 0.15}[r["beta_tag"]]
     assert paper.BETA_READINGS == {"stated": 0.85, "retention": 0.15}
     assert len(plan.runs()) == 4 * 4 * (1 + 2 * 2)
     with pytest.raises(ValueError, match="beta reading 'implied' unknown; expected one of stated, retention"):

@@ -157,11 +157,10 @@ def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
     return run, wall
 
 
-def test_realtime_mode_runs_at_the_control_rate(graph, tmp_path):
+def test_realtime_mode_is_paced_by_the_control_period_and_completes_every_step(graph, tmp_path):
     run, wall = _realtime_run(graph, tmp_path, factor=1.0, horizon=50)
-    assert wall > 2.0  # 100 control periods of 20 ms cannot finish sooner
-    late = [run.episodes[e]["late_commands"] for e in (0, 1)]
-    assert all(0 <= n <= 50 for n in late), late
+    assert wall > 2.0  # paced: 100 control periods of 20 ms cannot finish sooner (lockstep would)
+    assert [run.episodes[e]["steps_completed"] for e in (0, 1)] == [50, 50]
 
 
 def test_realtime_mode_counts_late_commands_and_holds_the_last_one(graph, tmp_path):

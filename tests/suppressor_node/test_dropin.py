@@ -101,7 +101,7 @@ def test_diagnostics_report_the_effective_chain_refusals_and_the_watchdog(graph,
     ), node.log()
     st = diag[-1].status[0]
     values = {v.key: v.value for v in st.values}
-    assert st.name.endswith("suppressor: suppressor") or "suppressor" in st.name
+    assert st.name == "/suppressor: suppressor"  # the node's full name, then what it is
     eff = json.loads(values["filter_chain (effective)"])
     assert eff[0]["type"] == "smoother" and eff[0]["beta"] == pytest.approx(1 - np.exp(-0.02 / 0.1))
     assert int(values["hits: stage 1 (clamp)"]) >= 1 and values["watchdog"] == "off"
@@ -190,6 +190,12 @@ def test_a_lifecycle_configure_that_cannot_succeed_fails_the_transition_and_says
         node.log()
     )
     assert node.proc.poll() is None  # the node stays up, unconfigured, for a corrected configure
+    # ... and can be corrected: action_dim was read-only, so it could never configure
+    fixed = probe.set_params("suppressor", {"action_dim": 6})[0]
+    assert fixed.successful, fixed.reason
+    assert _transition(probe, Transition.TRANSITION_CONFIGURE), node.log()
+    locked = probe.set_params("suppressor", {"action_dim": 2})[0]
+    assert not locked.successful and "read-only while the node is configured" in locked.reason
 
 
 def test_a_new_chain_applies_at_once_for_a_stream_without_episodes(graph, probe):

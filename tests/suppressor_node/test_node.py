@@ -1,8 +1,10 @@
 """Suppressor node as a process: exact output, bad input, watchdog, resets, drop-in types."""
 
+import time
+
 import numpy as np
 import pytest
-from conftest import run_refused
+from conftest import quiet, run_refused
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Float64MultiArray
 
@@ -150,14 +152,21 @@ def test_episode_info_resets_the_filter_and_rests_the_watchdog(graph, probe):
         pub.publish(Float64MultiArray(data=v))
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
     assert np.allclose(out[1].data, [0.9, 0.9, 0.9])
+    # positive control: while the episode runs, the watchdog answers the silence (L seconds)
+    t_last = time.monotonic()
+    assert probe.spin_until(lambda: len(out) > 2, 10), node.log()
+    latency = time.monotonic() - t_last
     info.publish(EpisodeInfo(episode=0, status=EpisodeInfo.STATUS_COMPLETED, n_episodes=2))
-    probe.spin_for(0.6)
-    assert len(out) == 2  # the episode ended: no safe command although raw commands stopped
+    # the episode ended: the safe commands stop, and stay stopped for 3 L (0.6 s at least)
+    assert probe.spin_until(quiet(out, max(0.6, 3 * latency)), 30), (latency, len(out))
+    n = len(out)
+    probe.spin_for(max(0.6, 3 * latency))
+    assert len(out) == n, (latency, len(out) - n)
     info.publish(EpisodeInfo(episode=1, status=EpisodeInfo.STATUS_STARTED, n_episodes=2))
     probe.spin_for(0.05)  # within watchdog_timeout of the start (a stall may still let a safe command out)
     pub.publish(Float64MultiArray(data=[5.0, -5.0, 2.0]))
     # fresh filter: u_app_0 = u_raw_0 (the old state would give 0.1 u_raw + 0.9 u_app_prev)
-    assert probe.spin_until(lambda: any(list(m.data) == [5.0, -5.0, 2.0] for m in out[2:]), 5), [
+    assert probe.spin_until(lambda: any(list(m.data) == [5.0, -5.0, 2.0] for m in out[n:]), 5), [
         list(m.data) for m in out
     ]
 

@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import rss_kib, run_refused
+from conftest import quiet, rss_kib, run_refused
 from geometry_msgs.msg import Twist
 
 from planar_quad_common.protocol import HANDSHAKE_EPISODE
@@ -111,22 +111,27 @@ def test_watchdog_rests_at_every_episode_end_even_with_the_policy_dead(graph, pr
     _matched(probe, pub, info, outputs=(out,))
 
     def episode(e, status):
-        info.publish(EpisodeInfo(episode=e, status=status, n_episodes=3))
+        info.publish(EpisodeInfo(episode=e, status=status, n_episodes=4))
 
     episode(0, EpisodeInfo.STATUS_STARTED)
     pub.publish(_cmd(0, 0, [0.3, 0.3]))
+    t0 = time.monotonic()
     assert probe.spin_until(lambda: len(out) > 1, 5), node.log()  # the answer, then safe commands
-    for e in (0, 1, 2):
+    latency = time.monotonic() - t0  # positive control: how soon this node's watchdog answers here
+    for e in (0, 1, 2, 3):
         if e:
             episode(e, EpisodeInfo.STATUS_STARTED)
-            n = len(out)
-            assert probe.spin_until(lambda n=n: len(out) > n, 3), node.log()  # due from the start
+            n, t0 = len(out), time.monotonic()
+            assert probe.spin_until(lambda n=n: len(out) > n, 10), node.log()  # due from the start
+            latency = max(latency, time.monotonic() - t0)
+        if e == 3:
+            break  # (episode 3 is the positive control of episode 2's quiet window)
         episode(e, EpisodeInfo.STATUS_ABORTED)
-        probe.spin_for(0.1)
+        window = max(0.6, 3 * latency)  # 3x the slowest watchdog answer seen in this run
+        assert probe.spin_until(quiet(out, window), 30), (e, latency)
         n = len(out)
-        t0 = time.monotonic()
-        probe.spin_for(0.6)
-        assert len(out) == n, (e, len(out) - n, time.monotonic() - t0)  # rests once the episode ended
+        probe.spin_for(window)
+        assert len(out) == n, (e, len(out) - n, window)  # rests once the episode ended
 
 
 def _flood(pub, seconds: float = 8.0, limit: int = 1_000_000) -> int:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import os
 import queue
 import secrets
 import shutil
@@ -140,6 +141,7 @@ class RayBackend:
             raise ValueError(f"jobs={jobs} refused: expected at least 1 Ray actor")
         self._own = not ray.is_initialized()
         if self._own:
+            check_reachable(address if address is not None else os.environ.get("RAY_ADDRESS"))
             ray.init(address=address, include_dashboard=False, log_to_driver=False, **(init_kwargs or {}))
         cls = _ray_actor_class()
         self.actors = [cls.remote() for _ in range(jobs)]
@@ -202,6 +204,26 @@ def _unpack(shipped: bytes, out: Path, name: str, row: dict[str, Any]) -> dict[s
     with tarfile.open(fileobj=io.BytesIO(shipped), mode="r:gz") as tar:
         tar.extractall(out, filter="data")
     return {**row, "bag": str(target / "bag")}
+
+
+def check_reachable(address: str | None, timeout: float = 5.0) -> None:
+    """ConnectionError at once when nothing answers at a Ray cluster's ``host:port`` (ray.init
+    retries for minutes without a word); None, ``auto`` and ``local`` are not addresses."""
+    if address in (None, "", "auto", "local"):
+        return
+    assert address is not None
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise ConnectionError(f"Ray address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379)")
+    import socket
+
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ConnectionError(
+            f"no Ray cluster answers at {address!r} ({exc.strerror or exc}); start one with "
+            "`ray start --head` there, or leave --address out for a local cluster (docs/workers.md)"
+        ) from None
 
 
 def make_backend(kind: str, jobs: int, log_dir: Path, address: str | None = None) -> Any:

@@ -38,6 +38,15 @@ class NoFreeDomain(RuntimeError):
     """Every safe ROS_DOMAIN_ID is held by another run on this machine."""
 
 
+def shell_lease_candidates() -> str:
+    """The lock folder and the safe domains in random order, one line, for a shell script that
+    takes the same lease as :func:`domain_lease` with ``flock`` (ros2_ws/examples/lease_domain.sh)."""
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    candidates = list(SAFE_DOMAINS)
+    random.shuffle(candidates)
+    return " ".join([str(_LOCK_DIR), *map(str, candidates)])
+
+
 @contextmanager
 def domain_lease(domains: tuple[int, ...] = SAFE_DOMAINS) -> Iterator[int]:
     """Hold a ROS_DOMAIN_ID no other run on this machine holds (flock on a file per domain),
@@ -166,6 +175,9 @@ class Graph:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.pop("ROS_LOCALHOST_ONLY", None)
         env["PYTHONUNBUFFERED"] = "1"
+        # rcl's own log files stay with the run (beside the nodes' logs), not in ~/.ros/log,
+        # unless the caller named a place
+        env.setdefault("ROS_LOG_DIR", str(Path(self.log_dir).resolve() / "rcl"))
         return env
 
     def start(

@@ -42,6 +42,31 @@ QUICK_PLAN = dict(
 )
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 2**32 - 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer in [0, 4294967295]")
+    return value
+
+
+def _output_folder(out: Path) -> str | None:
+    """Why ``out`` cannot be the suite's output folder (made here when missing), or None."""
+    if out.exists() and not out.is_dir():
+        return f"output folder {str(out)!r} is a file, not a folder"
+    if out.exists() and any(out.iterdir()):
+        return f"output folder {str(out)!r} exists and is not empty"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / ".write_test").touch()
+        (out / ".write_test").unlink()
+    except OSError as exc:
+        return f"output folder {str(out)!r} cannot be made or written: {exc.strerror or exc}"
+    return None
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="run_suite", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: runs/suite-<date-time>)")
@@ -78,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
         help="--backend ray: the cluster to join (e.g. HEAD:6379; default: RAY_ADDRESS, else a new "
         "local cluster)",
     )
-    ap.add_argument("--seed", type=int, default=0, help="synthetic Monte Carlo seed")
+    ap.add_argument("--seed", type=_seed, default=0, help="synthetic Monte Carlo seed, in [0, 2^32 - 1]")
     ap.add_argument("--no-reference-check", action="store_true", help="skip the fleet reference comparison")
     ap.add_argument(
         "--modes",
@@ -211,10 +236,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"run_suite: error: --address {args.address!r} is for --backend ray", file=sys.stderr)
         return 2
     out = args.out or Path("runs") / datetime.now().strftime("suite-%Y%m%d-%H%M%S")
-    if out.exists() and any(out.iterdir()):
-        print(f"run_suite: error: output folder {str(out)!r} exists and is not empty", file=sys.stderr)
+    refused = _output_folder(out)
+    if refused is not None:
+        print(f"run_suite: error: {refused}", file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _run(args, out)
+    except KeyboardInterrupt:  # every graph worker was stopped by the backend's close
+        print(f"run_suite: interrupted; no report written (runs done so far: {out})", file=sys.stderr)
+        return 130
+    except ConnectionError as exc:
+        print(f"run_suite: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace, out: Path) -> int:
     t0 = time.monotonic()
     report: dict[str, Any] = {
         "schema": SCHEMA,

@@ -29,7 +29,7 @@ class LifecycleSuppressorNode(SuppressorNode, LifecycleNode):
         super(SuppressorNode, self).__init__("suppressor")  # the Node chain, without configuring
         self.active = False
         # start-up parameters are read-only while configured, and can be corrected while not
-        self.declare(locked=lambda: self.channel is not None)
+        self.declare(locked=lambda: getattr(self, "channel", None) is not None)
 
     def publish(self, pub: Any, msg: Any) -> bool:
         return super().publish(pub, msg) if self.active else False

@@ -303,6 +303,8 @@ class SuppressorNode(SuppressorHost):
         if clash is not None and ("beta" in names or "filter_chain" in names):
             return SetParametersResult(successful=False, reason=clash)
         for prm in params:
+            if prm.value is None:
+                continue  # a deletion: refused by name by the parameters' own check
             if prm.name == "safe_command" and len(prm.value) != self.dim:
                 return SetParametersResult(
                     successful=False,
