@@ -43,3 +43,13 @@ def test_a_sigkilled_node_leaves_no_shared_memory_segment_behind(tmp_path):
         left = stale_segments(t0, min_age=0.0)
         assert left, "a SIGKILLed participant leaves its segments (else this test shows nothing)"
     assert not set(stale_segments(t0, min_age=0.0)) & set(left)
+
+
+def test_graph_processes_write_rcls_logs_beside_their_own(tmp_path, monkeypatch):
+    """Every node process wrote an rcl log under ~/.ros/log (900 files after the tests)."""
+    from planar_quad_eval.launcher import Graph
+
+    monkeypatch.delenv("ROS_LOG_DIR", raising=False)
+    assert Graph(5, tmp_path / "logs").env()["ROS_LOG_DIR"] == str((tmp_path / "logs" / "rcl").resolve())
+    monkeypatch.setenv("ROS_LOG_DIR", "/elsewhere")
+    assert Graph(5, tmp_path / "logs").env()["ROS_LOG_DIR"] == "/elsewhere"  # the caller's choice
