@@ -40,7 +40,7 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
     import fcntl
     import signal
 
-    from planar_quad_eval.launcher import _LOCK_DIR, SAFE_DOMAINS
+    from planar_quad_eval.launcher import SAFE_DOMAINS, shell_lease_candidates
 
     bag = tmp_path / "demo_bag"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -58,7 +58,8 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
         assert first.startswith("lockstep demo in ROS_DOMAIN_ID="), first + demo.stderr.read()[-2000:]
         domain = int(first.split("=")[1])
         assert domain in SAFE_DOMAINS
-        with open(_LOCK_DIR / f"{domain}.lock", "w") as fh, pytest.raises(OSError):
+        locks = Path(shell_lease_candidates().split()[0])
+        with open(locks / f"{domain}.lock", "w") as fh, pytest.raises(OSError):
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by the demo
         rest, err = demo.communicate(timeout=120)
     finally:

@@ -31,7 +31,7 @@ K = np.array([[0.0, -0.3], [-0.2, 0.0]])  # a small stabilising feedback, excita
 DT_NS, EPISODES, STEPS = 20_000_000, 24, 60
 
 
-def _plant(seed: int = 0):
+def plant(seed: int = 0):
     """Episodes of states (T+1, 2) and commands (T, 2)."""
     rng = np.random.default_rng(seed)
     out = []
@@ -141,7 +141,7 @@ def _metadata(version: int, mcap_name: str, n: int, span: int, qos_as_list: bool
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("anybag")
-    episodes = _plant()
+    episodes = plant()
     bare = root / "bare.mcap"
     n, span = _write_mcap(bare, episodes)
     out = {"bare file": bare}

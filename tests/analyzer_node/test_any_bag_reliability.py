@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from test_any_bag import JOINT_STATE, TWIST, _plant
+from test_any_bag import JOINT_STATE, TWIST, plant
 
 from analyzer_node.report import main as analyze
 
@@ -71,7 +71,7 @@ def _analyze(tmp_path, bags, *extra, state="/joint_states:position"):
 
 @pytest.fixture(scope="module")
 def episodes():
-    return _plant(seed=3)[:6]
+    return plant(seed=3)[:6]
 
 
 def test_a_nan_state_is_an_error_naming_where_and_the_good_bag_keeps_its_report(tmp_path, episodes, capsys):

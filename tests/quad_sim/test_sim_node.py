@@ -51,7 +51,7 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     [
         ("scenario:=bogus", "parameter scenario='bogus' refused: expected one of nominal_hover"),
         ("horizon:=0", "parameter horizon=0 refused: expected an integer in [1, 4294967295]"),
-        ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, inf]"),
+        ("cmd_timeout:=-1.0", "parameter cmd_timeout=-1.0 refused: expected a value in (0.0, 3600.0]"),
         ("timing_mode:=fast", "parameter timing_mode='fast' refused: expected one of 'lockstep', 'realtime'"),
         ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
         ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers in [0, 4294967295]"),

@@ -37,7 +37,7 @@ def test_every_numeric_parameter_of_every_node_has_a_finite_documented_range():
 
     from rclpy.parameter import Parameter
 
-    from planar_quad_common.params import _span
+    from planar_quad_common.params import span_text
 
     for module in (
         "suppressor_node.node",
@@ -51,4 +51,4 @@ def test_every_numeric_parameter_of_every_node_has_a_finite_documented_range():
             huge = 2**70 if isinstance(p.default, int) else 1e300
             assert p.check is not None and p.check(huge) and p.check(-huge), f"{module} {p.name} is unbounded"
             assert p.check(p.default) is None, (module, p.name)
-            assert _span(p.check).startswith("range "), f"{module} {p.name} documents no range"
+            assert span_text(p.check).startswith("range "), f"{module} {p.name} documents no range"

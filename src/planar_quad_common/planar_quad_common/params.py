@@ -187,7 +187,7 @@ def declare_params(
             ParameterDescriptor(
                 description=s.description,
                 read_only=s.read_only and locked is None,
-                additional_constraints=s.constraints or _span(s.check),
+                additional_constraints=s.constraints or span_text(s.check),
                 dynamic_typing=not typed_unset,
             ),
         )
@@ -231,7 +231,7 @@ def _refusal(
     return None if reason is None else f"parameter {p.name}={excerpt(p.value)} refused: {reason}"
 
 
-def _span(check: Check | None) -> str:
+def span_text(check: Check | None) -> str:
     """The range a check documents (``Ranged``), or ''."""
     return f"range {check.span}" if isinstance(check, Ranged) else ""
 

@@ -318,6 +318,17 @@ class FleetSuppressor(_Path):
         return self.step(u_pi, step).u_app
 
 
+def beta_chain_clash(beta: Any, chain: Any) -> str | None:
+    """Why ``beta`` and ``filter_chain`` cannot be set together, or None: beta drives the
+    default chain only, so with a chain it would be ignored (at start-up as at runtime)."""
+    if beta is None or chain is None or not str(chain).strip() or beta == 1.0:
+        return None
+    return (
+        f"parameters beta={beta} and filter_chain refused together: beta drives the default chain only "
+        "and a filter_chain replaces it (leave beta at 1.0 and give the chain a smoother stage)"
+    )
+
+
 def config_from_params(params: dict, dim: int = 2) -> SuppressorConfig:
     """The :class:`SuppressorConfig` a suppressor node runs with these node parameters
     (missing ones take the node's defaults): the one mapping, used by the node and by

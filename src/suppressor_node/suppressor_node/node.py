@@ -26,7 +26,7 @@ from suppressor_node import diagnostics
 from suppressor_node.adapters import ADAPTERS, STAMP_POLICIES
 from suppressor_node.chain import parse_chain, ramp_toward
 from suppressor_node.channels import Channel, FleetChannel, SuppressorHost, VehicleChannel
-from suppressor_node.core import MODES, NOISE_KINDS, SuppressorConfig, config_from_params
+from suppressor_node.core import MODES, NOISE_KINDS, SuppressorConfig, beta_chain_clash, config_from_params
 from suppressor_node.filters import StageError
 from suppressor_node.watchdog import Watchdog
 
@@ -214,7 +214,7 @@ class SuppressorNode(SuppressorHost):
 
     def configure_channel(self) -> None:
         """Topics, the core, the timers: what a lifecycle ``configure`` builds."""
-        clash = _beta_and_chain(self.p["beta"], self.p["filter_chain"])
+        clash = beta_chain_clash(self.p["beta"], self.p["filter_chain"])
         if clash is not None:
             raise ValueError(clash)
         reliable = self.p["qos_reliability"] == "reliable"
@@ -299,7 +299,7 @@ class SuppressorNode(SuppressorHost):
     def _check_dims(self, params) -> SetParametersResult:
         names = {prm.name: prm.value for prm in params}
         chain = names.get("filter_chain", self.p["filter_chain"])
-        clash = _beta_and_chain(names.get("beta", self.p["beta"]), chain)
+        clash = beta_chain_clash(names.get("beta", self.p["beta"]), chain)
         if clash is not None and ("beta" in names or "filter_chain" in names):
             return SetParametersResult(successful=False, reason=clash)
         for prm in params:
@@ -385,17 +385,6 @@ class SuppressorNode(SuppressorHost):
         st.values = [KeyValue(key=k, value=v) for k, v in values]
         arr.status = [st]
         self.pub_diag.publish(arr)
-
-
-def _beta_and_chain(beta: Any, chain: Any) -> str | None:
-    """Why ``beta`` and ``filter_chain`` cannot be set together, or None: beta drives the
-    default chain only, so with a chain it would be ignored (at start-up as at runtime)."""
-    if beta is None or chain is None or not str(chain).strip() or beta == 1.0:
-        return None
-    return (
-        f"parameters beta={beta} and filter_chain refused together: beta drives the default chain only "
-        "and a filter_chain replaces it (leave beta at 1.0 and give the chain a smoother stage)"
-    )
 
 
 def main(args: list[str] | None = None) -> int:
