@@ -195,12 +195,16 @@ def test_watchdog_counts_from_the_episode_start_when_the_policy_died_between_epi
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     _wait_matched(probe, pub, out, *(() if fleet else (status,)))  # a fleet suppressor has no status
     assert probe.spin_until(lambda: info.get_subscription_count() >= 1, 10)
+    answer = 0.0  # the slowest answer of this node here: a positive control of the quiet window
     for i, m in enumerate(raws):
+        t0 = time.monotonic()
         pub.publish(m)
         assert probe.spin_until(lambda i=i: len(out) > i, 5), node.log()
+        answer = max(answer, time.monotonic() - t0)
     info.publish(ended)
-    probe.spin_for(0.5)
-    assert len(out) == 3, "the episode ended: no command is due, so no safe command"
+    window = max(0.5, 0.22 + 5 * answer)  # the 0.2 s timeout and its 0.02 s check, with margin
+    probe.spin_for(window)
+    assert len(out) == 3, ("the episode ended: no command is due, so no safe command", window)
     info.publish(started)
     assert probe.spin_until(lambda: len(out) > 3, 3), node.log()
     safe = out[3]

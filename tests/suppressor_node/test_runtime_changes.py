@@ -53,16 +53,29 @@ def test_a_new_smoother_beta_mid_step_goes_on_from_the_filter_state():
     assert _out(s, 1.0) == pytest.approx(0.94 * y + 0.06) == pytest.approx(0.5645, abs=1e-4)
 
 
-@pytest.mark.parametrize("mode", ["command", "injection"])
-def test_enabled_again_goes_on_from_what_was_sent_while_disabled(mode):
+def test_enabled_again_goes_on_from_what_was_sent_while_disabled():
     """Tried: beta 0.2, input 1.0, disabled while the input went to 0, enabled again: 0.8, 0.64,
-    0.51 went out (the smoother's stale state). Injection mode: the noise path restarts from 0."""
-    s = _core(beta=0.2, mode=mode)
-    s.step(np.array([1.0]))  # command: the state is 1.0; injection: no noise, the state is 0
+    0.51 went out (the smoother's stale state)."""
+    s = _core(beta=0.2)
+    s.step(np.array([1.0]))
     s.reconfigure(enabled=False)
     assert _out(s, 0.0) == 0.0
     s.reconfigure(enabled=True)
     assert [_out(s, 0.0) for _ in range(3)] == [0.0, 0.0, 0.0]
+
+
+def test_enabled_again_in_injection_mode_restarts_the_filtered_noise_from_zero():
+    """While disabled no noise went out: the noise filter goes on from 0, not from its state."""
+    from suppressor_node.core import NoiseConfig
+
+    s = _core(beta=0.2, mode="injection", noise=NoiseConfig("white", 0.3), seed=5)
+    for _ in range(20):
+        s.step(np.array([0.0]))
+    s.reconfigure(enabled=False)
+    assert all(s.step(np.array([0.5])).u_app[0] == 0.5 for _ in range(3))  # the bypass
+    s.reconfigure(enabled=True)
+    res = s.step(np.array([0.5]))
+    assert res.u_app[0] - 0.5 == pytest.approx(0.2 * res.eta[0], abs=1e-15)
 
 
 def test_a_safe_command_then_a_new_chain_starts_from_the_safe_command_at_rest():
