@@ -47,7 +47,12 @@ def plant(seed: int = 0):
     return out
 
 
-def _write_mcap(path, episodes) -> tuple[int, int]:
+def write_mcap(
+    path, episodes, nan_at=None, reset_after=None, t0=1_000_000_000, cmd_type="twist"
+) -> tuple[int, int]:
+    """An MCAP of /joint_states (position = x) and /cmd_vel (Twist); the message count and the
+    span. A fault on request (tests/analyzer_node/test_any_bag_reliability.py): a NaN state at
+    (episode, step), the clock set back to ``t0`` after an episode, or JointStates on /cmd_vel."""
     from mcap_ros2.writer import Writer
 
     n = 0
@@ -55,14 +60,14 @@ def _write_mcap(path, episodes) -> tuple[int, int]:
         w = Writer(f)
         s_cmd = w.register_msgdef("geometry_msgs/msg/Twist", TWIST)
         s_js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
-        t = 1_000_000_000
-        for xs, us in episodes:
+        t = t0
+        for e, (xs, us) in enumerate(episodes):
             for k, x in enumerate(xs):
                 stamp = {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": "base"}
                 js = {
                     "header": stamp,
                     "name": ["a", "b"],
-                    "position": x.tolist(),
+                    "position": [float("nan"), x[1]] if (e, k) == nan_at else x.tolist(),
                     "velocity": [],
                     "effort": [],
                 }
@@ -72,15 +77,20 @@ def _write_mcap(path, episodes) -> tuple[int, int]:
                         "linear": {"x": us[k][0], "y": 0.0, "z": 0.0},
                         "angular": {"x": 0.0, "y": 0.0, "z": us[k][1]},
                     }
+                    schema = s_cmd if cmd_type == "twist" else s_js
                     w.write_message(
-                        "/cmd_vel", s_cmd, cmd, log_time=t + DT_NS // 2, publish_time=t + DT_NS // 2
+                        "/cmd_vel",
+                        schema,
+                        cmd if cmd_type == "twist" else js,
+                        log_time=t + DT_NS // 2,
+                        publish_time=t + DT_NS // 2,
                     )
                     n += 1
                 n += 1
                 t += DT_NS
-            t += 2_000_000_000  # a 2 s pause between episodes
+            t = t0 if e == reset_after else t + 2_000_000_000  # a 2 s pause between episodes
         w.finish()
-    return n, t - 1_000_000_000
+    return n, t - t0
 
 
 def _metadata(version: int, mcap_name: str, n: int, span: int, qos_as_list: bool) -> dict:
@@ -143,7 +153,7 @@ def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("anybag")
     episodes = plant()
     bare = root / "bare.mcap"
-    n, span = _write_mcap(bare, episodes)
+    n, span = write_mcap(bare, episodes)
     out = {"bare file": bare}
     folder = root / "folder"
     folder.mkdir()

@@ -6,48 +6,9 @@ import json
 
 import numpy as np
 import pytest
-from test_any_bag import JOINT_STATE, TWIST, plant
+from test_any_bag import plant, write_mcap
 
 from analyzer_node.report import main as analyze
-
-DT_NS = 20_000_000
-
-
-def _write(path, episodes, nan_at=None, reset_after=None, t0=1_000_000_000, cmd_type="twist") -> None:
-    """An MCAP of /joint_states (position = x) and /cmd_vel (Twist), like test_any_bag's, with
-    one fault: a NaN state at (episode, step), the clock set back to ``t0`` after an episode,
-    or JointStates on /cmd_vel."""
-    from mcap_ros2.writer import Writer
-
-    with open(path, "wb") as f:
-        w = Writer(f)
-        s_cmd = w.register_msgdef("geometry_msgs/msg/Twist", TWIST)
-        s_js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
-        t = t0
-        for e, (xs, us) in enumerate(episodes):
-            for k, x in enumerate(xs):
-                pos = [float("nan"), x[1]] if (e, k) == nan_at else x.tolist()
-                js = {
-                    "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
-                    "name": ["a", "b"],
-                    "position": pos,
-                    "velocity": [],
-                    "effort": [],
-                }
-                w.write_message("/joint_states", s_js, js, log_time=t, publish_time=t)
-                if k < len(us):
-                    cmd = {
-                        "linear": {"x": us[k][0], "y": 0.0, "z": 0.0},
-                        "angular": {"x": 0.0, "y": 0.0, "z": us[k][1]},
-                    }
-                    if cmd_type != "twist":
-                        cmd, s_cmd = js, s_js
-                    w.write_message(
-                        "/cmd_vel", s_cmd, cmd, log_time=t + DT_NS // 2, publish_time=t + DT_NS // 2
-                    )
-                t += DT_NS
-            t = t0 if e == reset_after else t + 2_000_000_000
-        w.finish()
 
 
 def _analyze(tmp_path, bags, *extra, state="/joint_states:position"):
@@ -76,8 +37,8 @@ def episodes():
 
 def test_a_nan_state_is_an_error_naming_where_and_the_good_bag_keeps_its_report(tmp_path, episodes, capsys):
     good, bad = tmp_path / "good.mcap", tmp_path / "nan.mcap"
-    _write(good, episodes)
-    _write(bad, episodes, nan_at=(2, 5))
+    write_mcap(good, episodes)
+    write_mcap(bad, episodes, nan_at=(2, 5))
     rc, rep = _analyze(tmp_path, [bad, good])
     assert rc == 1 and rep is not None
     err = rep["bags"][0]["error"]
@@ -90,7 +51,7 @@ def test_a_nan_state_is_an_error_naming_where_and_the_good_bag_keeps_its_report(
 def test_a_clock_reset_between_episodes_is_an_error_not_a_silent_fit(tmp_path, episodes):
     """Tried: rc 0 with 2 of 4 episodes and a fitted A of R^2 0.09 (true A recovered elsewhere)."""
     bag = tmp_path / "reset.mcap"
-    _write(bag, episodes[:4], reset_after=1)
+    write_mcap(bag, episodes[:4], reset_after=1)
     rc, rep = _analyze(tmp_path, [bag])
     assert rc == 1
     err = rep["bags"][0]["error"]
@@ -102,8 +63,8 @@ def test_one_topic_with_two_types_is_an_error_naming_both(tmp_path, episodes, ca
     """A bag of two MCAP files whose /cmd_vel changed type between them."""
     bag = tmp_path / "two_types"
     bag.mkdir()
-    _write(bag / "a.mcap", episodes[:3])
-    _write(bag / "b.mcap", episodes[3:], t0=10**12, cmd_type="joint_state")
+    write_mcap(bag / "a.mcap", episodes[:3])
+    write_mcap(bag / "b.mcap", episodes[3:], t0=10**12, cmd_type="joint_state")
     rc, rep = _analyze(tmp_path, [bag])
     err = rep["bags"][0]["error"]
     assert rc == 1 and "holds two message types" in err and "JointState" in err and "Twist" in err, err
@@ -112,7 +73,7 @@ def test_one_topic_with_two_types_is_an_error_naming_both(tmp_path, episodes, ca
 
 def test_an_empty_array_field_is_an_error(tmp_path, episodes, capsys):
     bag = tmp_path / "empty.mcap"
-    _write(bag, episodes)
+    write_mcap(bag, episodes)
     rc, rep = _analyze(tmp_path, [bag], state="/joint_states:velocity")
     err = rep["bags"][0]["error"]
     assert rc == 1 and "hold no number in its first message (an empty array?)" in err, err
@@ -121,7 +82,7 @@ def test_an_empty_array_field_is_an_error(tmp_path, episodes, capsys):
 
 def test_bootstrap_0_is_refused_by_name(tmp_path, episodes, capsys):
     bag = tmp_path / "good.mcap"
-    _write(bag, episodes)
+    write_mcap(bag, episodes)
     with pytest.raises(SystemExit) as exit_:
         _analyze(tmp_path, [bag], "--bootstrap", "0")
     err = capsys.readouterr().err

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -237,24 +238,19 @@ def build_report(bags: list[str], n_boot: int = 2000, seed: int = 0, jobs: int |
     return report
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a positive number of processes")
-    return value
+def _at_least_one(what: str) -> Callable[[str], int]:
+    """An argparse type: an integer >= 1, refused naming ``what`` it counts."""
 
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected a {what} >= 1")
+        return value
 
-def _resamples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of bootstrap resamples >= 1")
-    return value
+    return parse
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -264,12 +260,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument(
-        "--bootstrap", type=_resamples, default=2000, help="bootstrap resamples for the CIs (>= 1)"
+        "--bootstrap",
+        type=_at_least_one("number of bootstrap resamples"),
+        default=2000,
+        help="bootstrap resamples for the CIs (>= 1)",
     )
     ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     ap.add_argument(
         "--jobs",
-        type=_positive,
+        type=_at_least_one("number of processes"),
         default=None,
         help="worker processes reading the bags (default: every core this process may use; "
         "the report is the same for any number)",
