@@ -67,6 +67,13 @@ def quiet(box: list, seconds: float):
     return check
 
 
+def export_three(out, seed: int = 3) -> dict:
+    """One network in the three policy formats (policy_node.train.three_formats)."""
+    from policy_node.train import three_formats
+
+    return three_formats(out, seed)
+
+
 WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s
 
 

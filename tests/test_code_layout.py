@@ -42,6 +42,7 @@ DEPEND_KEY = {
     "mcap_ros2": "python3-mcap-ros2-support-pip",
     "gymnasium": "python3-gymnasium-pip",
     "stable_baselines3": "python3-stable-baselines3-pip",
+    "onnxruntime": "python3-onnxruntime-pip",
 }
 
 

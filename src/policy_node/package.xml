@@ -16,11 +16,12 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-onnxruntime-pip</exec_depend>
+  <exec_depend>python3-stable-baselines3-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
   <!-- Training only (policy_node train; the test suite retrains a short policy). -->
   <test_depend>python3-gymnasium-pip</test_depend>
-  <test_depend>python3-stable-baselines3-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -40,7 +40,7 @@ def test_graph_with_the_trained_policy_equals_the_reference_runner(tmp_path):
         (lambda d: str(d / "missing.pt"), "missing.pt' does not exist; expected a TorchScript actor"),
         (
             lambda d: (d / "junk.pt").write_bytes(b"junk") and str(d / "junk.pt"),
-            "is not a TorchScript module",
+            "junk.pt' is none of a TorchScript actor (.pt, torch.jit.save), an ONNX model",
         ),
     ],
 )

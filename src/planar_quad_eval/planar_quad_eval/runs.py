@@ -28,7 +28,7 @@ class RunTask:
 
 def reference_rollouts(spec: GraphRunSpec) -> list[Any]:
     """The run's rollouts by the in-process fleet reference runner (the same cores, no ROS)."""
-    from policy_node.policies import load_policy
+    from policy_node.policies import policy_from_params
     from quad_sim.reference import rollout_fleet
     from quad_sim.scenarios import get_scenario
     from suppressor_node.core import FleetSuppressor, config_from_params
@@ -38,7 +38,7 @@ def reference_rollouts(spec: GraphRunSpec) -> list[Any]:
         sc,
         spec.rollouts(),
         spec.horizon,
-        load_policy(spec.policy_params.get("policy", "lqr"), sc, spec.policy_params.get("policy_file")),
+        policy_from_params(spec.policy_params, sc),
         FleetSuppressor(config_from_params(spec.suppressor or {})),
     )
 

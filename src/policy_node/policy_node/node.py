@@ -11,6 +11,7 @@ from __future__ import annotations
 import struct
 
 import numpy as np
+from rclpy.parameter import Parameter
 
 from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
@@ -18,9 +19,16 @@ from planar_quad_common.params import ParamSpec, declare_params, one_of
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.errors import error_reason
-from policy_node.policies import POLICY_KINDS, load_policy, policy_label
+from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
+from policy_node.policy_files import STATE_FIELDS
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
 from quad_sim.scenarios import get_scenario, scenario_name
+
+
+def _finite_list(v: object) -> str | None:
+    vals = list(v) if not isinstance(v, str) else [None]
+    ok = all(isinstance(x, float) and np.isfinite(x) for x in vals)
+    return None if ok else "expected a list of finite floats"
 
 
 def _weights(n: int):
@@ -36,17 +44,45 @@ PARAMS = [
     ParamSpec(
         "policy",
         "lqr",
-        "Raw controller: lqr (discrete LQR on the scenario's design model) or torchscript "
-        "(a TorchScript actor: policy_file, default the shipped PPO hover policy).",
+        "Raw controller: lqr (discrete LQR on the scenario's design model), torchscript (a TorchScript "
+        "actor: policy_file, default the shipped PPO hover policy), onnx (an ONNX model, run by "
+        "onnxruntime without torch) or sb3 (a stable-baselines3 .zip, its deterministic action).",
         one_of(*POLICY_KINDS),
         True,
     ),
     ParamSpec(
         "policy_file",
         "",
-        "TorchScript actor file (state (N,6) -> command (N,2)); empty = the shipped policy.",
+        "Policy file of the format `policy` names (observations (N,k) -> commands (N,2)); empty = the "
+        "shipped policy (torchscript only).",
         None,
         True,
+    ),
+    ParamSpec(
+        "obs_fields",
+        list(STATE_FIELDS),
+        "State fields the policy observes, in its input order (distinct names among x, z, theta, vx, vz, "
+        "omega).",
+        lambda v: (
+            None
+            if list(v) and len(set(v)) == len(v) and all(f in STATE_FIELDS for f in v)
+            else f"expected distinct names among {', '.join(STATE_FIELDS)}"
+        ),
+        True,
+    ),
+    *(
+        ParamSpec(name, Parameter.Type.DOUBLE_ARRAY, text, _finite_list, True)
+        for name, text in (
+            ("obs_offset", "Subtracted from the observed fields (one per obs_fields entry; unset: 0)."),
+            (
+                "obs_scale",
+                "Multiplies the observed fields after the offset (one per obs_fields entry; unset: 1).",
+            ),
+            ("act_scale", "Multiplies the network's 2 outputs (unset: 1)."),
+            ("act_offset", "Added to the scaled outputs (2 values; unset: 0)."),
+            ("act_low", "Lower clip of the command (2 values, with act_high; unset: no clip)."),
+            ("act_high", "Upper clip of the command (2 values, with act_low; unset: no clip)."),
+        )
     ),
     ParamSpec(
         "scenario",
@@ -77,9 +113,8 @@ class PolicyNode(ManagedNode):
         super().__init__("policy")
         self.p = declare_params(self, PARAMS)
         scenario = get_scenario(self.p["scenario"])
-        self.policy = load_policy(
-            self.p["policy"], scenario, self.p["policy_file"] or None, self.p["lqr_q"], self.p["lqr_r"]
-        )
+        # a file or a spec that does not fit is a ValueError (PolicyFileError): a start-up refusal
+        self.policy = policy_from_params(self.p, scenario)
         if self.p["fleet"]:
             self.pub = self.create_publisher(FleetCommand, protocol.FLEET_RAW_COMMAND, STREAM_WRITER_QOS)
             self.sub = self.create_subscription(

@@ -1,14 +1,20 @@
-"""Which raw controller to run: the LQR baseline or a TorchScript policy (the shipped PPO
-actor by default). One factory for the node, the reference runner and the analyzer."""
+"""Which raw controller to run: the LQR baseline or a policy file (TorchScript, the shipped PPO
+actor by default; ONNX; a stable-baselines3 save) behind an observation/action spec. One
+factory for the node, the reference runner and the analyzer (:func:`policy_from_params` maps the
+node's parameters to it)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+from policy_node.policy_files import POLICY_FORMATS, STATE_FIELDS, PolicyIO, check_format
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, LinearFeedbackPolicy, Policy, lqr_policy
 from quad_sim.scenarios import Scenario
 
-POLICY_KINDS = ("lqr", "torchscript")
+POLICY_KINDS = ("lqr", *POLICY_FORMATS)
+#: The node parameters of the observation/action spec (:class:`policy_node.policy_files.PolicyIO`).
+IO_PARAMS = ("obs_fields", "obs_offset", "obs_scale", "act_scale", "act_offset", "act_low", "act_high")
 #: The shipped trained policy, relative to this package's share directory (or source tree).
 SHIPPED_POLICY = Path("policies") / "nominal_hover_ppo" / "policy.pt"
 #: The policy trained on each plant (same PPO recipe, ``train --scenario``): the matched
@@ -53,19 +59,50 @@ def load_policy(
     policy_file: str | Path | None = None,
     lqr_q: list[float] | tuple[float, ...] = DEFAULT_LQR_Q,
     lqr_r: list[float] | tuple[float, ...] = DEFAULT_LQR_R,
+    io: PolicyIO | None = None,
 ) -> Policy:
-    """``lqr``: the scenario's LQR baseline; ``torchscript``: the file given, or the shipped policy."""
+    """``lqr``: the scenario's LQR baseline; ``torchscript``: the file given, or the shipped
+    policy; ``onnx``, ``sb3``: the file given; each file behind ``io`` (None: identity)."""
     if kind == "lqr":
         return lqr_policy(scenario, lqr_q, lqr_r)
-    if kind == "torchscript":
+    if kind not in POLICY_FORMATS:
+        raise ValueError(f"policy kind {kind!r} unknown; expected one of {', '.join(POLICY_KINDS)}")
+    if not policy_file and kind != "torchscript":
+        raise ValueError(f"policy {kind} needs a policy_file (the {kind} file to run)")
+    path = Path(policy_file or shipped_policy_path())
+    io = io or PolicyIO()
+    if kind == "torchscript" and io.identity:  # autograd Jacobians, as every shipped result used
         from policy_node.torch_policy import TorchPolicy
 
-        return TorchPolicy(policy_file or shipped_policy_path())
-    raise ValueError(f"policy kind {kind!r} unknown; expected one of {', '.join(POLICY_KINDS)}")
+        check_format(path, kind)
+        return TorchPolicy(path)
+    from policy_node.policy_files import FilePolicy
+
+    return FilePolicy(path, kind, io)
+
+
+def io_from_params(params: dict[str, Any]) -> PolicyIO:
+    """The spec of the node parameters :data:`IO_PARAMS` (unset ones: identity)."""
+    values = {k: tuple(params[k]) for k in IO_PARAMS if params.get(k) not in (None, [], ())}
+    values.setdefault("obs_fields", STATE_FIELDS)
+    return PolicyIO(**values)
+
+
+def policy_from_params(params: dict[str, Any], scenario: Scenario) -> Policy:
+    """The policy a policy node runs with these parameters (missing ones: the node's defaults):
+    the one mapping, used by the node and by whoever rebuilds its output (reference runner)."""
+    return load_policy(
+        params.get("policy", "lqr"),
+        scenario,
+        params.get("policy_file") or None,
+        params.get("lqr_q", DEFAULT_LQR_Q),
+        params.get("lqr_r", DEFAULT_LQR_R),
+        io_from_params(params),
+    )
 
 
 def policy_label(policy: Policy) -> str:
     """Short name for reports."""
     if isinstance(policy, LinearFeedbackPolicy):
         return "lqr"
-    return f"torchscript:{Path(getattr(policy, 'path', '?')).name}"
+    return f"{getattr(policy, 'format', 'torchscript')}:{Path(getattr(policy, 'path', '?')).name}"

@@ -62,6 +62,44 @@ def export_actor(model, path: Path) -> None:
     torch.jit.script(actor).save(str(path))
 
 
+def export_onnx(torchscript: Path, path: Path) -> None:
+    """An ONNX model of a TorchScript actor, in float64 (batch dimension free): what onnxruntime
+    runs for ``policy:=onnx`` (needs the ``onnx`` package of the development extra)."""
+    module = torch.jit.load(str(torchscript), map_location="cpu").double().eval()
+    torch.onnx.export(
+        module,
+        (torch.zeros(1, 6, dtype=torch.float64),),
+        str(path),
+        dynamo=False,
+        input_names=["state"],
+        output_names=["action"],
+        dynamic_axes={"state": {0: "n"}, "action": {0: "n"}},
+    )
+
+
+def three_formats(out: Path, seed: int = 3) -> dict[str, Path]:
+    """One PPO network (the project's env and MLP, untrained, seeded) saved by SB3 (.zip), its
+    actor exported to TorchScript (.pt) and to ONNX (.onnx): the same policy in every format the
+    policy node runs (tests, bench/policy_startup.py)."""
+    from stable_baselines3 import PPO
+
+    from policy_node.gym_env import PlanarQuadHoverEnv
+
+    out.mkdir(parents=True, exist_ok=True)
+    model = PPO(
+        "MlpPolicy",
+        PlanarQuadHoverEnv(horizon=20),
+        seed=seed,
+        device="cpu",
+        policy_kwargs={"net_arch": HYPERPARAMS["net_arch"], "log_std_init": HYPERPARAMS["log_std_init"]},
+    )
+    files = {"sb3": out / "policy.zip", "torchscript": out / "policy.pt", "onnx": out / "policy.onnx"}
+    model.save(files["sb3"])
+    export_actor(model, files["torchscript"])
+    export_onnx(files["torchscript"], files["onnx"])
+    return files
+
+
 def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover", quiet: bool = False) -> dict:
     """Train, export and document one policy into ``out``; returns the config written."""
     from stable_baselines3 import PPO

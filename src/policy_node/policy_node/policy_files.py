@@ -1,0 +1,278 @@
+"""Policy files users have, behind one loader, no rclpy: TorchScript (``.pt``), ONNX (``.onnx``,
+run by onnxruntime: an ONNX policy process never imports torch) and stable-baselines3 (``.zip``,
+the deterministic action of any SB3 algorithm's policy), each behind an observation/action spec
+(:class:`PolicyIO`: which state fields in which order, scaling, clipping), checked at load with
+an error that names the file and what was expected.
+
+A network maps observations ``(N, k)`` to actions ``(N, m)``; the policy is
+``u = clip(act_scale * net(obs_scale * (x[obs_fields] - obs_offset)) + act_offset, act_low, act_high)``.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quad_sim.model import ACTION_DIM, STATE_DIM
+
+#: The formats a policy file can have (the policy node's ``policy`` values besides lqr).
+POLICY_FORMATS = ("torchscript", "onnx", "sb3")
+#: The state fields a policy can observe, in the order of PlanarQuadState.x.
+STATE_FIELDS = ("x", "z", "theta", "vx", "vz", "omega")
+#: Step of the central differences of a Jacobian of a network without autograd (ONNX).
+JACOBIAN_STEP = 1e-6
+
+
+class PolicyFileError(ValueError):
+    """A policy file cannot be used; the message names the file and what was expected."""
+
+
+def _floats(name: str, v: Any, n: int | None) -> np.ndarray | None:
+    """An empty spec value as None, else ``n`` finite floats (n None: any number)."""
+    a = np.asarray(list(v), dtype=float)
+    if a.size == 0:
+        return None
+    if (n is not None and a.shape != (n,)) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}={list(v)!r}: expected {n} finite numbers (or none)")
+    return a
+
+
+@dataclass(frozen=True)
+class PolicyIO:
+    """How states become observations and network outputs become commands (empty: identity)."""
+
+    obs_fields: tuple[str, ...] = STATE_FIELDS
+    obs_offset: tuple[float, ...] = ()
+    obs_scale: tuple[float, ...] = ()
+    act_scale: tuple[float, ...] = ()
+    act_offset: tuple[float, ...] = ()
+    act_low: tuple[float, ...] = ()
+    act_high: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = [f for f in self.obs_fields if f not in STATE_FIELDS]
+        if unknown or not self.obs_fields or len(set(self.obs_fields)) != len(self.obs_fields):
+            raise ValueError(
+                f"obs_fields={list(self.obs_fields)!r}: expected distinct names among "
+                f"{', '.join(STATE_FIELDS)}"
+            )
+        k = len(self.obs_fields)
+        _floats("obs_offset", self.obs_offset, k)
+        scale = _floats("obs_scale", self.obs_scale, k)
+        _floats("act_scale", self.act_scale, ACTION_DIM)
+        _floats("act_offset", self.act_offset, ACTION_DIM)
+        lo, hi = _floats("act_low", self.act_low, ACTION_DIM), _floats("act_high", self.act_high, ACTION_DIM)
+        if scale is not None and np.any(scale == 0):
+            raise ValueError(f"obs_scale={list(self.obs_scale)!r}: expected no zero (a field would be lost)")
+        if (lo is None) != (hi is None) or (lo is not None and hi is not None and np.any(lo > hi)):
+            raise ValueError(
+                f"act_low={list(self.act_low)!r}, act_high={list(self.act_high)!r}: expected both or "
+                f"neither, {ACTION_DIM} values each, low <= high"
+            )
+
+    @property
+    def identity(self) -> bool:
+        return self.obs_fields == STATE_FIELDS and not any(
+            (self.obs_offset, self.obs_scale, self.act_scale, self.act_offset, self.act_low)
+        )
+
+    def observe(self, xs: np.ndarray) -> np.ndarray:
+        """Observations ``(N, k)`` of states ``(N, 6)``."""
+        obs = np.asarray(xs, dtype=float)[:, [STATE_FIELDS.index(f) for f in self.obs_fields]]
+        if self.obs_offset:
+            obs = obs - np.asarray(self.obs_offset)
+        if self.obs_scale:
+            obs = obs * np.asarray(self.obs_scale)
+        return obs
+
+    def command(self, a: np.ndarray) -> np.ndarray:
+        """Commands ``(N, 2)`` of network outputs ``(N, 2)``."""
+        u = np.asarray(a, dtype=float)
+        if self.act_scale:
+            u = u * np.asarray(self.act_scale)
+        if self.act_offset:
+            u = u + np.asarray(self.act_offset)
+        if self.act_low:
+            u = np.clip(u, np.asarray(self.act_low), np.asarray(self.act_high))
+        return u
+
+
+def detect_format(path: Path) -> str | None:
+    """The format a file's bytes say it has (None: none of ours): a zip holding ``data`` and
+    ``policy.pth`` is an SB3 save, another zip with ``code/`` a TorchScript archive; an ONNX model
+    is a protobuf whose first field is its IR version (byte 0x08)."""
+    with path.open("rb") as fh:
+        head = fh.read(4)
+    if head[:2] == b"PK":
+        try:
+            names = zipfile.ZipFile(path).namelist()
+        except zipfile.BadZipFile:
+            return None
+        if "data" in names and "policy.pth" in names:
+            return "sb3"
+        if any("/code/" in n or n.startswith("code/") for n in names):
+            return "torchscript"
+        return None
+    return "onnx" if head[:1] == b"\x08" else None
+
+
+_WHAT = {
+    "torchscript": "a TorchScript actor (.pt, torch.jit.save)",
+    "onnx": "an ONNX model (.onnx, torch.onnx.export)",
+    "sb3": "a stable-baselines3 save (.zip, model.save)",
+}
+
+
+def check_format(path: Path, fmt: str) -> None:
+    """PolicyFileError naming the file unless it exists and holds a ``fmt`` policy."""
+    where = f"policy_file {str(path)!r}"
+    if path.is_dir():
+        raise PolicyFileError(f"{where} is a directory; expected {_WHAT[fmt]}")
+    if not path.is_file():
+        raise PolicyFileError(f"{where} does not exist; expected {_WHAT[fmt]}")
+    found = detect_format(path)
+    if found != fmt:
+        said = f"is {_WHAT[found]}" if found else "is none of " + ", ".join(_WHAT.values())
+        hint = f" (set policy:={found})" if found else ""
+        raise PolicyFileError(f"{where} {said}; expected {_WHAT[fmt]}{hint}")
+
+
+class _Onnx:
+    """An ONNX model on onnxruntime, one thread (the node and the reference compute the same bits)."""
+
+    def __init__(self, path: Path) -> None:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        inp = self.session.get_inputs()
+        if len(inp) != 1:
+            raise PolicyFileError(f"has {len(inp)} inputs; expected one (the observation batch)")
+        self.input = inp[0].name
+        self.dtype = np.float32 if inp[0].type == "tensor(float)" else np.float64
+        last = inp[0].shape[-1] if inp[0].shape else None
+        self.input_size = last if isinstance(last, int) else None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(self.session.run(None, {self.input: obs.astype(self.dtype)})[0], dtype=float)
+
+
+class _Torch:
+    """A TorchScript actor in float64 on one thread."""
+
+    input_size = None
+
+    def __init__(self, path: Path) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+        self.torch = torch
+        self.module = torch.jit.load(str(path), map_location="cpu").double().eval()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        with self.torch.no_grad():
+            return self.module(self.torch.as_tensor(obs, dtype=self.torch.float64)).numpy()
+
+
+class _SB3:
+    """The policy of a stable-baselines3 save, whatever the algorithm: its deterministic action
+    (the mean of a Gaussian, a squashed one unscaled to the action space), without SB3's clip to
+    the action space (the spec's ``act_low``/``act_high`` clip instead), in the saved float32."""
+
+    def __init__(self, path: Path) -> None:
+        import torch
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        torch.set_num_threads(1)
+        self.torch = torch
+        data, params, _ = load_from_zip_file(str(path), device="cpu", print_system_info=False)
+        if data is None or "policy_class" not in data or params is None or "policy" not in params:
+            raise PolicyFileError("holds no policy class and weights (an SB3 save of an algorithm)")
+        policy = data["policy_class"](
+            observation_space=data["observation_space"],
+            action_space=data["action_space"],
+            lr_schedule=lambda _: 0.0,
+            **data.get("policy_kwargs", {}),
+        )
+        policy.load_state_dict(params["policy"])
+        self.policy = policy.eval()
+        shape = getattr(data["observation_space"], "shape", None)
+        self.input_size = int(shape[-1]) if shape else None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        with self.torch.no_grad():
+            a = self.policy._predict(self.torch.as_tensor(obs, dtype=self.torch.float32), deterministic=True)
+        a = a.numpy().astype(float)
+        return self.policy.unscale_action(a) if self.policy.squash_output else a
+
+
+_NETS = {"onnx": _Onnx, "torchscript": _Torch, "sb3": _SB3}
+
+
+class FilePolicy:
+    """A policy file of one of :data:`POLICY_FORMATS` behind a :class:`PolicyIO`: ``u = policy(x)``."""
+
+    def __init__(self, path: str | Path, fmt: str, io: PolicyIO = PolicyIO()) -> None:
+        self.path, self.format, self.io = Path(path), fmt, io
+        where = f"policy_file {str(self.path)!r}"
+        if fmt not in _NETS:
+            raise PolicyFileError(
+                f"{where}: format {fmt!r} unknown; expected one of {', '.join(POLICY_FORMATS)}"
+            )
+        check_format(self.path, fmt)
+        try:
+            self.net = _NETS[fmt](self.path)
+        except PolicyFileError as exc:
+            raise PolicyFileError(f"{where} {exc}") from None
+        except Exception as exc:  # the runtimes raise their own types for bad files
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise PolicyFileError(f"{where} cannot be loaded as {_WHAT[fmt]}: {first}") from exc
+        self._check(where)
+
+    def _check(self, where: str) -> None:
+        k = len(self.io.obs_fields)
+        if self.net.input_size is not None and self.net.input_size != k:
+            raise PolicyFileError(
+                f"{where} takes observations of {self.net.input_size} values; the spec gives {k} "
+                f"(obs_fields {list(self.io.obs_fields)})"
+            )
+        try:
+            out = np.asarray(self.net(self.io.observe(np.zeros((1, STATE_DIM)))), dtype=float)
+        except Exception as exc:
+            raise PolicyFileError(
+                f"{where} does not accept a batch of {k}-value observations {list(self.io.obs_fields)}: "
+                f"{str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__}"
+            ) from exc
+        if out.shape != (1, ACTION_DIM):
+            raise PolicyFileError(
+                f"{where} maps a (1, {k}) observation batch to {out.shape}; expected (1, {ACTION_DIM}) "
+                "rotor commands"
+            )
+        if not np.all(np.isfinite(out)):
+            raise PolicyFileError(
+                f"{where} gives a non-finite command {out[0].tolist()} for the zero state; expected "
+                "finite numbers"
+            )
+
+    def batch(self, xs: np.ndarray) -> np.ndarray:
+        """Commands ``(N, 2)`` for states ``(N, 6)``."""
+        xs = np.asarray(xs, dtype=float).reshape(-1, STATE_DIM)
+        return self.io.command(self.net(self.io.observe(xs)))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.batch(np.asarray(x, dtype=float).reshape(1, STATE_DIM))[0]
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """du/dx at ``x`` by central differences of step :data:`JACOBIAN_STEP`, ``(2, 6)``."""
+        x = np.asarray(x, dtype=float).reshape(STATE_DIM)
+        h = JACOBIAN_STEP * np.eye(STATE_DIM)
+        return ((self.batch(x + h) - self.batch(x - h)) / (2 * JACOBIAN_STEP)).T
+
+    def describe(self) -> dict[str, Any]:
+        return {"format": self.format, "file": str(self.path), "io": json.loads(json.dumps(self.io.__dict__))}
