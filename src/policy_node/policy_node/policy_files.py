@@ -14,7 +14,7 @@ import json
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -157,7 +157,7 @@ class _Onnx:
         self.input = inp[0].name
         self.dtype = np.float32 if inp[0].type == "tensor(float)" else np.float64
         last = inp[0].shape[-1] if inp[0].shape else None
-        self.input_size = last if isinstance(last, int) else None
+        self.input_size: int | None = last if isinstance(last, int) else None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return np.asarray(self.session.run(None, {self.input: obs.astype(self.dtype)})[0], dtype=float)
@@ -166,7 +166,7 @@ class _Onnx:
 class _Torch:
     """A TorchScript actor in float64 on one thread."""
 
-    input_size = None
+    input_size: int | None = None
 
     def __init__(self, path: Path) -> None:
         import torch
@@ -203,7 +203,7 @@ class _SB3:
         policy.load_state_dict(params["policy"])
         self.policy = policy.eval()
         shape = getattr(data["observation_space"], "shape", None)
-        self.input_size = int(shape[-1]) if shape else None
+        self.input_size: int | None = int(shape[-1]) if shape else None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         with self.torch.no_grad():
@@ -212,7 +212,19 @@ class _SB3:
         return self.policy.unscale_action(a) if self.policy.squash_output else a
 
 
-_NETS = {"onnx": _Onnx, "torchscript": _Torch, "sb3": _SB3}
+class _Net(Protocol):
+    """A network of one of the formats: observations ``(N, k)`` to outputs ``(N, m)``."""
+
+    input_size: int | None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+_NETS: dict[str, type[_Onnx] | type[_Torch] | type[_SB3]] = {
+    "onnx": _Onnx,
+    "torchscript": _Torch,
+    "sb3": _SB3,
+}
 
 
 class FilePolicy:
@@ -227,7 +239,7 @@ class FilePolicy:
             )
         check_format(self.path, fmt)
         try:
-            self.net = _NETS[fmt](self.path)
+            self.net: _Net = _NETS[fmt](self.path)
         except PolicyFileError as exc:
             raise PolicyFileError(f"{where} {exc}") from None
         except Exception as exc:  # the runtimes raise their own types for bad files
@@ -243,7 +255,7 @@ class FilePolicy:
                 f"(obs_fields {list(self.io.obs_fields)})"
             )
         try:
-            out = np.asarray(self.net(self.io.observe(np.zeros((1, STATE_DIM)))), dtype=float)
+            out = np.asarray(self.net(self.io.observe(np.zeros((1, STATE_DIM)))), dtype=np.float64)
         except Exception as exc:
             raise PolicyFileError(
                 f"{where} does not accept a batch of {k}-value observations {list(self.io.obs_fields)}: "
