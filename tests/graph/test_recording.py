@@ -221,6 +221,23 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
     assert all(m.u[0] == m.step for m in msgs)
 
 
+def test_a_bag_for_humble_has_its_metadata_version_and_reads_back_the_same(tmp_path):
+    """metadata_version:=5, Humble's: the QoS one string of numeric policies (Humble's yaml-cpp
+    stopped at the version-9 list with "bad conversion"); rosbags and the analysis read it."""
+    from analyzer_node.records import load_run
+
+    spec = GraphRunSpec(
+        "nominal_hover", seed=1, n_episodes=2, horizon=10, recorder_params={"metadata_version": 5}
+    )
+    result = run_graph(spec, tmp_path, timeout=120)
+    assert result.ok, result.exit_codes
+    meta = read_metadata(result.bag)
+    qos = meta["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"]
+    assert meta["version"] == 5 and isinstance(qos, str) and "reliability: 1" in qos, (meta["version"], qos)
+    run = load_run(result.bag)
+    assert [run.episodes[e]["status"] for e in (0, 1)] == ["completed", "completed"]
+
+
 def test_the_bag_carries_the_publishers_offered_qos_for_ros2_bag_play(tmp_path):
     from analyzer_node.anybag import AnyBag
 

@@ -18,10 +18,12 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool
 
 from analyzer_node.bag import CONFIG_KEY, BagWriter, load_msgdefs
+from analyzer_node.bag.writer import METADATA_VERSIONS, WRITABLE_VERSIONS, default_metadata_version
 from planar_quad_common import protocol
 from planar_quad_common.node import ManagedNode, run_node
 from planar_quad_common.params import (
     ParamSpec,
+    Ranged,
     declare_params,
     int_in,
     number_in,
@@ -133,6 +135,25 @@ PARAMS = [
         int_in(1, 100_000),
         True,
     ),
+    ParamSpec(
+        "metadata_version",
+        0,
+        "metadata.yaml version: 0 = what the active distro's rosbag2 writes (ROS_DISTRO; the wheels: "
+        "Kilted's), or "
+        + ", ".join(
+            f"{v} ({', '.join(d for d, w in METADATA_VERSIONS.items() if w == v)})" for v in WRITABLE_VERSIONS
+        )
+        + " for a reader on that distro (docs/analysis.md).",
+        Ranged(
+            lambda v: (
+                None
+                if isinstance(v, int) and not isinstance(v, bool) and v in (0, *WRITABLE_VERSIONS)
+                else f"expected 0 or one of {', '.join(map(str, WRITABLE_VERSIONS))}"
+            ),
+            f"0 or one of {', '.join(map(str, WRITABLE_VERSIONS))}",
+        ),
+        True,
+    ),
 ]
 
 
@@ -156,6 +177,7 @@ class RecorderNode(ManagedNode):
             custom_data={CONFIG_KEY: json.dumps(json.loads(self.p["metadata_json"] or "{}"), sort_keys=True)},
             chunk_messages=self.p["chunk_messages"],
             qos_of=self._offered_qos,
+            version=self.p["metadata_version"] or default_metadata_version(),
         )
         streams = stream_qos(self.p["queue_depth"])
         self.t_last = time.monotonic()

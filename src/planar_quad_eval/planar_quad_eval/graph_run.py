@@ -34,6 +34,8 @@ class GraphRunSpec:
     cmd_timeout: float = 2.0
     sim_params: dict[str, Any] = field(default_factory=dict)
     policy_params: dict[str, Any] = field(default_factory=dict)
+    #: Extra recorder parameters (e.g. ``metadata_version``).
+    recorder_params: dict[str, Any] = field(default_factory=dict)
     #: Suppressor node parameters; None runs the policy straight into the plant.
     suppressor: dict[str, Any] | None = None
     condition: str = ""
@@ -138,6 +140,7 @@ def graph_nodes(spec: GraphRunSpec, bag: Path, domain: int) -> list[NodeSpec]:
                 "metadata_json": json.dumps(config),
                 "topics": topics,
                 "expected_publishers": [f"{t}=1" for t in topics],
+                **spec.recorder_params,
             },
         ),
         NodeSpec(

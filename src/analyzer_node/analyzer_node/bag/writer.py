@@ -1,4 +1,5 @@
-"""Incremental rosbag2/MCAP writing of raw CDR messages, with rosbags' writer."""
+"""Incremental rosbag2/MCAP writing of raw CDR messages, with rosbags' writer, in the
+metadata version a distro's rosbag2 writes (:data:`METADATA_VERSIONS`)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,20 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.types import make_typestore
+
+#: The metadata.yaml version each distro's rosbag2 writes: Humble (0.15.x) 5, its offered QoS one
+#: YAML string with numeric policies; Jazzy (0.26.x, since ros2/rosbag2#1476) and Kilted 9, the
+#: QoS a list with policy names. A reader takes its own version and older ones: Humble's stops
+#: at 9's QoS list ("bad conversion"), so a bag for Humble is written as 5.
+METADATA_VERSIONS = {"humble": 5, "jazzy": 9, "kilted": 9}
+WRITABLE_VERSIONS = tuple(sorted(set(METADATA_VERSIONS.values())))
+
+
+def default_metadata_version() -> int:
+    """The version the active distro's rosbag2 writes (``ROS_DISTRO``; the wheels': Kilted's)."""
+    import os
+
+    return METADATA_VERSIONS.get(os.environ.get("ROS_DISTRO", "kilted"), 9)
 
 
 @functools.lru_cache(maxsize=4)
@@ -36,8 +51,16 @@ class BagWriter:
         custom_data: dict[str, str] | None = None,
         chunk_messages: int = 256,
         qos_of: Callable[[str], list[Any]] | None = None,
+        version: int = 9,
     ) -> None:
         self.path = Path(path)
+        if version not in WRITABLE_VERSIONS:
+            writes = ", ".join(f"{d} {v}" for d, v in METADATA_VERSIONS.items())
+            raise BagError(
+                f"metadata version {version} refused: expected one of "
+                f"{', '.join(map(str, WRITABLE_VERSIONS))} (what rosbag2 writes: {writes})"
+            )
+        self.version = version
         if chunk_messages < 0:
             raise BagError(
                 f"chunk_messages must be >= 0 (0: only rosbags' 1 MiB chunks), got {chunk_messages}"
@@ -53,7 +76,10 @@ class BagWriter:
             )
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+            # version 5 is 8's layout (the QoS a string of numeric policies) under its own number
+            self._writer = Writer(
+                self.path, version=9 if version >= 9 else 8, storage_plugin=StoragePlugin.MCAP
+            )
             self._writer.open()
         except OSError as exc:  # under a file, unwritable, a full disk: said with the path
             raise BagError(f"cannot create bag {str(self.path)!r}: {exc.strerror or exc}") from exc
@@ -101,3 +127,17 @@ class BagWriter:
             for topic in self._topics:  # a topic without messages is still listed
                 self._conn(topic)
             self._writer.close()
+            if self.version < 8:
+                _renumber(self.path / "metadata.yaml", self.version)
+
+
+def _renumber(path: Path, version: int) -> None:
+    """metadata.yaml of version 8 given an older version number; the keys later versions added
+    (custom_data, ros_distro, type_description_hash) stay: an older reader skips keys it does
+    not know, and the analysis reads the run configuration from custom_data."""
+    text = path.read_text()
+    if text.count("\n  version: 8\n") != 1:
+        raise BagError(
+            f"{str(path)!r}: unexpected metadata layout from rosbags; cannot write version {version}"
+        )
+    path.write_text(text.replace("\n  version: 8\n", f"\n  version: {version}\n"))
