@@ -4,6 +4,9 @@ from setuptools import setup
 setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/planar_quad_common"]),
-        ("share/planar_quad_common", ["package.xml", "config/fastdds_profile.xml"]),
+        (
+            "share/planar_quad_common",
+            ["package.xml", "config/fastdds_profile.xml", "config/fastrtps_profile.xml"],
+        ),
     ]
 )

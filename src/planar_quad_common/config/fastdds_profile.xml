@@ -1,7 +1,9 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
   The graph's Fast DDS defaults (planar_quad_common.dds_profile): every node of the project
-  loads this file unless FASTDDS_DEFAULT_PROFILES_FILE names another one.
+  loads this file (Fast DDS 3.x: Kilted) unless FASTDDS_DEFAULT_PROFILES_FILE or
+  FASTRTPS_DEFAULT_PROFILES_FILE names another one; Fast DDS 2.x (Humble, Jazzy) loads
+  fastrtps_profile.xml, the same profile in 2.x element names.
 
   Reliable writers send a heartbeat every 50 ms instead of Fast DDS's 3 s. A reliable reader
   learns what it missed (a recorder starved of CPU, whose shared-memory port overflowed) only
