@@ -110,3 +110,34 @@ def test_suppressor_drop_in_example_between_two_twist_topics(graph, probe):
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(timeout=10)
+
+
+def _distro(env: dict) -> subprocess.CompletedProcess:
+    """What ros2_ws/distro.sh decides in a shell with ``env``."""
+    script = f'source "{WS / "distro.sh"}" && echo "$PQ_MODE $PQ_DISTRO $PQ_VENV $PQ_INSTALL"'
+    return subprocess.run(["bash", "-c", script], env=env, capture_output=True, text=True, timeout=30)
+
+
+def test_the_distro_is_one_setting_with_its_own_venv_and_build_and_a_real_install_wins(tmp_path):
+    base = {"PATH": os.environ["PATH"], "HOME": os.environ.get("HOME", "/root")}
+    default = _distro(base).stdout.split()
+    assert default == ["wheels", "jazzy", str(WS / ".venv-jazzy"), str(WS / "install-jazzy")]
+    kilted = _distro({**base, "PLANAR_QUAD_ROS_DISTRO": "kilted"}).stdout.split()
+    assert kilted == ["wheels", "kilted", str(WS / ".venv-kilted"), str(WS / "install-kilted")]
+    bad = _distro({**base, "PLANAR_QUAD_ROS_DISTRO": "rolling"})
+    assert bad.returncode == 2 and "PLANAR_QUAD_ROS_DISTRO=rolling refused: expected jazzy" in bad.stderr
+    # a sourced real install (ROS_DISTRO and a real ros2 on PATH) wins; the stand-in is no install
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "ros2").write_text("#!/bin/sh\nexit 0\n")
+    (fake / "ros2").chmod(0o755)
+    real = {
+        **base,
+        "ROS_DISTRO": "humble",
+        "PLANAR_QUAD_ROS_DISTRO": "kilted",
+        "PATH": f"{fake}:{base['PATH']}",
+    }
+    out = _distro(real)
+    assert out.stdout.split()[:2] == ["system", "humble"] and "ROS 2 humble install wins" in out.stderr
+    stand_in = {**base, "ROS_DISTRO": "humble", "PATH": f"{WS / 'bin'}:{base['PATH']}"}
+    assert _distro(stand_in).stdout.split()[:2] == ["wheels", "jazzy"]

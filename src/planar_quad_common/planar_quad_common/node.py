@@ -38,7 +38,7 @@ RCLError = rclpy_implementation.RCLError
 CHAIN_ACK_TIMEOUT = 2.0
 
 
-class ManagedNode(Node):
+class ManagedNode(Node):  # type: ignore[misc]  # rclpy is Any (pyproject: untyped on Jazzy)
     """A node that :func:`run_node` can stop: set ``finished`` to end the spin loop, and
     override ``on_stop`` for work that must happen before exit (drain, close files)."""
 

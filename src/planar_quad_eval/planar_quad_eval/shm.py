@@ -1,6 +1,7 @@
 """Fast DDS shared-memory segments a killed process leaves in /dev/shm, and their removal.
 
-A participant maps ``/dev/shm/fastdds_<id>`` (and its ``_el`` companion) for its lifetime and
+A participant maps ``/dev/shm/fastdds_<id>`` (Fast DDS 3.x, Kilted; ``fastrtps_<id>`` in 2.x,
+Humble and Jazzy) and its ``_el`` companion for its lifetime and
 removes them on a clean exit; one that was SIGKILLed leaves them behind. What this removes is
 only what nobody maps any more and what appeared after a given time (the run's own start), so
 another run's live segments, and the shared port files, are never touched.
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 SHM = Path("/dev/shm")
-_SEGMENT = re.compile(r"fastdds_[0-9a-f]{16}(_el)?")
+_SEGMENT = re.compile(r"(fastdds|fastrtps)_[0-9a-f]{16}(_el)?")
 
 
 def _mapped() -> set[str]:
