@@ -141,3 +141,36 @@ def test_the_distro_is_one_setting_with_its_own_venv_and_build_and_a_real_instal
     assert out.stdout.split()[:2] == ["system", "humble"] and "ROS 2 humble install wins" in out.stderr
     stand_in = {**base, "ROS_DISTRO": "humble", "PATH": f"{WS / 'bin'}:{base['PATH']}"}
     assert _distro(stand_in).stdout.split()[:2] == ["wheels", "jazzy"]
+
+
+@pytest.mark.graph
+def test_the_jazzy_stack_walk_through_smooths_and_analyses_a_twist_stamped_stack(tmp_path):
+    """ros2_ws/examples/jazzy_stack_walkthrough.sh: producer -> suppressor -> base, recorded,
+    then analyze --state/--command/--raw-command: the suppressor's reduction and the base's
+    first-order lag (0.8 per 50 ms tick) measured from the bag."""
+    import json
+    import signal
+
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_DOMAIN_ID", None)  # the script leases one
+    proc = subprocess.Popen(
+        [str(WS / "examples" / "jazzy_stack_walkthrough.sh"), str(tmp_path / "wt"), "200"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        out, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=30)
+    assert proc.returncode == 0, (out[-2000:], err[-3000:])
+    bag = json.loads((tmp_path / "wt" / "report" / "report.json").read_text())["bags"][0]
+    assert "error" not in bag and bag["episodes"] >= 2, bag
+    assert bag["fields"]["command"]["fields"] == ["twist.linear.x", "twist.angular.z"]
+    assert bag["reduction_pct"]["du_rms"] > 30  # beta 0.3 on white jitter
+    amp = bag["amplifier"]
+    assert amp["r2"] > 0.95 and all(0.7 < amp["a"][i][i] < 0.95 for i in (0, 1)), amp
