@@ -74,6 +74,37 @@ def export_three(out, seed: int = 3) -> dict:
     return three_formats(out, seed)
 
 
+def session_process(cmd: list[str], env: dict, stdin: bool = False):
+    """A process in its own session with text pipes, ended with its group in the caller's
+    ``finally`` by :func:`end_session` (also when the test failed first)."""
+    import subprocess
+
+    return subprocess.Popen(
+        cmd,
+        stdin=subprocess.PIPE if stdin else None,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+
+
+def end_session(proc) -> None:
+    """SIGINT to a still-running :func:`session_process`'s group, SIGKILL if it outlives 30 s."""
+    import signal
+    import subprocess
+
+    if proc.poll() is not None:
+        return
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+
+
 WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s
 
 

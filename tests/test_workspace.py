@@ -6,6 +6,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import end_session, session_process
 
 from analyzer_node.records import load_run
 from planar_quad_eval.launcher import ros2_executable
@@ -38,21 +39,13 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
     one of 100-199, inside the range whose ports fall in the ephemeral range, with no lease):
     while it runs, that domain's lease is held, so domain_lease cannot take it."""
     import fcntl
-    import signal
 
     from planar_quad_eval.launcher import SAFE_DOMAINS, shell_lease_candidates
 
     bag = tmp_path / "demo_bag"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_DOMAIN_ID", None)
-    demo = subprocess.Popen(
-        [str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        start_new_session=True,
-    )
+    demo = session_process([str(WS / "examples" / "lockstep_demo.sh"), str(bag), "2"], env)
     try:
         first = demo.stdout.readline()
         assert first.startswith("lockstep demo in ROS_DOMAIN_ID="), first + demo.stderr.read()[-2000:]
@@ -63,9 +56,7 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by the demo
         rest, err = demo.communicate(timeout=120)
     finally:
-        if demo.poll() is None:
-            os.killpg(demo.pid, signal.SIGINT)
-            demo.wait(timeout=30)
+        end_session(demo)
     assert demo.returncode == 0, err[-3000:]
     assert f"(domain {domain})" in rest
     run = load_run(bag)
@@ -149,24 +140,16 @@ def test_the_jazzy_stack_walk_through_smooths_and_analyses_a_twist_stamped_stack
     then analyze --state/--command/--raw-command: the suppressor's reduction and the base's
     first-order lag (0.8 per 50 ms tick) measured from the bag."""
     import json
-    import signal
 
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_DOMAIN_ID", None)  # the script leases one
-    proc = subprocess.Popen(
-        [str(WS / "examples" / "jazzy_stack_walkthrough.sh"), str(tmp_path / "wt"), "200"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        start_new_session=True,
+    proc = session_process(
+        [str(WS / "examples" / "jazzy_stack_walkthrough.sh"), str(tmp_path / "wt"), "200"], env
     )
     try:
         out, err = proc.communicate(timeout=240)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=30)
+        end_session(proc)
     assert proc.returncode == 0, (out[-2000:], err[-3000:])
     bag = json.loads((tmp_path / "wt" / "report" / "report.json").read_text())["bags"][0]
     assert "error" not in bag and bag["episodes"] >= 2, bag

@@ -3,9 +3,9 @@ refused by name, the next request served, end of input ends the process."""
 
 import json
 import os
-import subprocess
 
 import pytest
+from conftest import end_session, session_process
 
 from planar_quad_eval.launcher import domain_lease, ros2_executable
 
@@ -39,15 +39,7 @@ def test_bad_request_lines_and_unrunnable_runs_are_answered_and_end_of_input_end
             ROS_DOMAIN_ID=str(domain),
             ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         )
-        proc = subprocess.Popen(
-            [ros2_executable(), "run", "suppressor_node", "suppressor"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
-            start_new_session=True,
-        )
+        proc = session_process([ros2_executable(), "run", "suppressor_node", "suppressor"], env, stdin=True)
         try:
             proc.stdin.write("\n".join(lines) + "\n")
             proc.stdin.flush()
@@ -58,9 +50,7 @@ def test_bad_request_lines_and_unrunnable_runs_are_answered_and_end_of_input_end
                 answers.append(json.loads(line))
             out, err = proc.communicate("", timeout=60)  # stdin closes: the worker must end
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
+            end_session(proc)
     assert proc.returncode == 0, err[-3000:]  # it ended by itself once its input ended
     assert out == ""
     done = {a["id"]: a for a in answers if a["event"] == "done"}
