@@ -242,12 +242,19 @@ class Probe:
         every list in ``outputs`` saw an answer. The probe sees only its own side of a match, and
         an answer sent before the remote writer matched its reader is lost; the handshake answers
         stay out of the lists."""
-        import time
-
         from planar_quad_common.protocol import HANDSHAKE_EPISODE
 
+        skip = lambda m: getattr(m, "episode", None) == HANDSHAKE_EPISODE  # noqa: E731
+        return self.prime_marked(pub, make, {id(box): skip for box in outputs}, outputs, timeout)
+
+    def prime_marked(self, pub, make, skips: dict, outputs: tuple, timeout: float = 30.0) -> bool:
+        """Publish ``make()`` every 0.1 s until every list in ``outputs`` saw an answer; the
+        answers the ``skips`` (list id -> predicate) mark stay out of the lists, late ones too.
+        For a message whose answer is recognisable (the handshake's counters, a marker value)."""
+        import time
+
         for box in outputs:
-            self._skip[id(box)] = lambda m: getattr(m, "episode", None) == HANDSHAKE_EPISODE
+            self._skip[id(box)] = skips[id(box)]
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             pub.publish(make())

@@ -111,6 +111,11 @@ def test_wrong_length_is_refused_for_variable_length_types(graph, probe):
     status = probe.collect(SuppressorStatus, "/quad/suppressor/status")
     pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
     _wait_matched(probe, pub, out, status)
+    # matched both ways (a first answer went nowhere once, on Kilted in a fresh clone): a marker
+    # input, answered unchanged at beta 1, until both outputs answered; its answers stay out
+    marker = [9.0, 9.0, 9.0]
+    skips = {id(out): lambda m: list(m.data) == marker, id(status): lambda s: list(s.u_raw) == marker}
+    assert probe.prime_marked(pub, lambda: Float64MultiArray(data=marker), skips, (out, status)), node.log()
     for i, v in enumerate(([1.0, 2.0, 3.0], [1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [4.0, 5.0, 6.0])):
         pub.publish(Float64MultiArray(data=v))
         assert probe.spin_until(lambda i=i: len(out) > i and len(status) > i, 5), node.log()
