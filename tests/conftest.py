@@ -90,16 +90,17 @@ def session_process(cmd: list[str], env: dict, stdin: bool = False):
     )
 
 
-def end_session(proc) -> None:
-    """SIGINT to a still-running :func:`session_process`'s group, SIGKILL if it outlives 30 s."""
+def end_session(proc, sig: int | None = None, grace: float = 30.0) -> None:
+    """``sig`` (default SIGINT) to a still-running :func:`session_process`'s group (or any
+    process started with ``start_new_session``), SIGKILL if it outlives ``grace`` s."""
     import signal
     import subprocess
 
     if proc.poll() is not None:
         return
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT if sig is None else sig)
     try:
-        proc.wait(timeout=30)
+        proc.wait(timeout=grace)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
@@ -174,17 +175,10 @@ def _start_load(config: pytest.Config) -> None:
 def pytest_unconfigure(config: pytest.Config) -> None:
     """Stop the load :func:`_start_load` started (also after Ctrl-C or SIGTERM)."""
     import signal
-    import subprocess
 
     proc = config.stash.get(_LOAD, None)
-    if proc is None:
-        return
-    os.killpg(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
+    if proc is not None:
+        end_session(proc, signal.SIGTERM, grace=10.0)
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ or a bad value naming the parameter, the value and what was expected.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -129,6 +130,12 @@ def parsed_by(parse: Callable[[list[str]], object]) -> Check:
 
 #: ParamSpec check for a 'topic=N' list.
 topic_counts_check = parsed_by(parse_topic_counts)
+
+
+def float_list_check(v: Any) -> str | None:
+    """ParamSpec check for a list of finite floats (a DOUBLE_ARRAY parameter's values)."""
+    ok = not isinstance(v, str) and all(isinstance(x, float) and math.isfinite(x) for x in v)
+    return None if ok else "expected a list of finite floats"
 
 
 def string_list_check(v: Any) -> str | None:

@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 
 from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
-from planar_quad_common.params import ParamSpec, declare_params, one_of
+from planar_quad_common.params import ParamSpec, declare_params, float_list_check, one_of
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.errors import error_reason
@@ -23,12 +23,6 @@ from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
 from policy_node.policy_files import STATE_FIELDS
 from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
 from quad_sim.scenarios import get_scenario, scenario_name
-
-
-def _finite_list(v: object) -> str | None:
-    vals = list(v) if not isinstance(v, str) else [None]
-    ok = all(isinstance(x, float) and np.isfinite(x) for x in vals)
-    return None if ok else "expected a list of finite floats"
 
 
 def _weights(n: int):
@@ -71,7 +65,7 @@ PARAMS = [
         True,
     ),
     *(
-        ParamSpec(name, Parameter.Type.DOUBLE_ARRAY, text, _finite_list, True)
+        ParamSpec(name, Parameter.Type.DOUBLE_ARRAY, text, float_list_check, True)
         for name, text in (
             ("obs_offset", "Subtracted from the observed fields (one per obs_fields entry; unset: 0)."),
             (

@@ -10,7 +10,8 @@ A network maps observations ``(N, k)`` to actions ``(N, m)``; the policy is
 
 from __future__ import annotations
 
-import json
+import dataclasses
+import functools
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,24 +82,34 @@ class PolicyIO:
             (self.obs_offset, self.obs_scale, self.act_scale, self.act_offset, self.act_low)
         )
 
+    @functools.cached_property
+    def _arrays(self) -> dict[str, Any]:
+        """The field index and the spec as arrays, made once (the policy runs every step)."""
+        arrays: dict[str, Any] = {"index": [STATE_FIELDS.index(f) for f in self.obs_fields]}
+        for name in ("obs_offset", "obs_scale", "act_scale", "act_offset", "act_low", "act_high"):
+            arrays[name] = np.asarray(getattr(self, name)) if getattr(self, name) else None
+        return arrays
+
     def observe(self, xs: np.ndarray) -> np.ndarray:
         """Observations ``(N, k)`` of states ``(N, 6)``."""
-        obs = np.asarray(xs, dtype=float)[:, [STATE_FIELDS.index(f) for f in self.obs_fields]]
-        if self.obs_offset:
-            obs = obs - np.asarray(self.obs_offset)
-        if self.obs_scale:
-            obs = obs * np.asarray(self.obs_scale)
+        s = self._arrays
+        obs = np.asarray(xs, dtype=float)[:, s["index"]]
+        if s["obs_offset"] is not None:
+            obs = obs - s["obs_offset"]
+        if s["obs_scale"] is not None:
+            obs = obs * s["obs_scale"]
         return obs
 
     def command(self, a: np.ndarray) -> np.ndarray:
         """Commands ``(N, 2)`` of network outputs ``(N, 2)``."""
+        s = self._arrays
         u = np.asarray(a, dtype=float)
-        if self.act_scale:
-            u = u * np.asarray(self.act_scale)
-        if self.act_offset:
-            u = u + np.asarray(self.act_offset)
-        if self.act_low:
-            u = np.clip(u, np.asarray(self.act_low), np.asarray(self.act_high))
+        if s["act_scale"] is not None:
+            u = u * s["act_scale"]
+        if s["act_offset"] is not None:
+            u = u + s["act_offset"]
+        if s["act_low"] is not None:
+            u = np.clip(u, s["act_low"], s["act_high"])
         return u
 
 
@@ -287,4 +298,4 @@ class FilePolicy:
         return ((self.batch(x + h) - self.batch(x - h)) / (2 * JACOBIAN_STEP)).T
 
     def describe(self) -> dict[str, Any]:
-        return {"format": self.format, "file": str(self.path), "io": json.loads(json.dumps(self.io.__dict__))}
+        return {"format": self.format, "file": str(self.path), "io": dataclasses.asdict(self.io)}

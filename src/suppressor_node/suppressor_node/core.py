@@ -166,9 +166,10 @@ class _Path:
     config: SuppressorConfig
     _pending: SuppressorConfig
     smoother: FilterChain
-    #: The chain-domain value sent last and the change that reached it (None: none yet).
+    #: The chain-domain values sent last and before it (None: none yet, or at rest on
+    #: ``last_out`` after another source's command): the change that reached ``last_out``.
     last_out: np.ndarray | None = None
-    last_change: np.ndarray | None = None
+    before_out: np.ndarray | None = None
 
     def reconfigure(self, **changes: Any) -> None:
         """Validate and stage changes (see the class docstring for when each applies)."""
@@ -189,16 +190,16 @@ class _Path:
         self.smoother = self._continue(self.config.make_chain())
 
     def _continue(self, chain: FilterChain) -> FilterChain:
-        if self.last_out is not None:
-            chain.hold(self.last_out, self.last_change)
+        last, before = self.last_out, self.before_out
+        if last is not None:
+            at_rest = before is None or before.shape != last.shape
+            chain.hold(last, np.zeros_like(last) if at_rest else last - before)
         return chain
 
-    def _sent(self, out: np.ndarray, change: np.ndarray | None = None) -> None:
-        """Record the chain-domain value that went out (``change``: None computes it)."""
-        if change is None:
-            prev = self.last_out
-            change = out - prev if prev is not None and prev.shape == out.shape else np.zeros_like(out)
-        self.last_out, self.last_change = out, change
+    def _sent(self, out: np.ndarray, at_rest: bool = False) -> None:
+        """Record the chain-domain value that went out (``at_rest``: reached by no change)."""
+        self.before_out = None if at_rest else self.last_out
+        self.last_out = out
 
     def sent_instead(self, u_sent: np.ndarray) -> None:
         """Another command than the filter's output went out (the watchdog's safe command, a held
@@ -207,13 +208,13 @@ class _Path:
         filter shapes the noise alone, which the safe command did not touch: its state is kept."""
         if self.config.mode == "command":
             u = np.array(u_sent, dtype=float)
-            self._sent(u, np.zeros_like(u))
+            self._sent(u, at_rest=True)
             if self.config.enabled:
                 self.smoother.hold(u)
 
     def _forget_output(self) -> None:
         """A new episode or batch: its chain starts from its first input."""
-        self.last_out = self.last_change = None
+        self.last_out = self.before_out = None
 
     def _mix(self, u_pi: np.ndarray, eta: np.ndarray) -> StepResult:
         """``u_raw = u_pi + eta``, and ``u_app`` by mode: the smoothed command, or ``u_pi``

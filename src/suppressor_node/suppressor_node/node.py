@@ -12,7 +12,6 @@ its status.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -20,7 +19,15 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, run_node
-from planar_quad_common.params import ParamSpec, declare_params, int_in, number_in, one_of, zero_or_in
+from planar_quad_common.params import (
+    ParamSpec,
+    declare_params,
+    float_list_check,
+    int_in,
+    number_in,
+    one_of,
+    zero_or_in,
+)
 from planar_quad_common.qos import WRITER_DEPTH, stream_qos
 from suppressor_node import diagnostics
 from suppressor_node.adapters import ADAPTERS, STAMP_POLICIES
@@ -42,13 +49,6 @@ MAX_SECONDS, MAX_ACTION_DIM, MAX_QOS_DEPTH, MAX_STEP_SKIP = 3600.0, 1024, 100_00
 U32_MAX = 2**32 - 1
 #: What the watchdog sends while raw commands are missing (``timeout_action``).
 TIMEOUT_ACTIONS = ("safe", "hold", "ramp")
-
-
-def _floats(v: Any) -> str | None:
-    if isinstance(v, str):
-        return "expected a list of finite floats"
-    ok = all(isinstance(x, float) and np.isfinite(x) for x in v)
-    return None if ok else "expected a list of finite floats"
 
 
 PARAMS = [
@@ -102,7 +102,7 @@ PARAMS = [
         Parameter.Type.DOUBLE_ARRAY,
         "Command sent while the watchdog is active "
         "(action_dim values; unset = zeros, e.g. hover thrust for rotor_command).",
-        _floats,
+        float_list_check,
     ),
     ParamSpec(
         "safe_command_period",
