@@ -21,7 +21,8 @@ ALLOWED = {
     "planar_quad_common": set(),
     "quad_sim": {"planar_quad_common"},
     "suppressor_node": {"planar_quad_common"},
-    "policy_node": {"planar_quad_common", "quad_sim"},
+    # the command memory of ppo_filtered is the suppressor's smoother; training runs its wrapper
+    "policy_node": {"planar_quad_common", "quad_sim", "suppressor_node"},
     "analyzer_node": {"planar_quad_common", "quad_sim", "policy_node"},
     "planar_quad_eval": {"planar_quad_common", "quad_sim", "suppressor_node", "policy_node", "analyzer_node"},
 }
@@ -42,6 +43,7 @@ DEPEND_KEY = {
     "mcap_ros2": "python3-mcap-ros2-support-pip",
     "gymnasium": "python3-gymnasium-pip",
     "stable_baselines3": "python3-stable-baselines3-pip",
+    "pink": "python3-pink-noise-rl-pip",
     "onnxruntime": "python3-onnxruntime-pip",
 }
 

@@ -12,12 +12,16 @@
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <!-- the command memory of ppo_filtered policies is the suppressor's smoother -->
+  <exec_depend>suppressor_node</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-onnxruntime-pip</exec_depend>
   <exec_depend>python3-stable-baselines3-pip</exec_depend>
+  <!-- training only: sac_pink's exploration noise -->
+  <exec_depend>python3-pink-noise-rl-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
   <!-- Training only (policy_node train; the test suite retrains a short policy). -->

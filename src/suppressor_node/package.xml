@@ -18,6 +18,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <!-- suppressor_node.gym_wrapper only (the node does not import it) -->
+  <test_depend>python3-gymnasium-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -144,3 +144,20 @@ def test_garbage_and_missing_bags_are_reported_not_raised(tmp_path):
     out = _analyze_cli(tmp_path / "junk", tmp_path / "good", "--out", tmp_path / "r2", "--bootstrap", "50")
     rep = json.loads((tmp_path / "r2" / "report.json").read_text())
     assert rep["groups"][0]["n_episodes"] == E  # the good bag is analysed despite the bad one
+
+
+def test_two_level_bootstrap_resamples_training_seeds_then_rollouts():
+    from analyzer_node.analysis import two_level_bootstrap
+
+    rng = np.random.default_rng(2)
+    groups = [(rng.normal(m, 1.0, 400),) for m in (0.0, 1.0, 2.0)]
+    est, lo, hi = two_level_bootstrap(groups, lambda a: a.mean(-1), n_boot=2000, seed=1)
+    assert est == pytest.approx(np.mean([g[0].mean() for g in groups]))
+    # the seeds' spread dominates: the CI is far wider than the rollouts' own (1.96 / sqrt(1200))
+    assert hi - lo > 1.0 and lo < est < hi
+    one = two_level_bootstrap(groups[:1], lambda a: a.mean(-1), n_boot=2000, seed=1)
+    assert one[2] - one[1] == pytest.approx(2 * 1.96 / np.sqrt(400), rel=0.15)
+    # paired: a constant ratio has no spread at all
+    w = rng.uniform(1, 2, 300)
+    red = two_level_bootstrap([(w, 0.25 * w)], lambda a, b: 100 * (1 - b.mean(-1) / a.mean(-1)), 200)
+    assert red == pytest.approx((75.0, 75.0, 75.0))

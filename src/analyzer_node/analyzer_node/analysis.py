@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 import struct
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +59,37 @@ def bootstrap_ci(
     a = (1 - level) / 2
     lo, hi = np.quantile(means, [a, 1 - a])
     return float(lo), float(hi)
+
+
+def two_level_bootstrap(
+    groups: list[tuple[np.ndarray, ...]],
+    statistic: Callable[..., np.ndarray],
+    n_boot: int = 1000,
+    seed: int = 0,
+    level: float = 0.95,
+) -> tuple[float, float, float]:
+    """The mean over groups (training seeds) of ``statistic(*arrays)`` of each group's paired
+    rollout arrays, and its percentile CI from a two-level bootstrap: the groups resampled with
+    replacement, then the rollouts within each drawn group (the same rows of every array:
+    paired). ``statistic`` reduces the last axis (e.g. ``lambda a: a.mean(-1)``). Returns
+    ``(estimate, lo, hi)``; one group gives the rollout-level CI of that group alone."""
+    groups = [tuple(np.asarray(x, dtype=float) for x in g) for g in groups if len(g[0])]
+    if not groups:
+        return float("nan"), float("nan"), float("nan")
+    est = float(np.mean([statistic(*g) for g in groups]))
+    rng = np.random.default_rng(seed)
+    k = len(groups)
+    # slot j of replicate b holds group pick[b, j] with its own rollout resample
+    pick = rng.integers(0, k, size=(n_boot, k)) if k > 1 else np.zeros((n_boot, 1), dtype=int)
+    per_slot = np.empty((n_boot, k))
+    for gi, g in enumerate(groups):
+        idx = rng.integers(0, len(g[0]), size=(n_boot, k, len(g[0])))
+        vals = np.asarray(statistic(*(x[idx] for x in g)))  # (n_boot, k)
+        per_slot = np.where(pick == gi, vals, per_slot)
+    draws = per_slot.mean(axis=1)
+    a = (1 - level) / 2
+    lo, hi = np.nanquantile(draws, [a, 1 - a])
+    return est, float(lo), float(hi)
 
 
 _GATHER_FLOATS = 4_000_000  # 32 MB of resampled values at most per gather

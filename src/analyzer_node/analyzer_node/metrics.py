@@ -8,6 +8,8 @@ one by one, which is what a reduction over the middle axis does).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from quad_sim.model import ACTION_COST, STATE_COST, STATE_NAMES
@@ -110,20 +112,46 @@ def du_rms(inputs: np.ndarray, order: int = 1) -> np.ndarray:
     return _du_rms_tm(time_major(inputs), order)
 
 
-def _caps_tm(ut: np.ndarray) -> np.ndarray:
+def _caps_tm(ut: np.ndarray, nyquist: bool = False) -> np.ndarray:
     t = ut.shape[2]
-    amp = 2.0 * np.abs(np.fft.rfft(ut, axis=2)) / t  # (E, m, n)
-    n = amp.shape[2]
-    return (2.0 / (n * t) * (np.arange(n) * amp).sum(axis=2)).mean(axis=1)
+    n = t // 2
+    x = np.abs(np.fft.rfft(ut, axis=2))  # (E, m, t // 2 + 1)
+    k = np.arange(x.shape[2], dtype=float)
+    amp = 2.0 * x / t
+    if t % 2 == 0:
+        amp[..., n] = x[..., n] / t  # the Nyquist bin has no mirror image: its amplitude is |X|/N
+    upto = x.shape[2] if nyquist else n
+    if n == 0:
+        return np.full(len(ut), np.nan)
+    return (2.0 / (n * t) * (k[:upto] * amp[..., :upto]).sum(axis=2)).mean(axis=1)
 
 
 def caps_smoothness(inputs: np.ndarray) -> np.ndarray:
     """The CAPS smoothness score (Mysore et al. 2021), per rollout ``(E,)``, lower is smoother:
-    ``Sm = 2 / (n f_s) sum_i M_i f_i`` with the one-sided amplitude spectrum of each channel over
-    its T steps, ``M_i = 2 |rfft(u)_i| / T``, ``f_i = i f_s / T``, ``n = T // 2 + 1`` bins; so
-    ``Sm = 2 / (n T) sum_i i M_i`` (f_s cancels), averaged over the channels. Its unit is the
-    command's."""
+    ``Sm = 2 / (n f_s) sum_{k<n} M_k f_k`` over the first ``n = floor(N/2)`` DFT bins of each
+    channel's ``N`` steps, ``M_k = 2 |X_k| / N``, ``f_k = k f_s / N`` (so ``f_s`` cancels:
+    ``Sm = 2 / (n N) sum_k k M_k``), averaged over the channels. A constant gives 0,
+    ``A cos(2 pi k t / N)`` gives ``4 A k / N^2``; the Nyquist bin is not counted, so a pure
+    alternation scores 0 (see :func:`caps_smoothness_nyquist`). Its unit is the command's."""
     return _caps_tm(time_major(inputs))
+
+
+def caps_smoothness_nyquist(inputs: np.ndarray) -> np.ndarray:
+    """:func:`caps_smoothness` with the Nyquist bin counted too (an even ``N``: bin ``N/2``,
+    amplitude ``|X_{N/2}| / N``, the same normaliser ``n = floor(N/2)``): equal to CAPS's score
+    for a signal without step-to-step alternation; ``+-A`` alternating scores ``A / n``."""
+    return _caps_tm(time_major(inputs), nyquist=True)
+
+
+def _mean_abs_diff_tm(ut: np.ndarray, order: int) -> np.ndarray:
+    d = np.diff(ut, n=order, axis=2)
+    return np.abs(d).mean(axis=(1, 2)) if d.shape[2] else np.full(len(d), np.nan)
+
+
+def mean_abs_du(inputs: np.ndarray, order: int = 1) -> np.ndarray:
+    """Mean ``|u_{t+1} - u_t|`` (``order`` 1) or ``|u_{t+1} - 2 u_t + u_{t-1}|`` (2) over the
+    steps and the channels, per rollout ``(E,)``: the smoothing papers' step metrics."""
+    return _mean_abs_diff_tm(time_major(inputs), order)
 
 
 def _tracking_tm(xt: np.ndarray, ut: np.ndarray) -> np.ndarray:
@@ -136,6 +164,27 @@ def tracking_cost(states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     ``quad_sim.model.STATE_COST``/``ACTION_COST``), states t = 1..T and inputs t = 0..T-1,
     per rollout ``(E,)``: the distance from hover the policy is trained to keep small."""
     return _tracking_tm(time_major(np.asarray(states, dtype=float)[:, 1:, :]), time_major(inputs))
+
+
+def policy_spatial_smoothness(
+    policy: Callable[[np.ndarray], np.ndarray], states: np.ndarray, sigma: np.ndarray, seed: int = 0
+) -> float:
+    """The policy's own spatial smoothness over visited states ``(N, n)``:
+    ``E ||pi(s + d) - pi(s)|| / ||d||``, ``d ~ N(0, diag(sigma^2))`` one draw per state (seeded),
+    ``policy`` a batch map ``(N, n) -> (N, m)``. An empirical local Lipschitz figure: 0 for a
+    constant policy, ``||K d|| / ||d||`` averaged for a linear one."""
+    s = np.asarray(states, dtype=float)
+    d = np.random.default_rng(seed).standard_normal(s.shape) * np.asarray(sigma, dtype=float)
+    du = np.asarray(policy(s + d), dtype=float) - np.asarray(policy(s), dtype=float)
+    return float(np.mean(np.linalg.norm(du, axis=1) / np.linalg.norm(d, axis=1)))
+
+
+def episode_return(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
+    """The training reward summed over the rollout, ``sum_t (1 - dt c_t)`` with ``c_t`` the
+    per-step cost of :func:`tracking_cost` (``quad_sim.model`` weights), per rollout ``(E,)``:
+    ``T (1 - dt * tracking_cost)`` for rollouts of ``T`` steps."""
+    t = np.asarray(inputs).shape[1]
+    return t * (1.0 - dt * tracking_cost(states, inputs))
 
 
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:
@@ -157,6 +206,9 @@ METRICS = (
     "d2u_rms",
     "caps_smoothness",
     "tracking_cost",
+    "caps_smoothness_nyquist",
+    "mean_abs_du",
+    "mean_abs_d2u",
 )
 
 
@@ -181,6 +233,9 @@ def block_metrics(states: np.ndarray, u_app: np.ndarray, u_pi: np.ndarray | None
         "d2u_rms": _du_rms_tm(ut, 2),
         "caps_smoothness": _caps_tm(ut),
         "tracking_cost": _tracking_tm(xt, ut),
+        "caps_smoothness_nyquist": _caps_tm(ut, nyquist=True),
+        "mean_abs_du": _mean_abs_diff_tm(ut, 1),
+        "mean_abs_d2u": _mean_abs_diff_tm(ut, 2),
     }
     if u_pi is not None and u_pi.shape == u_app.shape:
         out["perturbation_var"] = _var_tm(time_major(np.asarray(u_app, dtype=float) - u_pi))

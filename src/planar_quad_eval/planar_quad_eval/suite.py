@@ -1,6 +1,6 @@
 """``run_suite``: the paper's three protocols, CI-1, CI-2 and CI-3, into one report.
 
-    ./ros2_ws/run_suite.sh [--quick] [--out DIR] [--only ci1 ci2 ci3] [--jobs 2]
+    ./ros2_ws/run_suite.sh [--quick] [--out DIR] [--only ci1 ci2 ci3 sweep h2h] [--jobs 2]
                            [--backend local|ray [--address ADDR]]
 
 CI-1 and CI-2 are batched Monte Carlo on the synthetic family (:mod:`synthetic_protocols`);
@@ -79,10 +79,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--only",
         nargs="+",
-        choices=["ci1", "ci2", "ci3", "sweep"],
+        choices=["ci1", "ci2", "ci3", "sweep", "h2h"],
         default=["ci1", "ci2", "ci3"],
         help="protocols to run (default ci1 ci2 ci3; sweep, the filter sweep of `sweep`, about 9 min in "
-        "full, into DIR/sweep/)",
+        "full, into DIR/sweep/; h2h, the head-to-head against training-time smoothing of `h2h`, "
+        "1512 graph runs in full, into DIR/h2h/)",
     )
     ap.add_argument(
         "--jobs",
@@ -213,7 +214,7 @@ def _ci3(args: argparse.Namespace, out: Path, report: dict[str, Any], backend: A
 
 
 def _graph_protocols(args: argparse.Namespace, out: Path, report: dict[str, Any], backend: Any) -> int:
-    """CI-3 and/or the sweep on one set of graph workers."""
+    """CI-3, the sweep and/or the head-to-head on one set of graph workers."""
     status = _ci3(args, out, report, backend) if "ci3" in args.only else 0
     if "sweep" in args.only:
         from planar_quad_eval.sweep import SweepPlan
@@ -224,6 +225,23 @@ def _graph_protocols(args: argparse.Namespace, out: Path, report: dict[str, Any]
         report["sweep"] = {k: sweep[k] for k in ("points", "pareto", "graph_wall_s", "figures")}
         report["figures"] += [f"sweep/{f}" for f in sweep["figures"]]
         status = status or sweep_status
+    if "h2h" in args.only:
+        from planar_quad_eval.h2h import QUICK as H2H_QUICK
+        from planar_quad_eval.h2h import H2HPlan
+        from planar_quad_eval.h2h_cli import run_h2h
+
+        plan = H2HPlan(**(H2H_QUICK if args.quick else {}), jobs=args.jobs)
+        missing = plan.missing_policies()
+        if missing:
+            print(f"run_suite: error: h2h: trained policies missing: {', '.join(missing)}", file=sys.stderr)
+            return 2
+        h2h, h2h_status = run_h2h(plan, out / "h2h", args.quick, backend)
+        report["h2h"] = {
+            k: h2h[k]
+            for k in ("leaderboard", "composition", "structure", "graph_runs", "graph_wall_s", "pooling")
+        }
+        report["figures"] += [f"h2h/{f}" for f in h2h["figures"]]
+        status = status or h2h_status
     return status
 
 
@@ -262,7 +280,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     if {"ci1", "ci2"} & set(args.only):
         _synthetic(args, out, report)
     status = 0
-    if {"ci3", "sweep"} & set(args.only):
+    if {"ci3", "sweep", "h2h"} & set(args.only):
         backend = make_backend(args.backend, args.jobs, out / "workers", args.address)
         report["backend"] = args.backend
         try:

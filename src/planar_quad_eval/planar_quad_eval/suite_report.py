@@ -42,6 +42,15 @@ def markdown(report: dict[str, Any]) -> str:
             "predictions, the phase lags and the Pareto sets: `sweep/sweep.md` and `sweep/sweep.json`.",
             "",
         ]
+    if "h2h" in report:
+        h = report["h2h"]
+        lines += [
+            "## Head-to-head against training-time smoothing",
+            "",
+            f"{h['graph_runs']} graph runs in {h['graph_wall_s']} s; the leaderboard, the composition table, "
+            "the linearised loops and the policies: `h2h/report.md` and `h2h/report.json`.",
+            "",
+        ]
     if report.get("figures"):
         lines += ["## Figures", ""] + [f"- `{f}`" for f in report["figures"]]
     return "\n".join(lines) + "\n"

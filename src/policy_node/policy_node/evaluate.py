@@ -13,22 +13,42 @@ from pathlib import Path
 
 import numpy as np
 
-from policy_node.linearise import closed_loop
-from policy_node.policies import POLICY_KINDS, load_policy, policy_label
+from policy_node.linearise import closed_loop, deployed_closed_loop, memory_fixed_point
+from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
+from quad_sim.model import ACTION_DIM
 from quad_sim.reference import run_reference
 from quad_sim.scenarios import SCENARIOS
+from suppressor_node.filters import StateSpace
 
 
-def evaluate(kind: str, policy_file: str | None, seed: int, episodes: int, horizon: int) -> dict:
-    """Per-scenario rollout figures of one controller."""
+def evaluate(
+    kind: str,
+    policy_file: str | None,
+    seed: int,
+    episodes: int,
+    horizon: int,
+    params: dict | None = None,
+) -> dict:
+    """Per-scenario rollout figures of one controller (``params``: policy node parameters that
+    override ``kind``/``policy_file``, e.g. a trained policy's ``obs_command_beta``)."""
     out: dict = {"policy": kind, "seed": seed, "episodes": episodes, "horizon": horizon, "scenarios": {}}
+    params = {"policy": kind, "policy_file": policy_file or "", **(params or {})}
+    if params != {"policy": kind, "policy_file": policy_file or ""}:
+        out["policy_params"] = params
     for key, scenario in SCENARIOS.items():
-        policy = load_policy(kind, scenario, policy_file)
+        policy = policy_from_params(params, scenario)
         out["policy_label"] = policy_label(policy)
         runs = run_reference(scenario, seed, episodes, horizon, policy)
-        states = np.stack([r.states for r in runs])
+        states = np.stack([r.states for r in runs if r.status == "completed"] or [runs[0].states[:1]])
         norms = np.linalg.norm(states, axis=2)
-        loop = closed_loop(scenario, policy)
+        if getattr(policy, "jacobians", None) is not None:  # a command memory: the loop [x; y]
+            ident = StateSpace.identity(ACTION_DIM)
+            a_cl, _ = deployed_closed_loop(scenario, policy, (ident.a, ident.b, ident.c, ident.d))
+            rho = float(max(abs(np.linalg.eigvals(a_cl))))
+            u_op = policy.net(scenario.x_op, memory_fixed_point(policy, np.asarray(scenario.x_op, float)))
+        else:
+            loop = closed_loop(scenario, policy)
+            rho, u_op = loop.rho, loop.u_pi_op
         out["scenarios"][key] = {
             "completed": int(sum(r.status == "completed" for r in runs)),
             "initial_norm_mean": float(norms[:, 0].mean()),
@@ -36,8 +56,8 @@ def evaluate(kind: str, policy_file: str | None, seed: int, episodes: int, horiz
             "final_norm_max": float(norms[:, -1].max()),
             "max_abs_state": float(np.abs(states).max()),
             "max_abs_command": float(max(np.abs(r.u_pi).max() for r in runs)),
-            "rho_a_cl": loop.rho,
-            "u_pi_at_operating_point": loop.u_pi_op.tolist(),
+            "rho_a_cl": rho,
+            "u_pi_at_operating_point": np.asarray(u_op).tolist(),
             "_norms": norms,
         }
     return out
@@ -74,10 +94,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=48)
     ap.add_argument("--horizon", type=int, default=80)
+    ap.add_argument(
+        "--policy-dir",
+        type=Path,
+        default=None,
+        help="a trained policy's folder (policy.pt and config.json, whose policy_params apply)",
+    )
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
+    params = None
+    if args.policy_dir is not None:
+        cfg = args.policy_dir / "config.json"
+        if not cfg.is_file():
+            print(
+                f"evaluate: error: {str(cfg)!r} does not exist; expected a trained policy's folder",
+                file=sys.stderr,
+            )
+            return 2
+        args.policy, args.policy_file = "torchscript", str(args.policy_dir / "policy.pt")
+        params = json.loads(cfg.read_text()).get("policy_params", {})
     try:
-        result = evaluate(args.policy, args.policy_file, args.seed, args.episodes, args.horizon)
+        result = evaluate(args.policy, args.policy_file, args.seed, args.episodes, args.horizon, params)
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2

@@ -58,3 +58,18 @@ class PlanarQuadHoverEnv(gym.Env):
         terminated = bool(np.any(np.abs(x) > BOUNDS))
         truncated = self.sim.done and not terminated
         return x.astype(np.float32), reward, terminated, truncated, {}
+
+
+class ObservedCommand(gym.ObservationWrapper):
+    """The observation ``[x (6), y_{t-1} (2)]``: the state and the command the wrapped
+    suppressor applied at the previous step (0 at an episode start), for ``ppo_filtered``;
+    deployed by :class:`policy_node.memory.CommandMemoryPolicy`."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        last = getattr(self.env, "last", None)
+        y = np.zeros(2) if last is None else last.u_app
+        return np.concatenate([np.asarray(observation, dtype=float), y]).astype(np.float32)

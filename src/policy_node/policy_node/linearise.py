@@ -80,3 +80,44 @@ def chain_command_closed_loop(
     top = np.hstack([a + b @ df @ j, b @ cf])
     bottom = np.hstack([bf @ j, af])
     return np.vstack([top, bottom]), np.vstack([b @ df, bf])
+
+
+def memory_fixed_point(policy, x_op: np.ndarray, iterations: int = 500) -> np.ndarray:
+    """The memory ``y`` of a :class:`policy_node.memory.CommandMemoryPolicy` held at ``x_op``:
+    ``y = clip(net(x_op, y))`` (iterated from hover; the smoother's own fixed point)."""
+    y = np.zeros(ACTION_DIM)
+    for _ in range(iterations):
+        y_next = np.clip(policy.net(x_op, y), policy.low, policy.high)
+        if np.max(np.abs(y_next - y)) < 1e-15:
+            break
+        y = y_next
+    return y_next
+
+
+def deployed_closed_loop(
+    scenario: Scenario, policy: Policy, f: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The loop of plant, policy and a linear deployment filter ``f`` in ``command`` mode, and
+    its noise input (noise added to the policy command before the filter), for any policy: a
+    policy with a command memory (``ppo_filtered``) adds its memory ``y`` to the state,
+    ``[x; y; z]``, ``u = J_x x + J_y y``, ``y+ = (1 - b) y + b u``, linearised at ``x_op`` and
+    the memory's fixed point there (clip inactive)."""
+    from policy_node.memory import CommandMemoryPolicy
+
+    if not isinstance(policy, CommandMemoryPolicy):
+        return chain_command_closed_loop(closed_loop(scenario, policy), f)
+    x_op = np.asarray(scenario.x_op, dtype=float)
+    a, b = jacobians_rk4(x_op, np.asarray(scenario.u_op, dtype=float), scenario.plant, scenario.dt)
+    jx, jy = policy.jacobians(x_op, memory_fixed_point(policy, x_op))
+    af, bf, cf, df = (np.atleast_2d(np.asarray(v, dtype=float)) for v in f)
+    nf, m, bm = af.shape[0], ACTION_DIM, policy.beta
+    eye = np.eye(m)
+    rows = [
+        [a + b @ df @ jx, b @ df @ jy, b @ cf],
+        [bm * jx, (1 - bm) * eye + bm * jy, np.zeros((m, nf))],
+        [bf @ jx, bf @ jy, af],
+    ]
+    if nf == 0:
+        rows = [r[:2] for r in rows[:2]]
+        return np.block(rows), np.vstack([b @ df, np.zeros((m, m))])
+    return np.block(rows), np.vstack([b @ df, np.zeros((m, m)), bf])

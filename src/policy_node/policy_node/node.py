@@ -15,13 +15,13 @@ from rclpy.parameter import Parameter
 
 from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
-from planar_quad_common.params import ParamSpec, declare_params, float_list_check, one_of
+from planar_quad_common.params import ParamSpec, declare_params, float_list_check, one_of, zero_or_in
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.errors import error_reason
 from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
 from policy_node.policy_files import STATE_FIELDS
-from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch
+from quad_sim.controllers import DEFAULT_LQR_Q, DEFAULT_LQR_R, policy_batch, policy_command
 from quad_sim.scenarios import get_scenario, scenario_name
 
 
@@ -50,6 +50,16 @@ PARAMS = [
         "Policy file of the format `policy` names (observations (N,k) -> commands (N,2)); empty = the "
         "shipped policy (torchscript only).",
         None,
+        True,
+    ),
+    ParamSpec(
+        "obs_command_beta",
+        0.0,
+        "0: the policy observes the state only. In (0, 1]: it also observes its own previous commands, "
+        "clipped to [-1, 1] and smoothed at this beta (the suppressor's smoother, restarted at every "
+        "episode start), after the 6 state values: a ppo_filtered policy (torchscript, 8 inputs), run with "
+        "the beta it was trained with (its config.json policy_params).",
+        zero_or_in(1e-6, 1.0),
         True,
     ),
     ParamSpec(
@@ -139,7 +149,7 @@ class PolicyNode(ManagedNode):
             return
         # (a copy: the states are a read-only view of the message's bytes)
         u = self._evaluate(
-            lambda x: policy_batch(self.policy, x), np.array(xs), f"fleet batch {batch} step {step}"
+            lambda x: policy_batch(self.policy, x, step), np.array(xs), f"fleet batch {batch} step {step}"
         )
         if u is not None:
             self.pub.publish(fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), batch, step, rollouts, u))
@@ -152,7 +162,9 @@ class PolicyNode(ManagedNode):
             return
         if terminal:
             return
-        u = self._evaluate(self.policy, np.array(state), f"episode {episode} step {step}")
+        u = self._evaluate(
+            lambda x: policy_command(self.policy, x, step), np.array(state), f"episode {episode} step {step}"
+        )
         if u is not None:
             self.pub.publish(cdr.encode_command(cdr.header_bytes(raw), episode, step, u))
 

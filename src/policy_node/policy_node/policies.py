@@ -91,6 +91,9 @@ def io_from_params(params: dict[str, Any]) -> PolicyIO:
 def policy_from_params(params: dict[str, Any], scenario: Scenario) -> Policy:
     """The policy a policy node runs with these parameters (missing ones: the node's defaults):
     the one mapping, used by the node and by whoever rebuilds its output (reference runner)."""
+    beta = float(params.get("obs_command_beta") or 0.0)
+    if beta:
+        return memory_policy(params, beta)
     return load_policy(
         params.get("policy", "lqr"),
         scenario,
@@ -99,6 +102,23 @@ def policy_from_params(params: dict[str, Any], scenario: Scenario) -> Policy:
         params.get("lqr_r", DEFAULT_LQR_R),
         io_from_params(params),
     )
+
+
+def memory_policy(params: dict[str, Any], beta: float) -> Policy:
+    """A policy observing its smoothed past commands (:mod:`policy_node.memory`): a TorchScript
+    file of 8 inputs and no observation/action spec."""
+    from policy_node.memory import CommandMemoryPolicy
+
+    kind = params.get("policy", "lqr")
+    if kind != "torchscript" or not params.get("policy_file"):
+        raise ValueError(
+            f"obs_command_beta={beta} needs policy torchscript and its policy_file (a ppo_filtered actor), "
+            f"got policy {kind!r}" + ("" if params.get("policy_file") else " without a policy_file")
+        )
+    spec = {k: params[k] for k in IO_PARAMS if params.get(k) not in (None, [], ()) and k != "obs_fields"}
+    if spec or tuple(params.get("obs_fields") or STATE_FIELDS) != STATE_FIELDS:
+        raise ValueError(f"obs_command_beta={beta} takes no observation/action spec; got {sorted(spec)}")
+    return CommandMemoryPolicy(params["policy_file"], beta)
 
 
 def policy_label(policy: Policy) -> str:

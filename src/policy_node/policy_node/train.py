@@ -1,7 +1,9 @@
 """Train the hover policy with stable-baselines3 PPO on the project's Gymnasium env, export the
 actor to TorchScript, and write its config, learning curve and evaluation.
 
-    ros2 run policy_node train --out DIR [--timesteps 400000] [--seed 0] [--scenario nominal_hover]
+    ros2 run policy_node train --out DIR [--method ppo] [--timesteps N] [--seed 0] [--scenario nominal_hover]
+
+``--method`` picks a training-time smoothing method of the head-to-head (:data:`METHODS`).
 
 Seeded and single-threaded, so a rerun on the same machine gives the same weights. Needs
 the development extra (ros2_ws/requirements-train.txt); the runtime needs torch only.
@@ -51,9 +53,18 @@ class Actor(nn.Module):
 
 
 def export_actor(model, path: Path) -> None:
-    """TorchScript file of the PPO actor's mean action (float32 weights)."""
+    """TorchScript file of the actor's deterministic action (float32 weights): PPO's mean,
+    SAC's ``tanh`` of its mean."""
     import copy
 
+    from stable_baselines3 import SAC
+
+    if isinstance(model, SAC):
+        from policy_node.trainers import SACActor
+
+        sac = SACActor(copy.deepcopy(model.actor.latent_pi), copy.deepcopy(model.actor.mu)).float().eval()
+        torch.jit.script(sac).save(str(path))
+        return
     actor = (
         Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net))
         .float()
@@ -100,59 +111,176 @@ def three_formats(out: Path, seed: int = 3) -> dict[str, Path]:
     return files
 
 
-def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover", quiet: bool = False) -> dict:
-    """Train, export and document one policy into ``out``; returns the config written."""
-    from stable_baselines3 import PPO
+#: The training methods of the head-to-head (docs/headtohead.md): each one's changes to the
+#: PPO recipe above (:data:`HYPERPARAMS`), or the SAC recipe :data:`SAC_HYPERPARAMS`. The same
+#: env, reward, MLP 64-64 (tanh), seeds, evaluation and export for all; every value lands in
+#: the policy's config.json.
+SAC_HYPERPARAMS = {
+    "algorithm": "SAC",
+    "n_envs": 4,
+    "learning_rate": 3e-4,
+    "buffer_size": 200_000,
+    "batch_size": 256,
+    "tau": 0.005,
+    "gamma": 0.99,
+    "train_freq": 1,
+    "gradient_steps": 2,
+    "learning_starts": 2000,
+    "ent_coef": "auto",
+    "net_arch": [64, 64],
+    "activation": "tanh",
+    "train_horizon": 200,
+}
+#: Per-state-dimension sigma of CAPS's spatial term [x, z, theta, vx, vz, omega]: a
+#: measurement-noise scale (5 cm, 0.05 rad, 0.1 m/s, 0.2 rad/s), as the method asks.
+CAPS_SIGMA = [0.05, 0.05, 0.05, 0.1, 0.1, 0.2]
+METHODS: dict[str, dict] = {
+    "ppo": {},
+    # PPO settings of a public re-implementation (Pendulum): lambda_T 0.01, lambda_S 0.05
+    "ppo_caps": {"smoothing": {"kind": "caps", "lambda_t": 0.01, "lambda_s": 0.05, "sigma": CAPS_SIGMA}},
+    # Grad-CAPS's PPO weight on Pendulum, the task class of the CAPS setting above
+    "ppo_gradcaps": {"smoothing": {"kind": "gradcaps", "weight": 0.01}},
+    # the RL Zoo's PPO gSDE settings
+    "ppo_gsde": {"use_sde": True, "sde_sample_freq": 4, "log_std_init": -2.0, "ortho_init": False},
+    # the suppressor's smoother (command mode, beta 0.3) inside the env, its output observed
+    "ppo_filtered": {"env_filter_beta": 0.3},
+    "sac": {"algorithm": "SAC"},
+    # pink (beta 1) exploration noise, one stream per env, sequence length = the episode length
+    "sac_pink": {"algorithm": "SAC", "exploration": "pink", "pink_seq_len": 200},
+}
+#: Environment steps per family when --timesteps is not given: on-policy PPO as the shipped
+#: policy, off-policy SAC about a tenth (it updates on every step; minutes on 2 cores).
+DEFAULT_TIMESTEPS = {"PPO": 600_000, "SAC": 60_000}
+
+
+def method_hyperparams(method: str) -> dict:
+    """The full hyperparameters of a training method (the family's recipe plus its changes)."""
+    if method not in METHODS:
+        raise ValueError(f"training method {method!r} unknown; expected one of {', '.join(METHODS)}")
+    changes = dict(METHODS[method])
+    base = SAC_HYPERPARAMS if changes.get("algorithm") == "SAC" else HYPERPARAMS
+    return {**base, **changes, "method": method}
+
+
+def make_env(scenario: str, horizon: int, seed: int, hp: dict):
+    """The training env of a method: the hover env, with the suppressor (its own core, through
+    the Gymnasium wrapper) and the observed smoothed command for ``ppo_filtered``."""
+    from policy_node.gym_env import PlanarQuadHoverEnv
+
+    env = PlanarQuadHoverEnv(scenario, horizon=horizon, seed=seed)
+    if hp.get("env_filter_beta"):
+        from policy_node.gym_env import ObservedCommand
+        from suppressor_node.gym_wrapper import SuppressorWrapper
+
+        env = ObservedCommand(SuppressorWrapper(env, beta=hp["env_filter_beta"]))
+    return env
+
+
+#: The SAC hyperparameters handed to SB3 as they are.
+SAC_KEYS = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "train_freq", "gradient_steps")
+SAC_KEYS += ("learning_starts", "ent_coef")
+
+
+def _model(hp: dict, venv, seed: int, timesteps: int):
+    """The SB3 algorithm object of a method's hyperparameters."""
+    from stable_baselines3 import PPO, SAC
+
+    from policy_node.trainers import PinkSAC, SmoothPPO
+
+    kwargs = {"policy_kwargs": {"net_arch": hp["net_arch"], "activation_fn": nn.Tanh}}
+    if hp["algorithm"] == "SAC":
+        cls = PinkSAC if hp.get("exploration") == "pink" else SAC
+        extra = {"pink_seq_len": hp["pink_seq_len"]} if cls is PinkSAC else {}
+        keys = SAC_KEYS
+        return cls(
+            "MlpPolicy",
+            venv,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+            **{k: hp[k] for k in keys},
+            **kwargs,
+            **extra,
+        )
+    kwargs["policy_kwargs"]["log_std_init"] = hp["log_std_init"]
+    if "ortho_init" in hp:
+        kwargs["policy_kwargs"]["ortho_init"] = hp["ortho_init"]
+    if hp.get("use_sde"):
+        kwargs.update(use_sde=True, sde_sample_freq=hp["sde_sample_freq"])
+    cls = SmoothPPO if "smoothing" in hp else PPO
+    if cls is SmoothPPO:
+        kwargs["smoothing"] = hp["smoothing"]
+    keys = (
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "learning_rate",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "ent_coef",
+    )
+    return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **{k: hp[k] for k in keys}, **kwargs)
+
+
+def train(
+    out: Path,
+    timesteps: int | None,
+    seed: int,
+    scenario: str = "nominal_hover",
+    quiet: bool = False,
+    method: str = "ppo",
+) -> dict:
+    """Train, export and document one policy of ``method`` into ``out``; returns the config
+    written (``timesteps`` None: the family's :data:`DEFAULT_TIMESTEPS`)."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from policy_node.gym_env import TRAIN_SEED_BASE, PlanarQuadHoverEnv
+    from policy_node.gym_env import TRAIN_SEED_BASE
     from quad_sim.scenarios import get_scenario
 
     scenario = get_scenario(scenario).key
-
+    hp = method_hyperparams(method)
+    timesteps = int(timesteps or DEFAULT_TIMESTEPS[hp["algorithm"]])
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     set_random_seed(seed)
-    hp = HYPERPARAMS
     log_dir = out / "monitor"
     log_dir.mkdir(exist_ok=True)
 
     def make(i: int):
-        env = PlanarQuadHoverEnv(scenario, horizon=hp["train_horizon"], seed=TRAIN_SEED_BASE + 100 * seed + i)
+        env = make_env(scenario, hp["train_horizon"], TRAIN_SEED_BASE + 100 * seed + i, hp)
         return Monitor(env, str(log_dir / f"env{i}"))
 
     venv = DummyVecEnv([lambda i=i: make(i) for i in range(hp["n_envs"])])
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=hp["n_steps"],
-        batch_size=hp["batch_size"],
-        n_epochs=hp["n_epochs"],
-        learning_rate=hp["learning_rate"],
-        gamma=hp["gamma"],
-        gae_lambda=hp["gae_lambda"],
-        clip_range=hp["clip_range"],
-        ent_coef=hp["ent_coef"],
-        seed=seed,
-        device="cpu",
-        verbose=0,
-        policy_kwargs={
-            "net_arch": hp["net_arch"],
-            "activation_fn": nn.Tanh,
-            "log_std_init": hp["log_std_init"],
-        },
-    )
+    model = _model(hp, venv, seed, timesteps)
     t0 = time.monotonic()
     model.learn(total_timesteps=timesteps, progress_bar=not quiet)
     wall = time.monotonic() - t0
     export_actor(model, out / "policy.pt")
+    config = _config(scenario, method, seed, timesteps, hp, wall, model)
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+    _learning_curve(
+        log_dir,
+        out / "learning_curve.png",
+        out / "learning_curve.csv",
+        get_scenario(scenario).title.lower(),
+        method,
+    )
+    return config
+
+
+def _config(scenario: str, method: str, seed: int, timesteps: int, hp: dict, wall: float, model) -> dict:
+    """The config.json of a trained policy: everything that made it, and how to run it."""
     import stable_baselines3
+
+    from policy_node.gym_env import TRAIN_SEED_BASE
 
     config = {
         "scenario": scenario,
+        "method": method,
         "seed": seed,
         "timesteps": timesteps,
         "train_seed_base": TRAIN_SEED_BASE,
@@ -169,14 +297,30 @@ def train(out: Path, timesteps: int, seed: int, scenario: str = "nominal_hover",
         "observation": "state [x, z, theta, vx, vz, omega], unscaled",
         "action": "mean of the Gaussian, unclipped",
     }
-    (out / "config.json").write_text(json.dumps(config, indent=2))
-    _learning_curve(
-        log_dir, out / "learning_curve.png", out / "learning_curve.csv", get_scenario(scenario).title.lower()
-    )
+    if method == "ppo":  # the shipped policy's config, key for key
+        del config["method"], config["hyperparameters"]["method"]
+    if hp["algorithm"] == "SAC":
+        config["action"] = "tanh of the Gaussian's mean (SAC's deterministic action)"
+    if hp.get("env_filter_beta"):
+        config["observation"] += (
+            f", then the previous applied command y_(t-1) of the smoother at beta {hp['env_filter_beta']} "
+            "(0 at an episode start); run with the policy node's obs_command_beta"
+        )
+        config["policy_params"] = {"obs_command_beta": hp["env_filter_beta"]}
+    if getattr(model, "term_log", None):
+        log = model.term_log
+        config["smoothing_terms"] = {
+            "updates": len(log),
+            "mean_over_training": {k: float(np.mean([e[k] for e in log])) for k in log[0]},
+            "last_update": log[-1],
+            "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update",
+        }
     return config
 
 
-def _learning_curve(log_dir: Path, png: Path, csv: Path, title: str = "nominal hover") -> None:
+def _learning_curve(
+    log_dir: Path, png: Path, csv: Path, title: str = "nominal hover", method: str = "ppo"
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -204,7 +348,7 @@ def _learning_curve(log_dir: Path, png: Path, csv: Path, title: str = "nominal h
     ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return (max 200)")
-    ax.set_title(f"PPO on {title}")
+    ax.set_title(f"{'PPO' if method == 'ppo' else method} on {title}")
     ax.legend()
     fig.tight_layout()
     fig.savefig(png, dpi=120)
@@ -214,7 +358,19 @@ def _learning_curve(log_dir: Path, png: Path, csv: Path, title: str = "nominal h
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="train", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--timesteps", type=int, default=400_000)
+    ap.add_argument(
+        "--method",
+        default="ppo",
+        help=f"training method, one of {', '.join(METHODS)} (default ppo, the shipped recipe)",
+    )
+    ap.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="environment steps (default: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_TIMESTEPS.items())
+        + ")",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument(
@@ -227,8 +383,11 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         get_scenario(args.scenario)
+        method_hyperparams(args.method)
     except ValueError as e:
         ap.error(str(e))
+    if args.timesteps is not None and args.timesteps < 1:
+        ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -237,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    cfg = train(args.out, args.timesteps, args.seed, args.scenario, quiet=args.quiet)
+    cfg = train(args.out, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method)
     print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
     return 0
 

@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quad_sim.controllers import Policy, lqr_policy, policy_batch
+from quad_sim.controllers import Policy, lqr_policy, policy_batch, policy_command
 from quad_sim.scenarios import SCENARIO_KEYS, Scenario, get_scenario
 from quad_sim.sim_core import EpisodeSimulator, FleetSimulator
 
@@ -68,7 +68,7 @@ def rollout(
     u_pis, u_apps = [], []
     status, reason = "completed", ""
     while not sim.done:
-        u_pi = np.asarray(policy(sim.state), dtype=float)
+        u_pi = policy_command(policy, sim.state, sim.step)
         u_app = u_pi if input_path is None else np.asarray(input_path(u_pi, episode, sim.step), dtype=float)
         bad = sim.check_command(u_app)
         if bad is not None:
@@ -127,7 +127,7 @@ def rollout_fleet(
         input_path.reset(sim.slots)
     u_pis, u_apps = [], []
     while not sim.done:
-        u_pi = policy_batch(policy, sim.states)
+        u_pi = policy_batch(policy, sim.states, sim.step)
         u_app = u_pi if input_path is None else np.asarray(input_path(u_pi, sim.step), dtype=float)
         u_pis.append(u_pi)
         u_apps.append(u_app)

@@ -1,0 +1,106 @@
+"""A policy that observes its own smoothed past commands: the deployment side of ``ppo_filtered``
+(PPO trained with the suppressor's smoother inside the env and the filter's output in the
+observation). No rclpy.
+
+The network maps ``[x_t (6), y_{t-1} (2)]`` to ``u_t``; ``y`` is the suppressor's smoother
+(:class:`suppressor_node.filters.Smoother`, the same recursion) at the training beta over the
+policy's own commands clipped to the plant's range, as the training env applied them:
+``y_{-1} = 0`` (hover), ``y_0 = clip(u_0)``, ``y_t = (1 - beta) y_{t-1} + beta clip(u_t)``. It
+restarts at every episode's step 0. The policy does not see the deployment's noise or filter:
+it carries the model of the filter it was trained with (what a deployed copy can know).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from quad_sim.model import ACTION_DIM, STATE_DIM
+from suppressor_node.filters import Smoother
+
+#: Observation of a memory policy: the state, then the smoothed previous command.
+OBS_DIM = STATE_DIM + ACTION_DIM
+
+
+class CommandMemoryPolicy:
+    """``u_t = net([x_t, y_{t-1}])`` for a batch of rollouts that start together (a fleet batch)
+    or one vehicle; :meth:`batch_at` needs the step (step 0 restarts the memory)."""
+
+    format = "torchscript"
+
+    def __init__(self, path: str | Path, beta: float, low: float = -1.0, high: float = 1.0) -> None:
+        from policy_node.torch_policy import PolicyFileError
+
+        torch.set_num_threads(1)
+        self.path = Path(path)
+        self.beta = float(beta)
+        self.low, self.high = float(low), float(high)
+        Smoother("obs_command_beta", self.beta)  # refuses a beta outside (0, 1] by name
+        if not self.path.is_file():
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt) "
+                f"of {OBS_DIM} inputs"
+            )
+        self.module = torch.jit.load(str(self.path), map_location="cpu").double().eval()
+        try:
+            with torch.no_grad():
+                out = self.module(torch.zeros(1, OBS_DIM, dtype=torch.float64))
+        except Exception as exc:
+            raise PolicyFileError(
+                f"policy_file {str(self.path)!r} does not take [state (6), smoothed command (2)] "
+                f"observations (obs_command_beta={self.beta}): {str(exc).splitlines()[0]}"
+            ) from exc
+        if tuple(out.shape) != (1, ACTION_DIM):
+            raise PolicyFileError(f"policy_file {str(self.path)!r} gives {tuple(out.shape)}, expected (1, 2)")
+        self.memory = Smoother("memory", self.beta)
+        self.last = np.zeros((0, ACTION_DIM))
+        #: The memory the first rollout observed at the last step (tests, diagnostics).
+        self.last_seen = np.zeros(ACTION_DIM)
+        self.next_step = 0
+
+    def _observation(self, xs: np.ndarray, step: int) -> np.ndarray:
+        xs = np.asarray(xs, dtype=float).reshape(-1, STATE_DIM)
+        if step == 0:
+            self.memory.reset()
+            self.last = np.zeros((len(xs), ACTION_DIM))
+        elif step != self.next_step or len(xs) != len(self.last):
+            raise ValueError(
+                f"memory policy asked for step {step} of {len(xs)} rollouts after step "
+                f"{self.next_step - 1} of {len(self.last)}: it needs every step of an episode in order"
+            )
+        self.last_seen = self.last[0] if len(self.last) else np.zeros(ACTION_DIM)
+        return np.concatenate([xs, self.last], axis=1)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Refused: the memory needs the step (:func:`quad_sim.controllers.policy_command`)."""
+        raise ValueError("a policy with a command memory needs the step of each state (policy_command)")
+
+    def batch_at(self, xs: np.ndarray, step: int) -> np.ndarray:
+        """Commands ``(N, 2)`` for the states ``(N, 6)`` of ``step``; advances the memory."""
+        obs = self._observation(xs, int(step))
+        with torch.no_grad():
+            u = self.module(torch.as_tensor(obs)).numpy()
+        self.last = self.memory(np.clip(u, self.low, self.high))
+        self.next_step = int(step) + 1
+        return u
+
+    def jacobians(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``du/dx`` (2x6) and ``du/dy`` (2x2) of the network at ``[x, y]`` by autograd."""
+        z = torch.as_tensor(np.concatenate([np.asarray(x, float), np.asarray(y, float)]).reshape(OBS_DIM))
+        jac = torch.autograd.functional.jacobian(lambda v: self.module(v.reshape(1, OBS_DIM)).reshape(2), z)
+        j = jac.numpy()
+        return j[:, :STATE_DIM], j[:, STATE_DIM:]
+
+    def net_batch(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """The network's answers ``(N, 2)`` at ``[xs, ys]`` ``(N, 6)``, ``(N, 2)`` (no memory update)."""
+        obs = np.concatenate([np.asarray(xs, float), np.asarray(ys, float)], axis=1)
+        with torch.no_grad():
+            return self.module(torch.as_tensor(obs)).numpy()
+
+    def net(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The network's answer at ``[x, y]`` (no memory update)."""
+        obs = np.concatenate([np.asarray(x, float), np.asarray(y, float)]).reshape(1, OBS_DIM)
+        with torch.no_grad():
+            return self.module(torch.as_tensor(obs)).numpy().reshape(ACTION_DIM)

@@ -1,0 +1,80 @@
+"""The head-to-head's plan: its size, its conditions, common random numbers, its policies."""
+
+import json
+
+import pytest
+
+from planar_quad_eval import h2h_cli
+from planar_quad_eval.h2h import CONDITIONS, QUICK, H2HPlan, conditions, h2h_run_name
+from planar_quad_eval.sweep import smoother_cutoff_hz
+from policy_node.train import METHODS
+
+
+def _root(tmp_path, methods=("ppo", "ppo_filtered"), seeds=(0,)):
+    for m in methods:
+        for s in seeds:
+            d = tmp_path / f"{m}_s{s}"
+            d.mkdir(parents=True)
+            (d / "policy.pt").write_bytes(b"")
+            cfg = {"wall_s": 1.0, "timesteps": 10}
+            if m == "ppo_filtered":
+                cfg["policy_params"] = {"obs_command_beta": 0.3}
+            (d / "config.json").write_text(json.dumps(cfg))
+    return tmp_path
+
+
+def test_the_full_protocol_is_every_method_seed_condition_plant_and_noise_level():
+    plan = H2HPlan()
+    assert plan.methods == list(METHODS) == [
+        "ppo", "ppo_caps", "ppo_gradcaps", "ppo_gsde", "ppo_filtered", "sac", "sac_pink"
+    ]  # fmt: skip
+    assert len(plan.runs()) == 7 * 3 * 6 * 4 * 3 == 1512
+    assert (plan.seeds, plan.rollouts, plan.horizon) == ([0, 1, 2], 48, 80)  # CI-3's rollouts
+    assert plan.noise_levels == [0.0, 0.1, 0.2]
+    assert list(CONDITIONS) == ["none", "smoother_0.85", "smoother_0.5", "smoother_0.3", "smoother_0.15",
+                                "butterworth"]  # fmt: skip
+    assert len({h2h_run_name(r) for r in plan.runs()}) == 1512
+
+
+def test_the_lowpass_sits_at_the_bandwidth_of_beta_0_3():
+    bw = conditions()["butterworth"]
+    assert bw["chain"] == [
+        {"type": "lowpass", "cutoff_hz": pytest.approx(2.869, abs=1e-3), "kind": "butterworth"}
+    ]
+    assert bw["cutoff_hz"] == pytest.approx(smoother_cutoff_hz(0.3, 0.02), abs=1e-6)
+
+
+def test_every_condition_and_method_sees_the_same_rollouts_and_noise(tmp_path):
+    plan = H2HPlan(**{**QUICK, "noise_levels": [0.1]}, policy_root=str(_root(tmp_path)))
+    specs = [(r, plan.spec(r)) for r in plan.runs()]
+    assert {tuple(s.rollouts()) for _, s in specs} == {tuple(specs[0][1].rollouts())}
+    assert {
+        (s.suppressor["noise_std"], s.suppressor["noise_kind"], s.suppressor["mode"]) for _, s in specs
+    } == {(0.1, "white", "command")}
+    by = {(r["method"], r["condition"]): s for r, s in specs}
+    assert (
+        by[("ppo", "none")].suppressor["beta"] == 1.0 and "filter_chain" not in by[("ppo", "none")].suppressor
+    )
+    assert by[("ppo", "smoother_0.3")].suppressor["beta"] == 0.3
+    assert json.loads(by[("ppo", "butterworth")].suppressor["filter_chain"])[0]["type"] == "lowpass"
+    # a ppo_filtered policy runs with the memory its config asks for; the others without
+    assert by[("ppo_filtered", "none")].policy_params["obs_command_beta"] == 0.3
+    assert "obs_command_beta" not in by[("ppo", "none")].policy_params
+    assert by[("ppo", "none")].policy_params["policy_file"].endswith("ppo_s0/policy.pt")
+
+
+def test_unknown_methods_conditions_and_missing_policies_are_named(tmp_path, capsys):
+    with pytest.raises(ValueError, match="condition\\(s\\) \\['kalman'\\] unknown"):
+        H2HPlan(conditions=["kalman"])
+    with pytest.raises(ValueError, match="method\\(s\\) \\['td3'\\] unknown"):
+        H2HPlan(methods=["td3"])
+    root = _root(tmp_path / "root", methods=("ppo",))
+    plan = H2HPlan(**QUICK, policy_root=str(root))
+    assert plan.missing_policies() == ["ppo_filtered_s0"]
+    with pytest.raises(FileNotFoundError, match="train_methods --methods ppo_filtered --seeds 0"):
+        plan.spec(next(r for r in plan.runs() if r["method"] == "ppo_filtered"))
+    code = h2h_cli.main(["--quick", "--out", str(tmp_path / "out"), "--policy-root", str(root)])
+    assert code == 2 and "trained policies missing: ppo_filtered_s0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        h2h_cli.main(["--quick", "--out", str(tmp_path / "o2"), "--methods", "td3"])
+    assert "method(s) ['td3'] unknown" in capsys.readouterr().err
