@@ -14,7 +14,7 @@ from planar_quad_eval.graph_run import GraphRunSpec
 from planar_quad_eval.h2h import H2HPlan
 from planar_quad_eval.h2h_cli import run_h2h
 from planar_quad_eval.runs import RunTask
-from policy_node.train import METHODS
+from policy_node.methods import METHODS
 from suppressor_node.gym_wrapper import SuppressorWrapper
 
 pytestmark = pytest.mark.graph

@@ -7,7 +7,7 @@ import pytest
 from planar_quad_eval import h2h_cli
 from planar_quad_eval.h2h import CONDITIONS, QUICK, H2HPlan, conditions, h2h_run_name
 from planar_quad_eval.sweep import smoother_cutoff_hz
-from policy_node.train import METHODS
+from policy_node.methods import METHODS
 
 
 def _root(tmp_path, methods=("ppo", "ppo_filtered"), seeds=(0,)):

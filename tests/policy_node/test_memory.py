@@ -70,3 +70,26 @@ def test_a_six_input_actor_is_refused_with_the_expected_observation(tmp_path):
     torch.jit.script(net).save(str(tmp_path / "p.pt"))
     with pytest.raises(ValueError, match=r"does not take \[state \(6\), smoothed command \(2\)\]"):
         CommandMemoryPolicy(tmp_path / "p.pt", 0.3)
+
+
+def test_the_deployed_loop_of_a_memory_policy_is_the_chain_loop_plus_its_memory(tmp_path):
+    """An 8-input net that ignores its memory is LQR: its loop with any filter has the stateless
+    loop's eigenvalues plus the memory's own modes at 1 - beta."""
+    from policy_node.linearise import chain_command_closed_loop, closed_loop, deployed_closed_loop
+    from quad_sim.controllers import lqr_policy
+    from suppressor_node.filters import Smoother, StateSpace
+
+    sc = get_scenario("NH")
+    lqr = lqr_policy(sc)
+    lin = torch.nn.Linear(8, 2).double()
+    with torch.no_grad():
+        lin.weight[:] = torch.tensor(np.hstack([lqr.jacobian(), np.zeros((2, 2))]))
+        lin.bias[:] = torch.tensor(lqr(np.zeros(6)))
+    torch.jit.script(lin).save(str(tmp_path / "lin.pt"))
+    pol = CommandMemoryPolicy(tmp_path / "lin.pt", 0.3)
+    for f in (StateSpace.identity(2), Smoother("s", 0.5).state_space(2)):
+        a, g = deployed_closed_loop(sc, pol, (f.a, f.b, f.c, f.d))
+        b, _ = chain_command_closed_loop(closed_loop(sc, lqr), (f.a, f.b, f.c, f.d))
+        want = np.sort_complex(np.concatenate([np.linalg.eigvals(b), [0.7, 0.7]]))
+        assert np.allclose(np.sort_complex(np.linalg.eigvals(a)), want, atol=1e-9)
+        assert a.shape == (8 + f.a.shape[0],) * 2 and g.shape == (a.shape[0], 2)

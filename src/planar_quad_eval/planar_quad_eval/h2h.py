@@ -155,7 +155,7 @@ class H2HPlan:
 
 
 def _all_methods() -> list[str]:
-    from policy_node.train import METHODS
+    from policy_node.methods import METHODS
 
     return list(METHODS)
 

@@ -192,7 +192,7 @@ def summarise(plan: H2HPlan, rows: list[dict[str, Any]], n_boot: int = 1000) -> 
 
 #: Per-dimension perturbation of the spatial smoothness probe: CAPS's training sigma.
 def _probe_sigma() -> np.ndarray:
-    from policy_node.train import CAPS_SIGMA
+    from policy_node.methods import CAPS_SIGMA
 
     return np.asarray(CAPS_SIGMA, dtype=float)
 

@@ -18,7 +18,7 @@ from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
 from quad_sim.model import ACTION_DIM
 from quad_sim.reference import run_reference
 from quad_sim.scenarios import SCENARIOS
-from suppressor_node.filters import StateSpace
+from suppressor_node.filters import Smoother, StateSpace
 
 
 def evaluate(
@@ -28,24 +28,40 @@ def evaluate(
     episodes: int,
     horizon: int,
     params: dict | None = None,
+    behind_beta: float | None = None,
 ) -> dict:
     """Per-scenario rollout figures of one controller (``params``: policy node parameters that
-    override ``kind``/``policy_file``, e.g. a trained policy's ``obs_command_beta``)."""
+    override ``kind``/``policy_file``, e.g. a trained policy's ``obs_command_beta``;
+    ``behind_beta``: run it behind the suppressor's smoother at that beta, command mode, as a
+    ``ppo_filtered`` policy was trained)."""
     out: dict = {"policy": kind, "seed": seed, "episodes": episodes, "horizon": horizon, "scenarios": {}}
+    path = None
+    ident = StateSpace.identity(ACTION_DIM)
+    f = (ident.a, ident.b, ident.c, ident.d)
+    if behind_beta is not None:
+        from suppressor_node.core import Suppressor, SuppressorConfig
+
+        out["behind_suppressor"] = {"mode": "command", "beta": behind_beta}
+        path = Suppressor(SuppressorConfig(beta=behind_beta))
+        ss = Smoother("smoother", behind_beta).state_space(ACTION_DIM)
+        f = (ss.a, ss.b, ss.c, ss.d)
     params = {"policy": kind, "policy_file": policy_file or "", **(params or {})}
     if params != {"policy": kind, "policy_file": policy_file or ""}:
         out["policy_params"] = params
     for key, scenario in SCENARIOS.items():
         policy = policy_from_params(params, scenario)
         out["policy_label"] = policy_label(policy)
-        runs = run_reference(scenario, seed, episodes, horizon, policy)
+        runs = run_reference(scenario, seed, episodes, horizon, policy, path)
         states = np.stack([r.states for r in runs if r.status == "completed"] or [runs[0].states[:1]])
         norms = np.linalg.norm(states, axis=2)
-        if getattr(policy, "jacobians", None) is not None:  # a command memory: the loop [x; y]
-            ident = StateSpace.identity(ACTION_DIM)
-            a_cl, _ = deployed_closed_loop(scenario, policy, (ident.a, ident.b, ident.c, ident.d))
+        if getattr(policy, "jacobians", None) is not None or path is not None:  # the loop [x; y; z]
+            a_cl, _ = deployed_closed_loop(scenario, policy, f)
             rho = float(max(abs(np.linalg.eigvals(a_cl))))
-            u_op = policy.net(scenario.x_op, memory_fixed_point(policy, np.asarray(scenario.x_op, float)))
+            u_op = (
+                policy.net(scenario.x_op, memory_fixed_point(policy, np.asarray(scenario.x_op, float)))
+                if hasattr(policy, "net")
+                else np.asarray(policy(np.asarray(scenario.x_op, float)))
+            )
         else:
             loop = closed_loop(scenario, policy)
             rho, u_op = loop.rho, loop.u_pi_op
@@ -81,6 +97,7 @@ def plot(result: dict, path: Path) -> None:
     axes[0].legend()
     fig.suptitle(
         f"{result['policy_label']}: {result['episodes']} seeded episodes (seed {result['seed']}), noise 0"
+        + (f", behind the smoother at beta {b['beta']}" if (b := result.get("behind_suppressor")) else "")
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -98,11 +115,12 @@ def main(argv: list[str] | None = None) -> int:
         "--policy-dir",
         type=Path,
         default=None,
-        help="a trained policy's folder (policy.pt and config.json, whose policy_params apply)",
+        help="a trained policy's folder (policy.pt and config.json, whose policy_params apply; a "
+        "ppo_filtered policy runs behind its training smoother)",
     )
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    params = None
+    params, behind = None, None
     if args.policy_dir is not None:
         cfg = args.policy_dir / "config.json"
         if not cfg.is_file():
@@ -112,9 +130,13 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         args.policy, args.policy_file = "torchscript", str(args.policy_dir / "policy.pt")
-        params = json.loads(cfg.read_text()).get("policy_params", {})
+        config = json.loads(cfg.read_text())
+        params = config.get("policy_params", {})
+        behind = config.get("hyperparameters", {}).get("env_filter_beta")
     try:
-        result = evaluate(args.policy, args.policy_file, args.seed, args.episodes, args.horizon, params)
+        result = evaluate(
+            args.policy, args.policy_file, args.seed, args.episodes, args.horizon, params, behind
+        )
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2

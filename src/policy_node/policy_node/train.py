@@ -1,5 +1,6 @@
-"""Train the hover policy with stable-baselines3 PPO on the project's Gymnasium env, export the
-actor to TorchScript, and write its config, learning curve and evaluation.
+"""Train a hover policy with stable-baselines3 on the project's Gymnasium env (PPO, the shipped
+recipe, or a training method of the head-to-head), export the actor to TorchScript, and write
+its config and learning curve (``evaluate`` writes its evaluation).
 
     ros2 run policy_node train --out DIR [--method ppo] [--timesteps N] [--seed 0] [--scenario nominal_hover]
 
@@ -22,22 +23,14 @@ import numpy as np
 import torch
 from torch import nn
 
-HYPERPARAMS = {
-    "algorithm": "PPO",
-    "n_envs": 8,
-    "n_steps": 256,
-    "batch_size": 512,
-    "n_epochs": 10,
-    "learning_rate": 3e-4,
-    "gamma": 0.99,
-    "gae_lambda": 0.95,
-    "clip_range": 0.2,
-    "ent_coef": 0.0,
-    "net_arch": [64, 64],
-    "activation": "tanh",
-    "log_std_init": -1.0,
-    "train_horizon": 200,
-}
+from policy_node.methods import (
+    DEFAULT_TIMESTEPS,
+    HYPERPARAMS,
+    METHODS,
+    build_model,
+    make_env,
+    method_hyperparams,
+)
 
 
 class Actor(nn.Module):
@@ -111,118 +104,6 @@ def three_formats(out: Path, seed: int = 3) -> dict[str, Path]:
     return files
 
 
-#: The training methods of the head-to-head (docs/headtohead.md): each one's changes to the
-#: PPO recipe above (:data:`HYPERPARAMS`), or the SAC recipe :data:`SAC_HYPERPARAMS`. The same
-#: env, reward, MLP 64-64 (tanh), seeds, evaluation and export for all; every value lands in
-#: the policy's config.json.
-SAC_HYPERPARAMS = {
-    "algorithm": "SAC",
-    "n_envs": 4,
-    "learning_rate": 3e-4,
-    "buffer_size": 200_000,
-    "batch_size": 256,
-    "tau": 0.005,
-    "gamma": 0.99,
-    "train_freq": 1,
-    "gradient_steps": 2,
-    "learning_starts": 2000,
-    "ent_coef": "auto",
-    "net_arch": [64, 64],
-    "activation": "tanh",
-    "train_horizon": 200,
-}
-#: Per-state-dimension sigma of CAPS's spatial term [x, z, theta, vx, vz, omega]: a
-#: measurement-noise scale (5 cm, 0.05 rad, 0.1 m/s, 0.2 rad/s), as the method asks.
-CAPS_SIGMA = [0.05, 0.05, 0.05, 0.1, 0.1, 0.2]
-METHODS: dict[str, dict] = {
-    "ppo": {},
-    # PPO settings of a public re-implementation (Pendulum): lambda_T 0.01, lambda_S 0.05
-    "ppo_caps": {"smoothing": {"kind": "caps", "lambda_t": 0.01, "lambda_s": 0.05, "sigma": CAPS_SIGMA}},
-    # Grad-CAPS's PPO weight on Pendulum, the task class of the CAPS setting above
-    "ppo_gradcaps": {"smoothing": {"kind": "gradcaps", "weight": 0.01}},
-    # the RL Zoo's PPO gSDE settings
-    "ppo_gsde": {"use_sde": True, "sde_sample_freq": 4, "log_std_init": -2.0, "ortho_init": False},
-    # the suppressor's smoother (command mode, beta 0.3) inside the env, its output observed
-    "ppo_filtered": {"env_filter_beta": 0.3},
-    "sac": {"algorithm": "SAC"},
-    # pink (beta 1) exploration noise, one stream per env, sequence length = the episode length
-    "sac_pink": {"algorithm": "SAC", "exploration": "pink", "pink_seq_len": 200},
-}
-#: Environment steps per family when --timesteps is not given: on-policy PPO as the shipped
-#: policy, off-policy SAC about a tenth (it updates on every step; minutes on 2 cores).
-DEFAULT_TIMESTEPS = {"PPO": 600_000, "SAC": 60_000}
-
-
-def method_hyperparams(method: str) -> dict:
-    """The full hyperparameters of a training method (the family's recipe plus its changes)."""
-    if method not in METHODS:
-        raise ValueError(f"training method {method!r} unknown; expected one of {', '.join(METHODS)}")
-    changes = dict(METHODS[method])
-    base = SAC_HYPERPARAMS if changes.get("algorithm") == "SAC" else HYPERPARAMS
-    return {**base, **changes, "method": method}
-
-
-def make_env(scenario: str, horizon: int, seed: int, hp: dict):
-    """The training env of a method: the hover env, with the suppressor (its own core, through
-    the Gymnasium wrapper) and the observed smoothed command for ``ppo_filtered``."""
-    from policy_node.gym_env import PlanarQuadHoverEnv
-
-    env = PlanarQuadHoverEnv(scenario, horizon=horizon, seed=seed)
-    if hp.get("env_filter_beta"):
-        from policy_node.gym_env import ObservedCommand
-        from suppressor_node.gym_wrapper import SuppressorWrapper
-
-        env = ObservedCommand(SuppressorWrapper(env, beta=hp["env_filter_beta"]))
-    return env
-
-
-#: The SAC hyperparameters handed to SB3 as they are.
-SAC_KEYS = ("learning_rate", "buffer_size", "batch_size", "tau", "gamma", "train_freq", "gradient_steps")
-SAC_KEYS += ("learning_starts", "ent_coef")
-
-
-def _model(hp: dict, venv, seed: int, timesteps: int):
-    """The SB3 algorithm object of a method's hyperparameters."""
-    from stable_baselines3 import PPO, SAC
-
-    from policy_node.trainers import PinkSAC, SmoothPPO
-
-    kwargs = {"policy_kwargs": {"net_arch": hp["net_arch"], "activation_fn": nn.Tanh}}
-    if hp["algorithm"] == "SAC":
-        cls = PinkSAC if hp.get("exploration") == "pink" else SAC
-        extra = {"pink_seq_len": hp["pink_seq_len"]} if cls is PinkSAC else {}
-        keys = SAC_KEYS
-        return cls(
-            "MlpPolicy",
-            venv,
-            seed=seed,
-            device="cpu",
-            verbose=0,
-            **{k: hp[k] for k in keys},
-            **kwargs,
-            **extra,
-        )
-    kwargs["policy_kwargs"]["log_std_init"] = hp["log_std_init"]
-    if "ortho_init" in hp:
-        kwargs["policy_kwargs"]["ortho_init"] = hp["ortho_init"]
-    if hp.get("use_sde"):
-        kwargs.update(use_sde=True, sde_sample_freq=hp["sde_sample_freq"])
-    cls = SmoothPPO if "smoothing" in hp else PPO
-    if cls is SmoothPPO:
-        kwargs["smoothing"] = hp["smoothing"]
-    keys = (
-        "n_steps",
-        "batch_size",
-        "n_epochs",
-        "learning_rate",
-        "gamma",
-        "gae_lambda",
-        "clip_range",
-        "ent_coef",
-    )
-    return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **{k: hp[k] for k in keys}, **kwargs)
-
-
 def train(
     out: Path,
     timesteps: int | None,
@@ -255,7 +136,7 @@ def train(
         return Monitor(env, str(log_dir / f"env{i}"))
 
     venv = DummyVecEnv([lambda i=i: make(i) for i in range(hp["n_envs"])])
-    model = _model(hp, venv, seed, timesteps)
+    model = build_model(hp, venv, seed)
     t0 = time.monotonic()
     model.learn(total_timesteps=timesteps, progress_bar=not quiet)
     wall = time.monotonic() - t0
@@ -332,7 +213,7 @@ def _learning_curve(
             r, length, t = line.split(",")[:3]
             rows.append((float(t), float(r), int(length)))
     rows.sort()
-    data = np.array(rows)
+    data = np.array(rows, dtype=float).reshape(-1, 3)  # a very short training may end none
     steps = np.cumsum(data[:, 2])
     np.savetxt(
         csv,
@@ -342,7 +223,7 @@ def _learning_curve(
         comments="",
     )
     k = max(1, len(data) // 50)
-    smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
+    smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid") if len(data) else data[:, 1]
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
     ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")

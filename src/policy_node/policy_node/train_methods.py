@@ -18,7 +18,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from policy_node.train import METHODS
+from policy_node.methods import METHODS
 
 
 def policy_dir_name(method: str, seed: int) -> str:
