@@ -8,7 +8,10 @@ the simulator itself (EpisodeInfo.period_jitter_p99: the ticks the plant really 
 episode); late commands are the simulator's own count.
 
     source ros2_ws/env.sh && python bench/realtime_rate.py [--seconds 60] [--factors 1 2 4 8 16]
-        [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10]
+        [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10] [--margins 0 0.002]
+
+``--margins`` compares the simulator's ``deadline_margin`` (sleep to shortly before each tick,
+then wait actively), with the whole graph's CPU per wall second beside each.
 
 ``--hog N`` runs the whole measurement beside N busy processes at normal priority
 (bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of
@@ -21,6 +24,7 @@ import argparse
 import math
 import os
 import platform
+import resource
 import signal
 import subprocess
 import sys
@@ -36,7 +40,7 @@ from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 
 
-def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
+def one_rate(factor: float, seconds: float, priority: int = 0, margin: float = 0.002) -> dict:
     dt = 0.02 / factor
     horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
     episodes = max(1, math.ceil(seconds / dt / (horizon + 1)))
@@ -47,11 +51,16 @@ def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
         cmd_timeout=1.0,
         policy_params={"policy": "torchscript"},
         suppressor=SUPPRESSOR,
-        sim_params={"realtime_factor": float(factor), "sched_priority": priority},
+        sim_params={"realtime_factor": float(factor), "sched_priority": priority, "deadline_margin": margin},
         record_all=False,
     )
     with tempfile.TemporaryDirectory() as tmp:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.monotonic()
         res = run_graph(spec, Path(tmp), timeout=seconds * 3 + 120)
+        wall = time.monotonic() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         last: dict[int, int] = {}
         periods = []
         late, aborted, sim_p99, sim_max = 0, 0, 0.0, 0.0
@@ -79,6 +88,8 @@ def one_rate(factor: float, seconds: float, priority: int = 0) -> dict:
         "late": late,
         "aborted": aborted,
         "ok": res.ok,
+        "margin_ms": 1e3 * margin,
+        "graph_cpu_pct": 100 * cpu / wall,  # every node's CPU (reaped children), % of one core
     }
 
 
@@ -96,6 +107,14 @@ def main() -> None:
     )
     ap.add_argument("--hog", type=int, default=0, help="busy processes beside the graph (0 = none)")
     ap.add_argument("--threshold", type=float, default=10.0, help="p99 jitter limit, %% of the period")
+    ap.add_argument(
+        "--margins",
+        type=float,
+        nargs="+",
+        default=[0.002],
+        help="simulator deadline_margin values to compare, s (default 0.002, the node's default; 0 "
+        "sleeps to each tick)",
+    )
     args = ap.parse_args()
     print(
         f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
@@ -106,7 +125,7 @@ def main() -> None:
     hog = None
     if args.hog:
         script = Path(__file__).with_name("cpu_hog.py")
-        total = len(args.factors) * (3 * args.seconds + 150)
+        total = len(args.margins) * len(args.factors) * (3 * args.seconds + 150)
         hog = subprocess.Popen(
             [sys.executable, str(script), "--procs", str(args.hog), "--seconds", str(total)],
             start_new_session=True,
@@ -123,21 +142,26 @@ def main() -> None:
 
 
 def _measure(args: argparse.Namespace) -> float | None:
+    """Every margin at every rate, up to the first rate a margin does not hold; the best rate
+    held by the last margin given."""
     best = None
-    for f in args.factors:
-        r = one_rate(f, args.seconds, args.priority)
-        held = r["ok"] and r["p99_jitter_pct"] < args.threshold and r["late"] == 0 and r["aborted"] == 0
-        print(
-            f"{r['rate_hz']:6.0f} Hz: {r['steps']} periods, median {r['median_period_ms']:.3f} ms, p99 "
-            "jitter "
-            f"{r['p99_jitter_pct']:.1f}% of the period at the simulator (worst episode; longest period "
-            f"{r['max_period_ms']:.2f} ms), {r['rec_p99_jitter_pct']:.1f}% as received by the recorder, "
-            f"{r['late']} late commands, {r['aborted']} aborted"
-            f" -> {'held' if held else 'NOT held'}"
-        )
-        if not held:
-            break
-        best = r["rate_hz"]
+    for margin in args.margins:
+        best = None
+        for f in args.factors:
+            r = one_rate(f, args.seconds, args.priority, margin)
+            held = r["ok"] and r["p99_jitter_pct"] < args.threshold and r["late"] == 0 and r["aborted"] == 0
+            print(
+                f"{r['rate_hz']:6.0f} Hz, margin {r['margin_ms']:.1f} ms: {r['steps']} periods, median "
+                f"{r['median_period_ms']:.3f} ms, p99 jitter "
+                f"{r['p99_jitter_pct']:.1f}% of the period at the simulator (worst episode; longest period "
+                f"{r['max_period_ms']:.2f} ms), {r['rec_p99_jitter_pct']:.1f}% as received by the recorder, "
+                f"{r['late']} late commands, {r['aborted']} aborted, graph CPU {r['graph_cpu_pct']:.0f}% of "
+                f"a core -> {'held' if held else 'NOT held'}",
+                flush=True,
+            )
+            if not held:
+                break
+            best = r["rate_hz"]
     return best
 
 

@@ -10,6 +10,7 @@ policy:
     # (docs/model.md "The raw controllers"); unset = identity.
     # policy_file: /path/to/policy.onnx
     obs_fields: [x, z, theta, vx, vz, omega]   # (R) state fields the network sees, in its order
+    obs_command_beta: 0.0                      # (R) > 0: a ppo_filtered policy, which also sees its smoothed commands
     # obs_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # (R) subtracted, one per obs_fields entry
     # obs_scale: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]    # (R) then multiplied, one per entry
     # act_scale: [1.0, 1.0]                        # (R) multiplies the network's outputs

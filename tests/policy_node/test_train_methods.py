@@ -64,6 +64,11 @@ def test_the_shipped_head_to_head_policies_are_all_there_with_their_files():
             for f in ("policy.pt", "learning_curve.csv", "learning_curve.png", "eval.json", "eval.png"):
                 assert (folder / f).is_file(), (folder, f)
             assert policy_params(m, ts)["policy_file"].endswith(f"{m}_s{ts}/policy.pt")
+            ev = json.loads((folder / "eval.json").read_text())
+            # a ppo_filtered policy is evaluated behind the smoother it was trained with
+            behind = {"mode": "command", "beta": 0.3} if m == "ppo_filtered" else None
+            assert ev.get("behind_suppressor") == behind, folder
+            assert all(row["completed"] == 48 for row in ev["scenarios"].values()), folder
 
 
 def test_ppo_seed_0_is_the_shipped_nominal_policy_weight_for_weight():

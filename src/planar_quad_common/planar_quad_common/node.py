@@ -59,6 +59,12 @@ class ManagedNode(Node):  # type: ignore[misc]  # rclpy is Any (pyproject: untyp
     #: for it itself, so a periodic task keeps an absolute schedule with the loop's own wake-up
     #: precision instead of an rclpy timer's (bench/realtime_rate.py).
     deadline: float | None = None
+    #: How long before ``deadline`` the loop stops sleeping and waits actively (s): a sleep ends
+    #: late by the wake-up latency (timer slack, a CPU leaving an idle state, the scheduler),
+    #: which a quiet machine has more of than a busy one; inside the margin the loop spins
+    #: without blocking, still handling what arrives, and is on time to the clock's read.
+    #: Costs up to ``margin / period`` of a core. 0: sleep up to the deadline.
+    deadline_margin: float = 0.0
 
     #: The executor this node spins with unless ``PLANAR_QUAD_EXECUTOR`` says otherwise (None:
     #: :data:`DEFAULT_EXECUTOR`). A node taking input from foreign stacks at any rate wants
@@ -215,8 +221,10 @@ def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: st
                 executor.spin_once(timeout_sec=0.05)
                 continue
             wait = node.deadline - time.monotonic()
-            if wait > 0:
-                executor.spin_once(timeout_sec=min(wait, 0.05))
+            if wait > node.deadline_margin:
+                executor.spin_once(timeout_sec=min(wait - node.deadline_margin, 0.05))
+            elif wait > 0:
+                executor.spin_once(timeout_sec=0.0)  # inside the margin: an active wait
             else:
                 node.on_deadline()
     except ExternalShutdownException:

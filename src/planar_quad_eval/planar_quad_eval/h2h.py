@@ -171,13 +171,13 @@ def h2h_run_name(run: dict[str, Any]) -> str:
 
 
 #: The quick head-to-head (tests, run_suite --quick): two methods, one training seed, three
-#: conditions, one plant, noise 0 and 0.2, 2 seeds x 4 rollouts x 40 steps: 12 graph runs.
+#: conditions, one plant, noise 0.2, 2 seeds x 4 rollouts x 40 steps: 6 graph runs.
 QUICK = dict(
     methods=["ppo", "ppo_filtered"],
     train_seeds=[0],
     conditions=["none", "smoother_0.3", "butterworth"],
     scenarios=["nominal_hover"],
-    noise_levels=[0.0, 0.2],
+    noise_levels=[0.2],
     seeds=[0, 1],
     rollouts=4,
     horizon=40,

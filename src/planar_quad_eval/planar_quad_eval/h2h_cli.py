@@ -173,8 +173,8 @@ def markdown(rep: dict[str, Any]) -> str:
 
 
 def pareto_figure(rep: dict[str, Any], out: Path) -> list[str]:
-    """Tracking cost against Sm and against tr Sigma_x, every method (colour) and condition
-    (marker), one row per noise level, each point with its CI bars."""
+    """Tracking cost against Sm and against tr Sigma_x (log axes), every method (colour) and
+    condition (marker), one row per noise level, each point with its CI bars."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -200,6 +200,8 @@ def pareto_figure(rep: dict[str, Any], out: Path) -> list[str]:
                     ms=5,
                     lw=0.8,
                 )
+            ax.set_xscale("log")
+            ax.set_yscale("log")  # a destabilised loop costs 100x: log axes keep the front readable
             ax.set_xlabel(COLUMNS[key])
             ax.set_ylabel("tracking cost")
             ax.set_title(f"noise {nl:g}")
@@ -255,7 +257,7 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="h2h", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument(
-        "--quick", action="store_true", help="2 methods, 1 training seed, 3 conditions, NH, 12 runs"
+        "--quick", action="store_true", help="2 methods, 1 training seed, 3 conditions, NH, noise 0.2: 6 runs"
     )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--backend", choices=["local", "ray"], default="local")

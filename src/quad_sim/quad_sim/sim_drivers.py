@@ -271,6 +271,13 @@ class RealtimeDriver(EpisodeDriver):
     def __init__(self, node: SimHost) -> None:
         super().__init__(node)
         self.period = self.scenario.dt / self.p["realtime_factor"]
+        margin = float(self.p.get("deadline_margin", 0.0))
+        if margin >= self.period:
+            raise ValueError(
+                f"deadline_margin={margin} s: expected less than the tick period {self.period:g} s "
+                f"(dt {self.scenario.dt} / realtime_factor {self.p['realtime_factor']})"
+            )
+        node.deadline_margin = margin
         self.reset_episode()
 
     def reset_episode(self) -> None:

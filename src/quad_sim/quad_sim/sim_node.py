@@ -157,6 +157,15 @@ PARAMS = [
         number_in(0.0, 60.0),
     ),
     ParamSpec(
+        "deadline_margin",
+        0.002,
+        "Realtime mode: how long before each tick the simulator stops sleeping and waits actively "
+        "(s, in [0, 0.05], less than the period): it absorbs the wake-up latency of a sleep, at up to "
+        "margin/period of a core (0: sleep to the tick). bench/realtime_rate.py measures both.",
+        number_in(0.0, 0.05),
+        True,
+    ),
+    ParamSpec(
         "sched_priority",
         0,
         "Realtime mode: run the simulator under SCHED_FIFO with this priority (1-99; "

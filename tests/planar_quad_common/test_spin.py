@@ -1,0 +1,53 @@
+"""The spin loop's deadline: it sleeps to ``deadline - margin``, then waits actively, and never
+fires a deadline early."""
+
+import time
+
+from planar_quad_common import node as node_mod
+
+
+class FakeNode:
+    def __init__(self, period: float, margin: float, ticks: int) -> None:
+        self.deadline = time.monotonic() + period
+        self.deadline_margin = margin
+        self.period, self.ticks, self.fired = period, ticks, []
+        self.finished = False
+
+    def on_deadline(self) -> None:
+        self.fired.append((time.monotonic(), self.deadline))
+        self.deadline += self.period
+        self.finished = len(self.fired) >= self.ticks
+
+
+class FakeExecutor:
+    def __init__(self) -> None:
+        self.timeouts: list[float] = []
+
+    def spin_once(self, timeout_sec: float) -> None:
+        self.timeouts.append(timeout_sec)
+        time.sleep(timeout_sec)
+
+
+def _spin(monkeypatch, node):
+    monkeypatch.setattr(node_mod.rclpy, "ok", lambda: True)
+    ex = FakeExecutor()
+    node_mod._spin(node, ex, {"requested": False}, "test")
+    return ex
+
+
+def test_inside_the_margin_the_loop_waits_without_blocking_and_is_never_early(monkeypatch):
+    node = FakeNode(period=0.02, margin=0.004, ticks=5)
+    ex = _spin(monkeypatch, node)
+    assert len(node.fired) == 5
+    assert all(now >= due for now, due in node.fired)  # never before its deadline
+    # every blocking wait ends the margin before the deadline; then non-blocking spins
+    blocking = [t for t in ex.timeouts if t > 0]
+    assert blocking and max(blocking) <= 0.02 - 0.004 + 1e-9
+    assert ex.timeouts.count(0.0) >= 5  # at least one active spin per tick
+
+
+def test_margin_0_sleeps_up_to_the_deadline(monkeypatch):
+    node = FakeNode(period=0.01, margin=0.0, ticks=3)
+    ex = _spin(monkeypatch, node)
+    assert len(node.fired) == 3 and all(now >= due for now, due in node.fired)
+    assert max(ex.timeouts) > 0.005  # one sleep covers most of the period
