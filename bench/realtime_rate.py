@@ -11,7 +11,7 @@ episode); late commands are the simulator's own count.
         [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10] [--margins 0 0.002]
 
 ``--margins`` compares the simulator's ``deadline_margin`` (sleep to shortly before each tick,
-then wait actively), with the whole graph's CPU per wall second beside each.
+then wait in short steps), with the whole graph's CPU per wall second beside each.
 
 ``--hog N`` runs the whole measurement beside N busy processes at normal priority
 (bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of
@@ -40,7 +40,7 @@ from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 
 
-def one_rate(factor: float, seconds: float, priority: int = 0, margin: float = 0.002) -> dict:
+def one_rate(factor: float, seconds: float, priority: int = 0, margin: float = 0.0) -> dict:
     dt = 0.02 / factor
     horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
     episodes = max(1, math.ceil(seconds / dt / (horizon + 1)))
@@ -111,9 +111,9 @@ def main() -> None:
         "--margins",
         type=float,
         nargs="+",
-        default=[0.002],
-        help="simulator deadline_margin values to compare, s (default 0.002, the node's default; 0 "
-        "sleeps to each tick)",
+        default=[0.0],
+        help="simulator deadline_margin values to compare, s (default 0, the node's default: sleep to "
+        "each tick)",
     )
     args = ap.parse_args()
     print(

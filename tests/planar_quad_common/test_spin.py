@@ -1,5 +1,5 @@
-"""The spin loop's deadline: it sleeps to ``deadline - margin``, then waits actively, and never
-fires a deadline early."""
+"""The spin loop's deadline: it sleeps to ``deadline - margin``, then waits in short steps, and
+never fires a deadline early."""
 
 import time
 
@@ -35,15 +35,16 @@ def _spin(monkeypatch, node):
     return ex
 
 
-def test_inside_the_margin_the_loop_waits_without_blocking_and_is_never_early(monkeypatch):
+def test_inside_the_margin_the_loop_waits_in_short_steps_and_is_never_early(monkeypatch):
     node = FakeNode(period=0.02, margin=0.004, ticks=5)
     ex = _spin(monkeypatch, node)
     assert len(node.fired) == 5
     assert all(now >= due for now, due in node.fired)  # never before its deadline
-    # every blocking wait ends the margin before the deadline; then non-blocking spins
-    blocking = [t for t in ex.timeouts if t > 0]
-    assert blocking and max(blocking) <= 0.02 - 0.004 + 1e-9
-    assert ex.timeouts.count(0.0) >= 5  # at least one active spin per tick
+    # the long waits end the margin before the deadline; inside it, steps of FINE_WAIT at most
+    long = [t for t in ex.timeouts if t > node_mod.FINE_WAIT]
+    assert long and max(long) <= 0.02 - 0.004 + 1e-9
+    short = [t for t in ex.timeouts if t <= node_mod.FINE_WAIT]
+    assert len(short) >= 5 * (0.004 / node_mod.FINE_WAIT) * 0.5  # the margin is waited in steps
 
 
 def test_margin_0_sleeps_up_to_the_deadline(monkeypatch):

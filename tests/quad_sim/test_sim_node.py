@@ -69,15 +69,6 @@ def test_bad_startup_parameters_exit_2_naming_the_value(graph, arg, expected):
     assert "Traceback" not in out.stderr
 
 
-def test_a_deadline_margin_as_long_as_the_period_is_refused_naming_both(graph):
-    out = run_refused(
-        graph, "quad_sim", "sim", "-p", "timing_mode:=realtime", "-p", "realtime_factor:=20.0",
-        "-p", "deadline_margin:=0.002",
-    )  # fmt: skip
-    assert out.returncode == 2, out.stderr
-    assert "deadline_margin=0.002 s: expected less than the tick period 0.001 s" in out.stderr, out.stderr
-
-
 def test_fleet_mode_refuses_realtime_naming_both(graph):
     out = run_refused(graph, "quad_sim", "sim", "-p", "fleet_size:=4", "-p", "timing_mode:=realtime")
     assert out.returncode == 2, out

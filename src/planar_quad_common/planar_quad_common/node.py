@@ -59,11 +59,9 @@ class ManagedNode(Node):  # type: ignore[misc]  # rclpy is Any (pyproject: untyp
     #: for it itself, so a periodic task keeps an absolute schedule with the loop's own wake-up
     #: precision instead of an rclpy timer's (bench/realtime_rate.py).
     deadline: float | None = None
-    #: How long before ``deadline`` the loop stops sleeping and waits actively (s): a sleep ends
-    #: late by the wake-up latency (timer slack, a CPU leaving an idle state, the scheduler),
-    #: which a quiet machine has more of than a busy one; inside the margin the loop spins
-    #: without blocking, still handling what arrives, and is on time to the clock's read.
-    #: Costs up to ``margin / period`` of a core. 0: sleep up to the deadline.
+    #: How long before ``deadline`` the loop stops its long sleep and waits in short steps
+    #: (:data:`FINE_WAIT`, s), still handling what arrives: against a late wake-up from a long
+    #: sleep (timer slack, a CPU leaving an idle state). 0: sleep up to the deadline.
     deadline_margin: float = 0.0
 
     #: The executor this node spins with unless ``PLANAR_QUAD_EXECUTOR`` says otherwise (None:
@@ -206,6 +204,11 @@ def _startup_refusal(exc: Exception) -> str:
     return text
 
 
+#: The longest wait inside a deadline's margin (s): short enough that a late wake-up from it is
+#: short too, long enough not to spin the CPU.
+FINE_WAIT = 0.0002
+
+
 def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: str) -> None:
     """Spin until the node finishes or a stop is requested; deadlines are kept by the loop."""
     profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
@@ -223,8 +226,8 @@ def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: st
             wait = node.deadline - time.monotonic()
             if wait > node.deadline_margin:
                 executor.spin_once(timeout_sec=min(wait - node.deadline_margin, 0.05))
-            elif wait > 0:
-                executor.spin_once(timeout_sec=0.0)  # inside the margin: an active wait
+            elif wait > 0:  # inside the margin: short waits, each woken soon after its timeout
+                executor.spin_once(timeout_sec=min(wait, FINE_WAIT))
             else:
                 node.on_deadline()
     except ExternalShutdownException:

@@ -271,13 +271,8 @@ class RealtimeDriver(EpisodeDriver):
     def __init__(self, node: SimHost) -> None:
         super().__init__(node)
         self.period = self.scenario.dt / self.p["realtime_factor"]
-        margin = float(self.p.get("deadline_margin", 0.0))
-        if margin >= self.period:
-            raise ValueError(
-                f"deadline_margin={margin} s: expected less than the tick period {self.period:g} s "
-                f"(dt {self.scenario.dt} / realtime_factor {self.p['realtime_factor']})"
-            )
-        node.deadline_margin = margin
+        # the active wait takes at most a quarter of a period (a fast realtime_factor keeps it)
+        node.deadline_margin = min(float(self.p.get("deadline_margin", 0.0)), 0.25 * self.period)
         self.reset_episode()
 
     def reset_episode(self) -> None:

@@ -158,10 +158,10 @@ PARAMS = [
     ),
     ParamSpec(
         "deadline_margin",
-        0.002,
+        0.0,
         "Realtime mode: how long before each tick the simulator stops sleeping and waits actively "
-        "(s, in [0, 0.05], less than the period): it absorbs the wake-up latency of a sleep, at up to "
-        "margin/period of a core (0: sleep to the tick). bench/realtime_rate.py measures both.",
+        "(s, in [0, 0.05]; at most a quarter of the period is used): it absorbs the wake-up latency of "
+        "a sleep (0, the default: sleep to the tick). bench/realtime_rate.py --margins compares them.",
         number_in(0.0, 0.05),
         True,
     ),
