@@ -135,21 +135,3 @@ class _Echo(gym.Env):
 
     def step(self, action):
         return np.array(action, dtype=float), 0.0, False, False, {}
-
-
-def test_run_suite_runs_the_quick_head_to_head_on_the_shipped_policies(tmp_path):
-    from planar_quad_eval import suite
-
-    out = tmp_path / "suite"
-    assert suite.main(["--quick", "--only", "h2h", "--out", str(out)]) == 0
-    report = json.loads((out / "report.json").read_text())
-    h = report["h2h"]
-    assert h["graph_runs"] == 6
-    assert {(r["method"], r["condition"]) for r in h["leaderboard"]} == {
-        (m, c) for m in ("ppo", "ppo_filtered") for c in ("none", "smoother_0.3", "butterworth")
-    }
-    assert "## Head-to-head against training-time smoothing" in (out / "report.md").read_text()
-    assert (out / "h2h" / "h2h_pareto.png").is_file() and (out / "h2h" / "h2h_learning_curves.png").is_file()
-    # the paired reduction of a filter is measured against the same policy without one
-    comp = [r for r in h["composition"] if r["noise_level"] == 0.2 and r["condition"] == "smoother_0.3"]
-    assert len(comp) == 2 and all(r["action_var_reduction_pct"]["mean"] > 0 for r in comp)

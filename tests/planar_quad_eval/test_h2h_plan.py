@@ -78,3 +78,32 @@ def test_unknown_methods_conditions_and_missing_policies_are_named(tmp_path, cap
     with pytest.raises(SystemExit):
         h2h_cli.main(["--quick", "--out", str(tmp_path / "o2"), "--methods", "td3"])
     assert "method(s) ['td3'] unknown" in capsys.readouterr().err
+
+
+def test_run_suite_only_h2h_runs_the_quick_plan_into_its_report(tmp_path, monkeypatch):
+    """The suite's wiring (the protocol itself runs in tests/graph/test_h2h.py)."""
+    from planar_quad_eval import suite
+
+    seen = {}
+
+    class Backend:
+        def close(self):
+            seen["closed"] = True
+
+    def run_h2h(plan, out, quick, backend):
+        seen.update(plan=plan, out=out, quick=quick, backend=backend)
+        rep = {k: [k] for k in ("leaderboard", "composition", "structure")}
+        return rep | {"graph_runs": 6, "graph_wall_s": 1.5, "pooling": "p", "figures": ["h2h_pareto.png"]}, 0
+
+    monkeypatch.setattr(suite, "make_backend", lambda *a, **k: Backend())
+    monkeypatch.setattr(h2h_cli, "run_h2h", run_h2h)
+    out = tmp_path / "suite"
+    assert suite.main(["--quick", "--only", "h2h", "--out", str(out)]) == 0
+    assert seen["quick"] and seen["out"] == out / "h2h" and seen["closed"]
+    assert (seen["plan"].methods, seen["plan"].noise_levels, len(seen["plan"].runs())) == (
+        QUICK["methods"], QUICK["noise_levels"], 6
+    )  # fmt: skip
+    report = json.loads((out / "report.json").read_text())
+    assert report["h2h"]["graph_runs"] == 6 and report["h2h"]["leaderboard"] == ["leaderboard"]
+    assert "h2h/h2h_pareto.png" in report["figures"]
+    assert "## Head-to-head against training-time smoothing" in (out / "report.md").read_text()
