@@ -107,3 +107,19 @@ def test_run_suite_only_h2h_runs_the_quick_plan_into_its_report(tmp_path, monkey
     assert report["h2h"]["graph_runs"] == 6 and report["h2h"]["leaderboard"] == ["leaderboard"]
     assert "h2h/h2h_pareto.png" in report["figures"]
     assert "## Head-to-head against training-time smoothing" in (out / "report.md").read_text()
+
+
+def test_an_unreachable_ray_cluster_is_an_error_and_ctrl_c_one_line(tmp_path, capsys, monkeypatch):
+    code = h2h_cli.main(
+        ["--quick", "--backend", "ray", "--address", "127.0.0.1:1", "--out", str(tmp_path / "ray")]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "h2h: error: no Ray cluster answers at '127.0.0.1:1'" in err, err
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(h2h_cli, "run_h2h", interrupted)
+    assert h2h_cli.main(["--quick", "--out", str(tmp_path / "int")]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().endswith(f"h2h: interrupted; no report written (runs done so far: {tmp_path / 'int'})")

@@ -300,11 +300,18 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    backend = make_backend(args.backend, args.jobs, args.out / "workers", args.address)
     try:
-        rep, status = run_h2h(plan, args.out, args.quick, backend)
-    finally:
-        backend.close()
+        backend = make_backend(args.backend, args.jobs, args.out / "workers", args.address)
+        try:
+            rep, status = run_h2h(plan, args.out, args.quick, backend)
+        finally:
+            backend.close()  # every graph worker stopped, also on Ctrl-C
+    except KeyboardInterrupt:
+        print(f"h2h: interrupted; no report written (runs done so far: {args.out})", file=sys.stderr)
+        return 130
+    except ConnectionError as exc:
+        print(f"h2h: error: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {args.out / 'report.md'}: {rep['graph_runs']} graph runs in {rep['graph_wall_s']} s")
     return status
 
