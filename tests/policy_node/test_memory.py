@@ -29,9 +29,10 @@ def test_the_memory_is_the_training_envs_observed_command_step_by_step(actor):
         obs, _ = env.reset()
         for step in range(40):
             x = env.unwrapped.sim.state.copy()
+            seen = np.zeros(2) if step == 0 else pol.last[0].copy()  # the memory it observes now
             u = pol.batch_at(x[None], step)[0]
             # what the policy observed is what the env showed (float32 in the env)
-            assert np.allclose(np.concatenate([x, pol.last_seen]), obs, atol=1e-6)
+            assert np.allclose(np.concatenate([x, seen]), obs, atol=1e-6)
             obs, _, term, trunc, _ = env.step(np.clip(u, -1, 1))
             assert np.array_equal(pol.last, env.env.last.u_app[None])
             if term or trunc:
@@ -66,9 +67,13 @@ def test_steps_out_of_order_are_refused_and_the_node_params_build_it(actor):
 
 
 def test_a_six_input_actor_is_refused_with_the_expected_observation(tmp_path):
+    with pytest.raises(ValueError, match="is a directory; expected a TorchScript actor file"):
+        CommandMemoryPolicy(tmp_path, 0.3)
     net = torch.nn.Linear(6, 2)
     torch.jit.script(net).save(str(tmp_path / "p.pt"))
-    with pytest.raises(ValueError, match=r"does not take \[state \(6\), smoothed command \(2\)\]"):
+    with pytest.raises(
+        ValueError, match=r"does not accept a batch of \[state \(6\), smoothed command \(2\)\]"
+    ):
         CommandMemoryPolicy(tmp_path / "p.pt", 0.3)
 
 

@@ -183,8 +183,12 @@ def episode_return(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndar
     """The training reward summed over the rollout, ``sum_t (1 - dt c_t)`` with ``c_t`` the
     per-step cost of :func:`tracking_cost` (``quad_sim.model`` weights), per rollout ``(E,)``:
     ``T (1 - dt * tracking_cost)`` for rollouts of ``T`` steps."""
-    t = np.asarray(inputs).shape[1]
-    return t * (1.0 - dt * tracking_cost(states, inputs))
+    return return_of_cost(tracking_cost(states, inputs), np.asarray(inputs).shape[1], dt)
+
+
+def return_of_cost(cost: np.ndarray, steps: int, dt: float) -> np.ndarray:
+    """The return of rollouts of ``steps`` steps whose :func:`tracking_cost` is ``cost``."""
+    return steps * (1.0 - dt * np.asarray(cost, dtype=float))
 
 
 def reduction_pct(white: float | np.ndarray, filtered: float | np.ndarray) -> float | np.ndarray:

@@ -22,6 +22,7 @@ every run is also checked against the in-process fleet reference runner (same co
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,18 +107,42 @@ class CI3Plan:
             "noise_kind": self.noise_kind,
             "noise_std": float(run["noise_level"]),
         }
-        return GraphRunSpec(
-            scenario=run["scenario"],
-            seed=self.seeds[0],
-            seeds=list(self.seeds),
-            n_episodes=self.rollouts,
-            horizon=self.horizon,
-            fleet_size=len(self.seeds) * self.rollouts,
+        return GraphRunSpec.fleet_run(
+            run["scenario"],
+            self.seeds,
+            self.rollouts,
+            self.horizon,
             policy_params={"policy": self.policy}
             | ({"policy_file": pf} if (pf := self.policy_file(run["scenario"])) else {}),
             suppressor=sup,
             condition="white" if white else "filtered",
         )
+
+
+def execute_with_bar(
+    plan: Any, out: Path, desc: str, total: int | None = None, **kwargs: Any
+) -> tuple[list[dict[str, Any]], float]:
+    """:func:`execute` (``kwargs``: its keywords) with a progress bar named ``desc`` (``total``:
+    the runs to expect, default all of the plan's); (the rows, the graph runs' wall seconds)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(plan.runs()) if total is None else total, desc=desc, unit="run")
+
+    def progress(row: dict) -> None:
+        bar.set_postfix_str(f"{row['name']} {'ok' if row['ok'] else 'FAILED'}")
+        bar.update(1)
+
+    t0 = time.monotonic()
+    try:
+        rows = execute(plan, out, progress, **kwargs)
+    finally:
+        bar.close()
+    return rows, time.monotonic() - t0
+
+
+def failed_or_differing(rows: list[dict[str, Any]]) -> list[str]:
+    """The runs that failed or whose bag differs from the in-process reference (> 1e-12)."""
+    return [r["name"] for r in rows if not r["ok"] or (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
 
 
 def run_name(run: dict[str, Any]) -> str:

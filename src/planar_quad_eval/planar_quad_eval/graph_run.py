@@ -52,6 +52,22 @@ class GraphRunSpec:
     #: messages per lockstep cycle instead of 5.
     record_all: bool = True
 
+    @classmethod
+    def fleet_run(
+        cls, scenario: str, seeds: list[int], rollouts: int, horizon: int, **fields: Any
+    ) -> GraphRunSpec:
+        """A fleet run of every (seed, episode) of ``seeds`` x ``rollouts`` in one batch per
+        message (the protocols' runs); ``fields``: the other spec fields."""
+        return cls(
+            scenario=scenario,
+            seed=seeds[0],
+            seeds=list(seeds),
+            n_episodes=rollouts,
+            horizon=horizon,
+            fleet_size=len(seeds) * rollouts,
+            **fields,
+        )
+
     def rollouts(self) -> list[tuple[int, int]]:
         """Every (seed, episode) the run records."""
         return [(s, e) for s in (self.seeds or [self.seed]) for e in range(self.n_episodes)]

@@ -131,13 +131,11 @@ class H2HPlan:
         if cond["chain"] is not None:
             sup["filter_chain"] = json.dumps(cond["chain"])
         root = Path(self.policy_root) if self.policy_root else None
-        return GraphRunSpec(
-            scenario=run["scenario"],
-            seed=self.seeds[0],
-            seeds=list(self.seeds),
-            n_episodes=self.rollouts,
-            horizon=self.horizon,
-            fleet_size=len(self.seeds) * self.rollouts,
+        return GraphRunSpec.fleet_run(
+            run["scenario"],
+            self.seeds,
+            self.rollouts,
+            self.horizon,
             policy_params=policy_params(run["method"], run["train_seed"], root),
             suppressor=sup,
             condition=f"h2h:{run['method']}_s{run['train_seed']}:{run['condition']}",

@@ -18,8 +18,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from analyzer_node.jsonio import write_json
 from planar_quad_eval import ci3
 from planar_quad_eval.h2h import CONDITIONS, QUICK, H2HPlan, conditions, h2h_run_name, policy_folder
@@ -38,17 +36,9 @@ def run_h2h(plan: H2HPlan, out: Path, quick: bool, backend: Any = None) -> tuple
     from planar_quad_eval.h2h_summary import summarise
 
     out.mkdir(parents=True, exist_ok=True)
-    runs = plan.runs()
-    bar = tqdm(total=len(runs), desc="h2h graph runs", unit="run")
-
-    def progress(row: dict) -> None:
-        bar.set_postfix_str(f"{row['name']} {'ok' if row['ok'] else 'FAILED'}")
-        bar.update(1)
-
-    t0 = time.monotonic()
-    rows = ci3.execute(plan, out / "bags", progress, name_of=h2h_run_name, backend=backend)
-    bar.close()
-    wall = time.monotonic() - t0
+    rows, wall = ci3.execute_with_bar(
+        plan, out / "bags", "h2h graph runs", name_of=h2h_run_name, backend=backend
+    )
     print(f"h2h: {len(rows)} graph runs in {wall:.1f} s; analysing the bags ...")
     t1 = time.monotonic()
     rep = summarise(plan, rows, n_boot=200 if quick else 1000)
@@ -68,7 +58,7 @@ def run_h2h(plan: H2HPlan, out: Path, quick: bool, backend: Any = None) -> tuple
     rep["figures"] = pareto_figure(rep, out) + learning_curves_figure(plan, out)
     write_json(out / "report.json", rep)
     (out / "report.md").write_text(markdown(rep))
-    failed = [r["name"] for r in rows if not r["ok"] or (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
+    failed = ci3.failed_or_differing(rows)
     if failed:
         print(f"h2h: FAILED or differing from the reference: {failed}", file=sys.stderr)
     return rep, 1 if failed else 0

@@ -20,7 +20,7 @@ import numpy as np
 
 from analyzer_node.analysis import two_level_bootstrap
 from analyzer_node.episodes import iter_blocks
-from analyzer_node.metrics import block_metrics, policy_spatial_smoothness
+from analyzer_node.metrics import block_metrics, policy_spatial_smoothness, return_of_cost
 from planar_quad_eval.h2h import H2HPlan, conditions
 
 #: Per-rollout metrics the head-to-head reports (analyzer_node.metrics names, plus the return).
@@ -64,8 +64,7 @@ def bag_table(bag: str | Path, dt: float) -> dict[str, Any]:
         if not done:
             continue
         m = block_metrics(blk.states[done], blk.u_app[done], None if blk.u_pi is None else blk.u_pi[done])
-        t = blk.u_app.shape[1]
-        m["episode_return"] = t * (1.0 - dt * m["tracking_cost"])
+        m["episode_return"] = return_of_cost(m["tracking_cost"], blk.u_app.shape[1], dt)
         for k in H2H_METRICS:
             values[k].append(np.asarray(m[k], dtype=float))
         keys += [(seed, int(blk.episodes[i])) for i in done]
@@ -76,13 +75,20 @@ def bag_table(bag: str | Path, dt: float) -> dict[str, Any]:
     }
 
 
-def _aligned(tables: list[dict[str, Any]], metric: str, keys: list[tuple]) -> np.ndarray:
-    """One metric of several runs' tables (plants) over the given ``(plant, seed, episode)`` keys."""
+def _rows(tables: list[dict[str, Any]], keys: list[tuple]) -> list[tuple[dict[str, Any], np.ndarray]]:
+    """Each run's table (one plant) with the rows of the ``(plant, seed, episode)`` keys it holds,
+    in the keys' order: found once per cell, then every metric is taken by them."""
     out = []
     for tab in tables:
         pos = {k: i for i, k in enumerate(tab["keys"])}
-        out.append([tab["metrics"][metric][pos[k[1:]]] for k in keys if k[0] == tab["plant"]])
-    return np.concatenate([np.asarray(o, dtype=float) for o in out]) if out else np.zeros(0)
+        out.append((tab, np.array([pos[k[1:]] for k in keys if k[0] == tab["plant"]], dtype=int)))
+    return out
+
+
+def _aligned(rows: list[tuple[dict[str, Any], np.ndarray]], metric: str) -> np.ndarray:
+    """One metric over the rows of :func:`_rows` (plants in turn)."""
+    parts = [tab["metrics"][metric][idx] for tab, idx in rows]
+    return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def _common_keys(tables: list[dict[str, Any]]) -> set[tuple]:
@@ -109,8 +115,9 @@ def _board_row(plan: H2HPlan, tables: Tables, m: str, c: str, nl: float, plants:
         keys = sorted(_common_keys(tabs))
         aborted += sum(len(t["aborted"]) for t in tabs)
         n += len(keys)
+        rows = _rows(tabs, keys)
         for k in H2H_METRICS:
-            groups[k].append((_aligned(tabs, k, keys),))
+            groups[k].append((_aligned(rows, k),))
     if not n:
         return None
     row: dict[str, Any] = {"method": m, "condition": c, "noise_level": nl, "rollouts": n, "aborted": aborted}
@@ -140,8 +147,9 @@ def _composition_row(plan: H2HPlan, tables: Tables, m: str, c: str, nl: float, n
             continue
         keys = sorted(_common_keys(w) & _common_keys(f))  # completed under both
         n += len(keys)
+        rw, rf = _rows(w, keys), _rows(f, keys)
         for k in COMPOSITION:
-            pairs[k].append((_aligned(w, k, keys), _aligned(f, k, keys)))
+            pairs[k].append((_aligned(rw, k), _aligned(rf, k)))
     if not n:
         return None
     row: dict[str, Any] = {"method": m, "condition": c, "noise_level": nl, "paired_rollouts": n}
@@ -220,7 +228,7 @@ def spatial_smoothness(plan: H2HPlan, rows: list[dict[str, Any]]) -> list[dict[s
         for blk in iter_blocks(r["bag"]):
             states.append(blk.states[:, :-1].reshape(-1, blk.states.shape[2]))
             if getattr(policy, "jacobians", None) is not None and blk.u_pi is not None:
-                mem.append(_memory_of(policy, blk.u_pi).reshape(-1, 2))
+                mem.append(policy.memory_trace(blk.u_pi).reshape(-1, 2))
         s = np.concatenate(states)
         if mem:
             y = np.concatenate(mem)
@@ -237,17 +245,6 @@ def spatial_smoothness(plan: H2HPlan, rows: list[dict[str, Any]]) -> list[dict[s
         value = policy_spatial_smoothness(fn, s, _probe_sigma(), seed=5)
         out.append({"method": r["method"], "train_seed": r["train_seed"], "states": len(s), "value": value})
     return sorted(out, key=lambda d: (d["method"], d["train_seed"]))
-
-
-def _memory_of(policy: Any, u_pi: np.ndarray) -> np.ndarray:
-    """The smoothed previous command ``y_{t-1}`` a memory policy saw at each step, ``(E, T, 2)``."""
-    from suppressor_node.filters import Smoother
-
-    sm, y = Smoother("memory", policy.beta), np.zeros_like(u_pi)
-    for t in range(u_pi.shape[1]):
-        if t:
-            y[:, t] = sm(np.clip(u_pi[:, t - 1], policy.low, policy.high))
-    return y
 
 
 def structure(plan: H2HPlan) -> list[dict[str, Any]]:

@@ -22,8 +22,6 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from analyzer_node.jsonio import write_json
 from planar_quad_eval import ci3, ci3_summary, paper
 from planar_quad_eval.backends import BACKENDS, make_backend
@@ -163,18 +161,15 @@ def _ci3_set(
     if args.betas:
         plan.betas = list(args.betas)
     todo = [r for r in plan.runs() if not (r["same_as_nominal"] and nominal_rows is not None)]
-    bar = tqdm(total=len(todo), desc=f"CI-3 graph runs ({policy_set})", unit="run")
-
-    def progress(row: dict) -> None:
-        bar.set_postfix_str(f"{row['name']} {'ok' if row['ok'] else 'FAILED'}")
-        bar.update(1)
-
-    t3 = time.monotonic()
-    rows = ci3.execute(
-        plan, out / "ci3", progress, not args.no_reference_check, nominal_rows, backend=backend
+    rows, graph_wall = ci3.execute_with_bar(
+        plan,
+        out / "ci3",
+        f"CI-3 graph runs ({policy_set})",
+        total=len(todo),
+        check_reference=not args.no_reference_check,
+        nominal_rows=nominal_rows,
+        backend=backend,
     )
-    bar.close()
-    graph_wall = time.monotonic() - t3
     print(f"CI-3 ({policy_set}): {len(todo)} graph runs in {graph_wall:.1f} s; analysing the bags ...")
     t4 = time.monotonic()
     c3 = ci3_summary.summarise(plan, rows, n_boot=200 if args.quick else 1000)

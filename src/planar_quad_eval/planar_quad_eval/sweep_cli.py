@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 from typing import Any
-
-from tqdm import tqdm
 
 from analyzer_node.jsonio import write_json
 from planar_quad_eval import ci3
@@ -33,17 +30,9 @@ def run_sweep(plan: SweepPlan, out: Path, quick: bool, backend: Any = None) -> t
     """Run (on ``backend``, default local graph workers), summarise and write the sweep into
     ``out``; (the report, exit status)."""
     out.mkdir(parents=True, exist_ok=True)
-    runs = plan.runs()
-    bar = tqdm(total=len(runs), desc="sweep graph runs", unit="run")
-
-    def progress(row: dict) -> None:
-        bar.set_postfix_str(f"{row['name']} {'ok' if row['ok'] else 'FAILED'}")
-        bar.update(1)
-
-    t0 = time.monotonic()
-    rows = ci3.execute(plan, out / "bags", progress, name_of=sweep_run_name, backend=backend)
-    bar.close()
-    wall = time.monotonic() - t0
+    rows, wall = ci3.execute_with_bar(
+        plan, out / "bags", "sweep graph runs", name_of=sweep_run_name, backend=backend
+    )
     rep = summarise(plan, rows, n_boot=100 if quick else 500)
     from dataclasses import asdict
 
@@ -51,7 +40,7 @@ def run_sweep(plan: SweepPlan, out: Path, quick: bool, backend: Any = None) -> t
     rep["figures"] = pareto_figures(rep, out)
     write_json(out / "sweep.json", rep)
     (out / "sweep.md").write_text(markdown(rep))
-    failed = [r["name"] for r in rows if not r["ok"] or (r.get("max_abs_diff_vs_reference") or 0) > 1e-12]
+    failed = ci3.failed_or_differing(rows)
     if failed:
         print(f"sweep: FAILED or differing from the reference: {failed}", file=sys.stderr)
     return rep, 1 if failed else 0

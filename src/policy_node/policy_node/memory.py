@@ -31,33 +31,15 @@ class CommandMemoryPolicy:
     format = "torchscript"
 
     def __init__(self, path: str | Path, beta: float, low: float = -1.0, high: float = 1.0) -> None:
-        from policy_node.torch_policy import PolicyFileError
+        from policy_node.torch_policy import load_actor
 
-        torch.set_num_threads(1)
         self.path = Path(path)
         self.beta = float(beta)
         self.low, self.high = float(low), float(high)
-        Smoother("obs_command_beta", self.beta)  # refuses a beta outside (0, 1] by name
-        if not self.path.is_file():
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt) "
-                f"of {OBS_DIM} inputs"
-            )
-        self.module = torch.jit.load(str(self.path), map_location="cpu").double().eval()
-        try:
-            with torch.no_grad():
-                out = self.module(torch.zeros(1, OBS_DIM, dtype=torch.float64))
-        except Exception as exc:
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} does not take [state (6), smoothed command (2)] "
-                f"observations (obs_command_beta={self.beta}): {str(exc).splitlines()[0]}"
-            ) from exc
-        if tuple(out.shape) != (1, ACTION_DIM):
-            raise PolicyFileError(f"policy_file {str(self.path)!r} gives {tuple(out.shape)}, expected (1, 2)")
-        self.memory = Smoother("memory", self.beta)
+        self.memory = Smoother("obs_command_beta", self.beta)  # refuses a beta outside (0, 1] by name
+        inputs = f"[state (6), smoothed command (2)] observations (obs_command_beta={self.beta})"
+        self.module = load_actor(self.path, OBS_DIM, inputs, "observation batch")
         self.last = np.zeros((0, ACTION_DIM))
-        #: The memory the first rollout observed at the last step (tests, diagnostics).
-        self.last_seen = np.zeros(ACTION_DIM)
         self.next_step = 0
 
     def _observation(self, xs: np.ndarray, step: int) -> np.ndarray:
@@ -70,7 +52,6 @@ class CommandMemoryPolicy:
                 f"memory policy asked for step {step} of {len(xs)} rollouts after step "
                 f"{self.next_step - 1} of {len(self.last)}: it needs every step of an episode in order"
             )
-        self.last_seen = self.last[0] if len(self.last) else np.zeros(ACTION_DIM)
         return np.concatenate([xs, self.last], axis=1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -85,6 +66,14 @@ class CommandMemoryPolicy:
         self.last = self.memory(np.clip(u, self.low, self.high))
         self.next_step = int(step) + 1
         return u
+
+    def memory_trace(self, u: np.ndarray) -> np.ndarray:
+        """The memory ``y_{t-1}`` the policy observed at each step of rollouts whose commands
+        were ``u`` ``(E, T, 2)`` (a bag's ``u_pi``): the same recursion as :meth:`batch_at`."""
+        sm, y = Smoother("memory", self.beta), np.zeros_like(u)
+        for t in range(1, u.shape[1]):
+            y[:, t] = sm(np.clip(u[:, t - 1], self.low, self.high))
+        return y
 
     def jacobians(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``du/dx`` (2x6) and ``du/dy`` (2x2) of the network at ``[x, y]`` by autograd."""

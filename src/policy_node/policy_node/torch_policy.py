@@ -20,41 +20,49 @@ class PolicyFileError(ValueError):
     """A policy file cannot be used; the message says what was expected."""
 
 
+def load_actor(path: str | Path, n_inputs: int, inputs: str, batch: str) -> torch.nn.Module:
+    """A TorchScript actor mapping ``(N, n_inputs)`` to ``(N, 2)`` rotor commands, in float64 and
+    eval mode; PolicyFileError naming the file and what was expected (``inputs`` names the
+    observations, e.g. "6-dim states [x, z, theta, vx, vz, omega]", ``batch`` one batch of them,
+    e.g. "state batch")."""
+    torch.set_num_threads(1)
+    path = Path(path)
+    if path.is_dir():
+        raise PolicyFileError(
+            f"policy_file {str(path)!r} is a directory; expected a TorchScript actor file (.pt)"
+        )
+    if not path.is_file():
+        raise PolicyFileError(f"policy_file {str(path)!r} does not exist; expected a TorchScript actor (.pt)")
+    try:
+        module = torch.jit.load(str(path), map_location="cpu")
+    except Exception as exc:  # torch raises RuntimeError, ValueError, ... for bad archives
+        raise PolicyFileError(
+            f"policy_file {str(path)!r} is not a TorchScript module: {str(exc).splitlines()[0]}"
+        ) from exc
+    module = module.double().eval()
+    try:
+        with torch.no_grad():
+            out = module(torch.zeros(1, n_inputs, dtype=torch.float64))
+    except Exception as exc:
+        raise PolicyFileError(
+            f"policy_file {str(path)!r} does not accept a batch of {inputs}: {error_reason(exc)}"
+        ) from exc
+    if not isinstance(out, torch.Tensor) or tuple(out.shape) != (1, ACTION_DIM):
+        shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+        raise PolicyFileError(
+            f"policy_file {str(path)!r} maps a (1, {n_inputs}) {batch} to {shape}; "
+            f"expected (1, {ACTION_DIM}) rotor commands"
+        )
+    return module
+
+
 class TorchPolicy:
     """Deterministic TorchScript policy: ``u = actor(x)``."""
 
     def __init__(self, path: str | Path) -> None:
-        torch.set_num_threads(1)
         self.path = Path(path)
-        if self.path.is_dir():
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} is a directory; expected a TorchScript actor file (.pt)"
-            )
-        if not self.path.is_file():
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} does not exist; expected a TorchScript actor (.pt)"
-            )
-        try:
-            module = torch.jit.load(str(self.path), map_location="cpu")
-        except Exception as exc:  # torch raises RuntimeError, ValueError, ... for bad archives
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} is not a TorchScript module: {str(exc).splitlines()[0]}"
-            ) from exc
-        self.module = module.double().eval()
-        try:
-            with torch.no_grad():
-                out = self.module(torch.zeros(1, STATE_DIM, dtype=torch.float64))
-        except Exception as exc:
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} does not accept a batch of {STATE_DIM}-dim states "
-                f"[x, z, theta, vx, vz, omega]: {error_reason(exc)}"
-            ) from exc
-        if not isinstance(out, torch.Tensor) or tuple(out.shape) != (1, ACTION_DIM):
-            shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
-            raise PolicyFileError(
-                f"policy_file {str(self.path)!r} maps a (1, {STATE_DIM}) state batch to {shape}; "
-                f"expected (1, {ACTION_DIM}) rotor commands"
-            )
+        states = f"{STATE_DIM}-dim states [x, z, theta, vx, vz, omega]"
+        self.module = load_actor(self.path, STATE_DIM, states, "state batch")
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         with torch.no_grad():
