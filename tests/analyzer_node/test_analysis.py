@@ -71,6 +71,15 @@ def test_paired_reductions_and_bootstrap(tmp_path):
     assert bootstrap_ci(np.ones(10)) == (1.0, 1.0)
 
 
+def test_a_bootstrap_too_large_for_one_draw_is_drawn_by_blocks_with_the_same_result():
+    """A bag of 10^4 episodes at 2000 resamples: 160 MB of indices at once before, blocks now."""
+    v = np.random.default_rng(1).normal(size=5003)
+    idx = np.random.default_rng(3).integers(0, v.size, size=(900, v.size))
+    a = (1 - 0.95) / 2
+    lo, hi = np.quantile(v[idx].mean(axis=1), [a, 1 - a])
+    assert bootstrap_ci(v, n_boot=900, seed=3) == (float(lo), float(hi))
+
+
 def test_fast_decoder_matches_rosbags_for_any_frame_id_length():
     store = typestore(*("PlanarQuadState", "RotorCommand"))
     rng = np.random.default_rng(0)

@@ -35,10 +35,13 @@ def _draw(seed: int, n: int, n_boot: int) -> np.ndarray:
 _draw_kept = functools.lru_cache(maxsize=8)(_draw)
 
 
+_DRAW_FLOATS = 2_000_000  # bootstrap indices drawn at once at most (16 MB)
+
+
 def _resample(seed: int, n: int, n_boot: int) -> np.ndarray:
     """The bootstrap's indices ``(n_boot, n)`` for ``seed``. Most groups have as many episodes,
     so a draw of up to 16 MB is kept (read-only) and handed to the next call of the same size."""
-    if n * n_boot > 2_000_000:
+    if n * n_boot > _DRAW_FLOATS:
         return _draw(seed, n, n_boot)
     idx = _draw_kept(seed, n, n_boot)
     idx.flags.writeable = False
@@ -55,7 +58,16 @@ def bootstrap_ci(
         return float("nan"), float("nan")
     if v.size == 1:
         return float(v[0]), float(v[0])
-    means = v[_resample(seed, v.size, n_boot)].mean(axis=1)
+    # more than one draw's worth: drawn and averaged by blocks of rows (memory bounded; numpy's
+    # integers stream by row, so the same indices as one draw and the same row means)
+    rows, rng = max(1, _DRAW_FLOATS // v.size), np.random.default_rng(seed)
+    draws = (rng.integers(0, v.size, (min(rows, n_boot - i), v.size)) for i in range(0, n_boot, rows))
+    big = v.size * n_boot > _DRAW_FLOATS
+    means = (
+        np.concatenate([v[d].mean(axis=1) for d in draws])
+        if big
+        else v[_resample(seed, v.size, n_boot)].mean(axis=1)
+    )
     a = (1 - level) / 2
     lo, hi = np.quantile(means, [a, 1 - a])
     return float(lo), float(hi)

@@ -12,7 +12,7 @@ every numeric leaf under it, in definition order.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +24,8 @@ from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.metadata import read_metadata
 
 _STEP = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+_LEAF = re.compile(r"^(.*?)(?:\[(\d+)\])?$")  # a leaf path: its base and its last index
+_NAME = re.compile(r"^[A-Za-z_]\w*$")
 
 
 @dataclass(frozen=True)
@@ -204,7 +206,9 @@ class AnyBag:
 
     def messages(self, topics: list[str]) -> Iterator[tuple[str, int, Any]]:
         """``(topic, receive time ns, decoded message)`` of ``topics``, in the order written
-        (MCAP storage; rosbag2's SQLite storage: in time order)."""
+        (MCAP storage; rosbag2's SQLite storage: in time order). MCAP files are scanned with
+        rosbags' reader and decoded by rosbags from the schemas stored in each file (the
+        ``mcap`` library's decoder where rosbags cannot read the file: not the ros2 profile)."""
         for t in topics:
             self.check(t)
         kinds: dict[str, str] = {}
@@ -215,19 +219,52 @@ class AnyBag:
                     self._one_type(kinds, conn.topic, conn.msgtype, t_ns)
                     yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
             return
+        for f in self.files:
+            yield from self._mcap_messages(f, topics, kinds)
+
+    def _mcap_messages(
+        self, f: Path, topics: list[str], kinds: dict[str, str]
+    ) -> Iterator[tuple[str, int, Any]]:
+        from rosbags.rosbag2.errors import ReaderError
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        reader = McapReader(f)
+        try:
+            reader.open()
+        except ReaderError:  # not the ros2 profile (or damaged): the mcap library decodes it
+            yield from self._mcap_library_messages(f, topics, kinds)
+            return
+        try:
+            conns = [c for c in reader.connections if c.topic in topics]
+            deserialize = _typestore(f, conns).deserialize_cdr
+            types = {c.topic: {d.msgtype for d in conns if d.topic == c.topic} for c in conns}
+            if all(len(v) == 1 for v in types.values()) and all(
+                kinds.setdefault(tp, next(iter(v))) == next(iter(v)) for tp, v in types.items()
+            ):
+                for conn, t_ns, raw in reader.messages_scan(conns):  # the order written
+                    yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
+            else:
+                for conn, t_ns, raw in reader.messages_scan(conns):
+                    self._one_type(kinds, conn.topic, conn.msgtype, t_ns)
+                    yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
+        finally:
+            reader.close()
+
+    def _mcap_library_messages(
+        self, f: Path, topics: list[str], kinds: dict[str, str]
+    ) -> Iterator[tuple[str, int, Any]]:
         from mcap.reader import make_reader
         from mcap_ros2.decoder import DecoderFactory
 
-        for f in self.files:
-            with f.open("rb") as fh:
-                reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-                # in the order written, so a clock that went backwards shows (time order would
-                # interleave two episodes silently)
-                for schema, channel, message, decoded in reader.iter_decoded_messages(
-                    topics=topics, log_time_order=False
-                ):
-                    self._one_type(kinds, channel.topic, schema.name if schema else "?", message.log_time)
-                    yield channel.topic, int(message.log_time), decoded
+        with f.open("rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            # in the order written, so a clock that went backwards shows (time order would
+            # interleave two episodes silently)
+            for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=topics, log_time_order=False
+            ):
+                self._one_type(kinds, channel.topic, schema.name if schema else "?", message.log_time)
+                yield channel.topic, int(message.log_time), decoded
 
     def _one_type(self, kinds: dict[str, str], topic: str, kind: str, t_ns: int) -> None:
         """BagError when ``topic`` turns out to hold a second message type."""
@@ -236,3 +273,89 @@ class AnyBag:
                 f"{str(self.path)!r}: topic {topic} holds two message types, {kinds[topic]} and {kind} "
                 f"(at t = {int(t_ns)} ns); expected one per topic"
             )
+
+
+def _typestore(f: Path, conns: list[Any]) -> Any:
+    """A rosbags type store of the message definitions an MCAP file stores for ``conns``;
+    BagError naming a channel that stores none."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    typs: dict[str, Any] = {}
+    for c in conns:
+        if c.msgdef.format == MessageDefinitionFormat.MSG:
+            typs.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        elif c.msgdef.format == MessageDefinitionFormat.IDL:
+            sep = "=" * 80 + "\n"
+            data = c.msgdef.data
+            for part in data.split(sep)[1:] if data.startswith(f"{sep}IDL: ") else [data]:
+                typs.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
+        else:
+            raise BagError(
+                f"{str(f)!r}: channel {c.topic} ({c.msgtype}) stores no message definition; expected a "
+                "ros2msg or ros2idl schema to decode it by"
+            )
+    store = get_typestore(Stores.EMPTY)
+    store.register(typs)
+    return store
+
+
+class FieldReader:
+    """The numbers at a topic's leaf paths (from :func:`expand`), read from each message by
+    ``operator.attrgetter`` (whole arrays as they are), and a chunk of rows as one array."""
+
+    def __init__(self, paths: list[str]) -> None:
+        import operator
+
+        self.paths = paths
+        parsed = [_LEAF.match(p).groups() for p in paths]  # type: ignore[union-attr]
+        simple = all("[" not in base and all(_NAME.match(s) for s in base.split(".")) for base, _ in parsed)
+        self.bases = list(dict.fromkeys(base for base, _ in parsed))
+        self.index = [(self.bases.index(base), None if i is None else int(i)) for base, i in parsed]
+        self.whole = simple and len(self.bases) == 1 and self.index == [(0, k) for k in range(len(paths))]
+        self.scalars = simple and all(i is None for _, i in self.index)
+        get = operator.attrgetter(*self.bases) if simple else None
+        if self.whole or (self.scalars and len(self.bases) > 1):
+            self.read: Callable[[Any], Any] = get  # type: ignore[assignment]
+        elif self.scalars:
+            self.read = lambda msg: (get(msg),)  # type: ignore[misc]
+        elif simple:
+            one = len(self.bases) == 1
+            idx = self.index
+
+            def read(msg: Any) -> list[Any]:
+                vals = (get(msg),) if one else get(msg)  # type: ignore[misc]
+                return [vals[b] if i is None else vals[b][i] for b, i in idx]
+
+            self.read = read
+        else:
+            self.read = lambda msg: [_resolve(msg, p) for p in paths]
+
+    def __call__(self, msg: Any) -> Any:
+        try:
+            return self.read(msg)
+        except (IndexError, AttributeError):
+            return [value_at(msg, p) for p in self.paths]  # the error naming the path
+
+    def array(self, rows: list[Any]) -> np.ndarray:
+        """``(len(rows), len(paths))`` floats; BagError naming the path when an array of a later
+        message is shorter than the first message's."""
+        k = len(self.paths)
+        if self.whole:
+            lens = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
+            if (lens < k).any():
+                i = int(np.argmax(lens < k))
+                raise BagError(
+                    f"field path {self.paths[-1]!r}: index {k - 1} outside the {int(lens[i])} values of "
+                    f"{self.bases[0].rpartition('.')[2]}"
+                )
+            if (lens > k).any():
+                rows = [r[:k] for r in rows]
+        try:
+            return np.array(rows, dtype=float).reshape(len(rows), k)
+        except (TypeError, ValueError):
+            for r in rows:  # the first value that is not a number, by its path
+                for p, v in zip(self.paths, r, strict=True):
+                    if not _is_number(v):
+                        raise BagError(f"field path {p!r} is not a number but a {type(v).__name__}") from None
+            raise

@@ -11,6 +11,8 @@ states are dropped and counted.
 
 from __future__ import annotations
 
+from array import array
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,9 +21,9 @@ import numpy as np
 
 from analyzer_node import metrics
 from analyzer_node.analysis import bootstrap_ci
-from analyzer_node.anybag import AnyBag, TopicSpec, expand, value_at
+from analyzer_node.anybag import AnyBag, FieldReader, TopicSpec, expand
 from analyzer_node.bag.errors import BagError
-from analyzer_node.identify import IdentificationError, measured_amplifier
+from analyzer_node.identify import IdentificationError, Transitions, TransitionSet, measured_amplifier
 
 #: The per-episode figures of any bag (the graph's, without the planar-quad-specific ones).
 GENERIC_METRICS = (
@@ -64,101 +66,185 @@ def _positive_int(a: str) -> bool:
     return a.isdigit() and int(a) >= 2
 
 
+#: The streams of a generic analysis, in the order they are reported (and their errors raised).
+KEYS = ("state", "command", "raw_command")
+
+#: Messages decoded between two passes of the episode assembler: its arrays stay small.
+CHUNK = 16384
+
+
 @dataclass
-class Stream:
+class _Check:
+    """One stream's running checks (what :class:`Episodes` assumes), kept over the whole bag so
+    an error names the first bad message and counts them all: a non-finite sample (the metrics
+    and the fit would be NaN, or drop it silently), time going backwards (a clock reset:
+    episodes would overlap in time and commands could not be aligned to states by time)."""
+
     topic: str
+    key: str
     fields: list[str]
-    t: np.ndarray  # (N,) ns
-    v: np.ndarray  # (N, d)
+    count: int = 0
+    last: int | None = None
+    nonfinite: int = 0
+    first_nonfinite: tuple[int, int, int, float] | None = None  # message, t, field, value
+    backwards: int = 0
+    first_backwards: tuple[int, int, int] | None = None  # message, t, the t before
+
+    def update(self, t: np.ndarray, v: np.ndarray | None) -> bool:
+        """Check a chunk; True when the stream is still good."""
+        if v is not None:
+            bad = ~np.isfinite(v)
+            rows = np.flatnonzero(bad.any(axis=1))
+            if rows.size:
+                if self.first_nonfinite is None:
+                    i = int(rows[0])
+                    j = int(np.flatnonzero(bad[i])[0])
+                    self.first_nonfinite = (self.count + i, int(t[i]), j, float(v[i, j]))
+                self.nonfinite += rows.size
+        prev = np.concatenate([[self.last], t[:-1]]) if self.last is not None else t[:-1]
+        back = np.flatnonzero(t[len(t) - len(prev) :] < prev)
+        if back.size:
+            if self.first_backwards is None:
+                i = int(back[0]) + len(t) - len(prev)
+                self.first_backwards = (self.count + i, int(t[i]), int(prev[back[0]]))
+            self.backwards += back.size
+        self.count += len(t)
+        if len(t):
+            self.last = int(t[-1])
+        return self.first_nonfinite is None and self.first_backwards is None
+
+    def error(self, bag: str) -> BagError | None:
+        if self.count == 0:
+            return BagError(f"{bag!r}: topic {self.topic} ({self.key}) has no messages")
+        if self.first_nonfinite is not None:
+            i, t, j, val = self.first_nonfinite
+            return BagError(
+                f"{bag!r}: {self.key} topic {self.topic} has {self.nonfinite} message(s) with non-finite "
+                f"values, the first at message {i} (t = {t} ns), field {self.fields[j]} = {val}; "
+                "expected finite numbers (drop or repair those messages)"
+            )
+        if self.first_backwards is not None:
+            i, t, before = self.first_backwards
+            return BagError(
+                f"{bag!r}: time goes backwards on {self.topic} ({self.key}) at message {i}: t = {t} ns after "
+                f"{before} ns ({self.backwards} time(s) in all; a clock reset between episodes?); episodes "
+                "would overlap in time and commands could not be aligned to states: split the bag there"
+            )
+        return None
 
 
-def read_streams(bag: AnyBag, spec: GenericSpec) -> tuple[dict[str, Stream], list[int]]:
-    """The state, command (and raw command) streams by field path, and the episode-start times
-    of an episode topic."""
-    specs = {"state": spec.state, "command": spec.command}
-    if spec.raw_command is not None:
-        specs["raw_command"] = spec.raw_command
-    ep_topic = spec.episodes.partition(":")[2] if spec.episodes.startswith("topic:") else None
-    topics = sorted({s.topic for s in specs.values()} | ({ep_topic} if ep_topic else set()))
-    fields: dict[str, list[str]] = {}
-    times: dict[str, list[int]] = {k: [] for k in specs}
-    values: dict[str, list[list[float]]] = {k: [] for k in specs}
-    starts: list[int] = []
-    for topic, t_ns, msg in bag.messages(topics):
-        if topic == ep_topic:
-            starts.append(t_ns)
-        for key, sp in specs.items():
-            if sp.topic != topic:
-                continue
-            if key not in fields:
-                fields[key] = expand(msg, sp.fields)
-                if not fields[key]:
-                    raise BagError(
-                        f"{str(bag.path)!r}: {key} fields {', '.join(sp.fields)} of {topic} hold no number "
-                        f"in its first message (an empty array?); expected at least one"
-                    )
-            times[key].append(t_ns)
-            values[key].append([value_at(msg, f) for f in fields[key]])
-    out = {}
-    for key, sp in specs.items():
-        if not times[key]:
-            raise BagError(f"{str(bag.path)!r}: topic {sp.topic} ({key}) has no messages")
-        out[key] = Stream(
-            sp.topic,
-            fields[key],
-            np.asarray(times[key], dtype=np.int64),
-            np.asarray(values[key], dtype=float),
-        )
-        check_stream(str(bag.path), key, out[key])
-    return out, starts
+class _Buffer:
+    """Times and values of one stream not yet used, in arrays grown by chunk."""
+
+    def __init__(self) -> None:
+        self.t = np.zeros(0, dtype=np.int64)
+        self.v = np.zeros((0, 0))
+
+    def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        self.t = np.concatenate([self.t, t])
+        self.v = v if not len(self.v) else np.concatenate([self.v, v])
+
+    def drop(self, k: int) -> None:
+        self.t, self.v = self.t[k:], self.v[k:]
 
 
-def check_stream(bag: str, key: str, s: Stream) -> None:
-    """BagError when a stream breaks what the analysis assumes, saying where: a non-finite
-    sample (the metrics and the fit would be NaN, or drop it silently), or time going
-    backwards (a clock reset: episodes then overlap in time and commands cannot be aligned to
-    states by time)."""
-    bad = ~np.isfinite(s.v)
-    if bad.any():
-        i, j = (int(a[0]) for a in np.nonzero(bad))
-        raise BagError(
-            f"{bag!r}: {key} topic {s.topic} has {int(bad.any(axis=1).sum())} message(s) with non-finite "
-            f"values, the first at message {i} (t = {int(s.t[i])} ns), field {s.fields[j]} = {s.v[i, j]}; "
-            "expected finite numbers (drop or repair those messages)"
-        )
-    back = np.nonzero(np.diff(s.t) < 0)[0]
-    if back.size:
-        i = int(back[0]) + 1
-        raise BagError(
-            f"{bag!r}: time goes backwards on {s.topic} ({key}) at message {i}: t = {int(s.t[i])} ns after "
-            f"{int(s.t[i - 1])} ns ({back.size} time(s) in all; a clock reset between episodes?); episodes "
-            "would overlap in time and commands could not be aligned to states: split the bag there"
-        )
+class Episodes:
+    """The module docstring's alignment and episode rules, streamed: states, commands (and raw
+    commands) and episode starts go in by chunk in the order written; each episode comes out as
+    ``(states, commands, raw commands or None)`` once it is complete, that is once the stream
+    shows where it ends and the command streams have passed its last state (so memory holds
+    about one episode, whatever the bag's length). The same episodes as aligning whole streams:
+    step k's command is the last at or before ``t_{k+1}``; steps before the first command (and
+    the first raw command) are dropped; episodes under 3 states are dropped and counted."""
 
+    def __init__(self, rule: str, raw: bool) -> None:
+        self.kind, _, arg = rule.partition(":")
+        self.gap_ns = float(arg) * 1e9 if self.kind == "gap" else 0.0
+        self.window = int(arg) if self.kind == "window" else 0
+        self.state = _Buffer()
+        self.cmds = {"command": _Buffer(), **({"raw_command": _Buffer()} if raw else {})}
+        self.first0: dict[str, int] = {}  # each command stream's first time
+        self.started = False  # the first aligned state found
+        self.starts: list[int] = []  # episode starts (topic rule) not yet passed
+        self.emitted_until: int | None = None  # the last state given out
+        self.short = 0
 
-def align(state: Stream, cmd: Stream) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """States ``x_0..x_T``, commands ``u_0..u_{T-1}`` (the rule of the module docstring) and the
-    state times, from the first step that has a command."""
-    idx = np.searchsorted(cmd.t, state.t[1:], side="right") - 1  # last command at or before t_{k+1}
-    first = int(np.argmax(idx >= 0)) if np.any(idx >= 0) else None
-    if first is None:
-        raise BagError(f"no command on {cmd.topic} arrives before the last state on {state.topic}")
-    return state.v[first:], cmd.v[idx[first:]], state.t[first:]
+    def add(self, key: str, t: np.ndarray, v: np.ndarray | None = None) -> None:
+        """A chunk of a stream: ``state``, ``command``, ``raw_command`` (times and values) or
+        ``episode`` (start times)."""
+        if key == "episode":
+            if self.emitted_until is not None and t.size and int(t.min()) <= self.emitted_until:
+                raise BagError(
+                    f"an episode start at t = {int(t.min())} ns was written after the states up to "
+                    f"{self.emitted_until} ns; expected episode starts written before their episode's states"
+                )
+            self.starts = sorted([*self.starts, *t.tolist()])
+            return
+        if v is None:
+            raise ValueError(f"{key}: a chunk of samples needs its values")
+        if key == "state":
+            self.state.add(t, v)
+            return
+        if len(t) and key not in self.first0:
+            self.first0[key] = int(t[0])
+        self.cmds[key].add(t, v)
 
+    def _start(self) -> bool:
+        """Drop the states before the first step that has every command; False while unknown."""
+        if self.started:
+            return True
+        if len(self.first0) < len(self.cmds) or len(self.state.t) < 2:
+            return False
+        c0 = max(self.first0.values())
+        later = np.flatnonzero(self.state.t[1:] >= c0)  # step k has a command iff t_{k+1} >= c0
+        if not later.size:
+            self.state.drop(len(self.state.t) - 1)
+            return False
+        self.state.drop(int(later[0]))
+        self.started = True
+        return True
 
-def split(t: np.ndarray, rule: str, starts: list[int]) -> tuple[list[tuple[int, int]], int]:
-    """Episode index ranges ``[i, j)`` of the state samples, and how many were too short."""
-    kind, _, arg = rule.partition(":")
-    n = len(t)
-    if kind == "gap":
-        cuts = [0, *(np.nonzero(np.diff(t) > float(arg) * 1e9)[0] + 1).tolist(), n]
-    elif kind == "window":
-        cuts = sorted({*range(0, n, int(arg) + 1), n})  # windows of N steps (N + 1 states)
-    else:
-        cuts = sorted({0, *np.searchsorted(t, np.asarray(starts, dtype=np.int64)).tolist(), n})
-    ranges = [(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b - a >= 3]
-    short = sum(1 for a, b in zip(cuts[:-1], cuts[1:], strict=True) if 0 < b - a < 3)
-    return ranges, short
+    def _cut(self) -> int | None:
+        """Where the buffered episode ends (an index into the state buffer), if known yet."""
+        t = self.state.t
+        if self.kind == "gap":
+            gaps = np.flatnonzero(np.diff(t) > self.gap_ns)
+            return int(gaps[0]) + 1 if gaps.size else None
+        if self.kind == "window":
+            return self.window + 1 if len(t) >= self.window + 1 else None
+        while self.starts and len(t) and self.starts[0] <= t[0]:
+            self.starts.pop(0)  # starts at or before the buffer's first state: cut at 0, no cut
+        if not self.starts:
+            return None
+        i = int(np.searchsorted(t, self.starts[0]))
+        return i if i < len(t) else None
+
+    def ready(self, final: bool = False) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+        """The complete episodes buffered (``final``: the bag has ended, all of them)."""
+        while self._start():
+            b = self._cut()
+            if b is None:
+                if not final or not len(self.state.t):
+                    return
+                b = len(self.state.t)
+            last = int(self.state.t[b - 1])
+            if not final and any(len(c.t) == 0 or c.t[-1] <= last for c in self.cmds.values()):
+                return  # a command at or before the last state may still come
+            x = self.state.v[:b]
+            steps = self.state.t[1:b]
+            u = {}
+            for key, c in self.cmds.items():
+                u[key] = c.v[np.searchsorted(c.t, steps, side="right") - 1]
+                keep = max(int(np.searchsorted(c.t, last, side="right")) - 1, 0)
+                c.drop(keep)  # the last command at or before the next episode's first state stays
+            self.state.drop(b)
+            self.emitted_until = last
+            if b >= 3:
+                yield x, u["command"], u.get("raw_command")
+            elif b > 0:
+                self.short += 1
+            if final and not len(self.state.t):
+                return
 
 
 def episode_metrics(x: np.ndarray, u: np.ndarray) -> dict[str, float]:
@@ -176,45 +262,134 @@ def episode_metrics(x: np.ndarray, u: np.ndarray) -> dict[str, float]:
     }
 
 
-def _summary(rows: list[dict[str, float]], n_boot: int, seed: int) -> dict[str, Any]:
+def _summary(rows: dict[str, array], n_boot: int, seed: int) -> dict[str, Any]:
     out = {}
-    for m in rows[0] if rows else []:
-        v = np.array([r[m] for r in rows])
+    for m, values in rows.items():
+        v = np.frombuffer(values, dtype=float) if len(values) else np.zeros(0)
         out[m] = {"mean": float(np.nanmean(v)), "ci95": list(bootstrap_ci(v, n_boot, seed))}
     return out
 
 
+class _Streams:
+    """A bag's messages by stream, read into chunks: each stream's samples checked, fed to the
+    episode assembler, every complete episode handed to ``on_episode``."""
+
+    def __init__(self, bag: AnyBag, spec: GenericSpec, on_episode: Callable[..., None]) -> None:
+        self.bag, self.on_episode = bag, on_episode
+        self.specs = {"state": spec.state, "command": spec.command}
+        if spec.raw_command is not None:
+            self.specs["raw_command"] = spec.raw_command
+        ep_topic = spec.episodes.partition(":")[2] if spec.episodes.startswith("topic:") else None
+        self.by_topic: dict[str, list[str]] = {}
+        for key, sp in self.specs.items():
+            self.by_topic.setdefault(sp.topic, []).append(key)
+        if ep_topic:
+            self.by_topic.setdefault(ep_topic, []).append("episode")
+        self.episodes = Episodes(spec.episodes, "raw_command" in self.specs)
+        self.checks: dict[str, _Check] = {}
+        self.readers: dict[str, FieldReader] = {}
+        self.times: dict[str, list[int]] = {k: [] for k in [*self.specs, "episode"]}
+        self.rows: dict[str, list[Any]] = {k: [] for k in self.specs}
+        self.good = True  # no stream has failed a check: episodes are still assembled
+
+    def read(self) -> None:
+        pending = 0
+        for topic, t_ns, msg in self.bag.messages(sorted(self.by_topic)):
+            for key in self.by_topic[topic]:
+                self.times[key].append(t_ns)
+                if key != "episode":
+                    get = self.readers.get(key) or self._reader(key, topic, msg)
+                    self.rows[key].append(get(msg))
+            pending += 1
+            if pending >= CHUNK:
+                self._flush()
+                pending = 0
+        self._flush(final=True)
+        for key, sp in self.specs.items():
+            self.checks.setdefault(key, _Check(sp.topic, key, []))
+
+    def _reader(self, key: str, topic: str, msg: Any) -> FieldReader:
+        """The field reader of ``key``'s stream, from its first message."""
+        sp = self.specs[key]
+        fields = expand(msg, sp.fields)
+        if not fields:
+            raise BagError(
+                f"{str(self.bag.path)!r}: {key} fields {', '.join(sp.fields)} of {topic} hold no number "
+                f"in its first message (an empty array?); expected at least one"
+            )
+        self.readers[key] = FieldReader(fields)
+        self.checks[key] = _Check(sp.topic, key, fields)
+        return self.readers[key]
+
+    def _flush(self, final: bool = False) -> None:
+        for key in self.specs:
+            if self.times[key]:
+                t = np.asarray(self.times[key], dtype=np.int64)
+                v = self.readers[key].array(self.rows[key])
+                self.times[key].clear()
+                self.rows[key].clear()
+                self.good = self.checks[key].update(t, v) and self.good
+                if self.good:
+                    self.episodes.add(key, t, v)
+        if self.times["episode"]:
+            if self.good:
+                self.episodes.add("episode", np.asarray(self.times["episode"], dtype=np.int64))
+            self.times["episode"].clear()
+        if self.good:
+            for ep in self.episodes.ready(final):
+                self.on_episode(*ep)
+
+
 def analyze_bag(path: str | Path, spec: GenericSpec, n_boot: int = 500, seed: int = 0) -> dict[str, Any]:
     """One bag: its topics, the fields read, the episodes, the metrics (mean and bootstrap CI
-    over episodes) and the measured amplifier (or why it cannot be identified)."""
+    over episodes) and the measured amplifier (or why it cannot be identified). One pass over
+    the bag in chunks; what is kept per episode is its metrics and its transitions' R factor."""
     bag = AnyBag(path)
-    streams, starts = read_streams(bag, spec)
-    x, u, t = align(streams["state"], streams["command"])
-    ranges, short = split(t, spec.episodes, starts)
-    if not ranges:
+    rows: dict[str, array] = {m: array("d") for m in GENERIC_METRICS}  # 8 bytes a value
+    raw_rows: dict[str, array] = {m: array("d") for m in GENERIC_METRICS}
+    parts = TransitionSet()
+    steps = 0
+
+    def on_episode(x: np.ndarray, u: np.ndarray, r: np.ndarray | None) -> None:
+        nonlocal steps
+        for m, v in episode_metrics(x, u).items():
+            rows[m].append(v)
+        if r is not None:
+            for m, v in episode_metrics(x, r).items():
+                raw_rows[m].append(v)
+        parts.add(Transitions.of(x, u))
+        steps += len(u)
+
+    streams = _Streams(bag, spec, on_episode)
+    streams.read()
+    checks, episodes = streams.checks, streams.episodes
+    for k in KEYS:
+        if k in checks and (err := checks[k].error(str(bag.path))) is not None:
+            raise err
+    if not episodes.started:
+        raise BagError(
+            f"no command on {spec.command.topic} arrives before the last state on {spec.state.topic}"
+        )
+    if not len(parts):
         raise BagError(f"{str(bag.path)!r}: no episode of 3 or more aligned states under {spec.episodes!r}")
-    eps = [(x[a:b], u[a : b - 1]) for a, b in ranges]
-    rows = [episode_metrics(xe, ue) for xe, ue in eps]
     out: dict[str, Any] = {
         "bag": str(bag.path),
         "topics": bag.topics,
-        "fields": {k: {"topic": s.topic, "fields": s.fields} for k, s in streams.items()},
-        "episodes": len(eps),
-        "short_episodes_dropped": short,
-        "steps": int(sum(len(ue) for _, ue in eps)),
+        "fields": {k: {"topic": checks[k].topic, "fields": checks[k].fields} for k in KEYS if k in checks},
+        "episodes": len(parts),
+        "short_episodes_dropped": episodes.short,
+        "steps": steps,
         "metrics": _summary(rows, n_boot, seed),
     }
-    if "raw_command" in streams:
-        _, r, _ = align(streams["state"], streams["raw_command"])
-        raw = [episode_metrics(xe, r[a : b - 1]) for (a, b), (xe, _) in zip(ranges, eps, strict=True)]
-        out["raw_command_metrics"] = _summary(raw, n_boot, seed)
+    if raw_rows["action_var"]:
+        out["raw_command_metrics"] = _summary(raw_rows, n_boot, seed)
         out["reduction_pct"] = {
             m: float(metrics.reduction_pct(out["raw_command_metrics"][m]["mean"], out["metrics"][m]["mean"]))
             for m in ("action_var", "du_rms", "d2u_rms", "caps_smoothness")
             if out["raw_command_metrics"][m]["mean"]
         }
     try:
-        out["amplifier"] = measured_amplifier(eps, n_boot=min(n_boot, 500), seed=seed)
+        out["amplifier"] = measured_amplifier(parts, n_boot=min(n_boot, 500), seed=seed)
     except IdentificationError as exc:
         out["amplifier"] = {"error": str(exc)}
     return out

@@ -11,9 +11,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
+import scipy.linalg
 import scipy.optimize
+
+
+def dlyap(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``X`` with ``A X A^T - X + Q = 0``: what python-control's ``dlyap`` computes without
+    slycot, bit for bit (scipy's solver; tested), without importing python-control and its
+    plotting stack (1.3 s of every analysis's start-up)."""
+    return scipy.linalg.solve_discrete_lyapunov(np.array(a, ndmin=2), np.array(q, ndmin=2))
 
 
 def spectral_radius(a: np.ndarray) -> float:
@@ -46,7 +53,7 @@ def peak_gain(a: np.ndarray, max_steps: int = 1_000_000) -> PeakGain:
             f"G_peak is unbounded: spectral radius {rho:.6g} >= 1; expected a Schur-stable matrix"
         )
     r = 0.5 * (1.0 + rho)
-    p = control.dlyap((a / r).T, np.eye(a.shape[0]))
+    p = dlyap((a / r).T, np.eye(a.shape[0]))
     eig = np.linalg.eigvalsh(0.5 * (p + p.T))
     c = float(np.sqrt(eig[-1] / eig[0]))
     best, k_best = 1.0, 0  # ||A^0|| = 1
@@ -128,10 +135,49 @@ def kreiss_constant(a: np.ndarray) -> Kreiss:
     return Kreiss(constant=float(best_v), z=complex(z), lower=float(best_v), upper=float(np.e * n * best_v))
 
 
+def kreiss_refined(a: np.ndarray, starts: list[complex]) -> Kreiss:
+    """The Kreiss constant's local maximum nearest each start (``|z| > 1``), the largest of
+    them: BFGS on ``log(|z| - 1) - log sigma_min(zI - A)`` with its exact gradient (the smallest
+    singular value's derivative ``Re(u^H dz v)``). For matrices near one whose maximiser is known
+    (a bootstrap resample of a fit), without :func:`kreiss_constant`'s search of the exterior."""
+    a = np.asarray(a, dtype=float)
+    n = a.shape[0]
+    eye = np.eye(n)
+
+    def neg(x: np.ndarray) -> tuple[float, np.ndarray]:
+        z = (1.0 + np.exp(x[0])) * np.exp(1j * x[1])
+        u, s, vh = np.linalg.svd(z * eye - a)
+        sigma = s[-1]
+        if not sigma > 0:
+            return np.inf, np.zeros(2)
+        w = np.vdot(u[:, -1], vh[-1].conj())  # u^H v
+        dz_ds, dz_dth = np.exp(x[0]) * np.exp(1j * x[1]), 1j * z
+        grad = np.array([-(1.0 - (dz_ds * w).real / sigma), (dz_dth * w).real / sigma])
+        return float(-(x[0] - np.log(sigma))), grad
+
+    def hess(x: np.ndarray) -> np.ndarray:  # central differences of the exact gradient
+        h = 1e-6 * np.maximum(1.0, np.abs(x))
+        cols = [(neg(x + h[i] * e)[1] - neg(x - h[i] * e)[1]) / (2 * h[i]) for i, e in enumerate(np.eye(2))]
+        m = np.array(cols).T
+        return 0.5 * (m + m.T)
+
+    best_v, best_z = -np.inf, complex(1.0)
+    for z0 in starts:
+        x0 = np.array([np.log(abs(z0) - 1.0), float(np.angle(z0))])
+        res = scipy.optimize.minimize(
+            neg, x0, jac=True, hess=hess, method="trust-exact", options={"gtol": 1e-10}
+        )
+        x = res.x if res.fun <= neg(x0)[0] else x0
+        v = float(np.exp(-neg(x)[0]))
+        if v > best_v:
+            best_v, best_z = v, complex((1.0 + np.exp(x[0])) * np.exp(1j * x[1]))
+    return Kreiss(constant=best_v, z=best_z, lower=best_v, upper=float(np.e * n * best_v))
+
+
 def lyapunov_covariance(a: np.ndarray, g: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Steady-state covariance of ``x+ = A x + G w_t``, ``Cov(w) = W``: ``A S A' - S + G W G' = 0``."""
     g = np.atleast_2d(np.asarray(g, dtype=float))
-    return np.asarray(control.dlyap(np.asarray(a, dtype=float), g @ np.atleast_2d(w) @ g.T))
+    return np.asarray(dlyap(np.asarray(a, dtype=float), g @ np.atleast_2d(w) @ g.T))
 
 
 def filtered_noise_system(a_cl: np.ndarray, b: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
