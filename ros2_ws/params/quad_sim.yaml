@@ -19,7 +19,7 @@ quad_sim:
     realtime_factor: 1.0           # (R) realtime mode: wall-clock speed-up of the control timer
     publish_clock: true            # publish /clock with the simulation time
     ack_timeout: 3.0               # s in all for reliable readers to acknowledge the last messages
-    deadline_margin: 0.0           # (R) realtime mode: s before each tick the simulator stops sleeping and waits in short steps
+    deadline_margin: 0.0           # (R) realtime mode: longest active wait before each tick, s (follows the measured wake-up latency; 0 = sleep to it)
     sched_priority: 0              # (R) realtime mode: SCHED_FIFO priority 1-99 (needs CAP_SYS_NICE); 0 = normal
     # labels copied into EpisodeInfo, so a bag describes its run
     condition: ""

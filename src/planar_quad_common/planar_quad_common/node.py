@@ -59,9 +59,10 @@ class ManagedNode(Node):  # type: ignore[misc]  # rclpy is Any (pyproject: untyp
     #: for it itself, so a periodic task keeps an absolute schedule with the loop's own wake-up
     #: precision instead of an rclpy timer's (bench/realtime_rate.py).
     deadline: float | None = None
-    #: How long before ``deadline`` the loop stops its long sleep and waits in short steps
-    #: (:data:`FINE_WAIT`, s), still handling what arrives: against a late wake-up from a long
-    #: sleep (timer slack, a CPU leaving an idle state). 0: sleep up to the deadline.
+    #: The longest active wait before each ``deadline`` (s): the loop sleeps to shortly before
+    #: it and then reads the clock without sleeping, the margin following the wake-up latency it
+    #: measures (:class:`DeadlineWait`); it costs the margin's share of the period of a core.
+    #: 0: sleep up to the deadline.
     deadline_margin: float = 0.0
 
     #: The executor this node spins with unless ``PLANAR_QUAD_EXECUTOR`` says otherwise (None:
@@ -204,13 +205,35 @@ def _startup_refusal(exc: Exception) -> str:
     return text
 
 
-#: The longest wait inside a deadline's margin (s): short enough that a late wake-up from it is
-#: short too, long enough not to spin the CPU.
-FINE_WAIT = 0.0002
+class DeadlineWait:
+    """How the spin loop waits for a deadline: it sleeps (in the executor, handling what arrives)
+    to ``margin`` before it, then waits actively, reading the clock, so the deadline's task runs
+    on time however late a sleep wakes up. The margin follows the wake-ups it measures: the
+    latest of the last :attr:`WINDOW` sleeps that ran to their end, plus :attr:`SAFETY`, at most
+    the node's ``deadline_margin``. On a quiet machine a sleep can wake up to a millisecond late
+    (a virtual CPU leaving its idle state), so the margin grows to cover it; on a busy one
+    wake-ups are prompt and the active wait stays short, where a long one would be preempted by
+    the load (bench/realtime_rate.py, docs/operations.md)."""
+
+    WINDOW = 32
+    SAFETY = 1e-4
+
+    def __init__(self, cap: float) -> None:
+        self.cap = cap
+        self.late: list[float] = []
+        self.margin = cap  # until measured
+
+    def observe(self, lateness: float) -> None:
+        """A sleep that ran to its end woke ``lateness`` seconds after it was due."""
+        self.late.append(lateness)
+        if len(self.late) > self.WINDOW:
+            del self.late[0]
+        self.margin = min(self.cap, max(self.late) + self.SAFETY)
 
 
 def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: str) -> None:
-    """Spin until the node finishes or a stop is requested; deadlines are kept by the loop."""
+    """Spin until the node finishes or a stop is requested; deadlines are kept by the loop
+    (:class:`DeadlineWait`)."""
     profile_dir = os.environ.get("PLANAR_QUAD_PROFILE")  # bench/: cProfile of the spin loop
     profiler = None
     if profile_dir:
@@ -218,16 +241,24 @@ def _spin(node: ManagedNode, executor: Executor, stop: dict[str, bool], prog: st
 
         profiler = cProfile.Profile()
         profiler.enable()
+    waiting = DeadlineWait(node.deadline_margin)
     try:
         while rclpy.ok() and not node.finished and not stop["requested"]:
             if node.deadline is None:
                 executor.spin_once(timeout_sec=0.05)
                 continue
-            wait = node.deadline - time.monotonic()
-            if wait > node.deadline_margin:
-                executor.spin_once(timeout_sec=min(wait - node.deadline_margin, 0.05))
-            elif wait > 0:  # inside the margin: short waits, each woken soon after its timeout
-                executor.spin_once(timeout_sec=min(wait, FINE_WAIT))
+            if waiting.cap != node.deadline_margin:  # the node set another margin
+                waiting = DeadlineWait(node.deadline_margin)
+            now = time.monotonic()
+            wait = node.deadline - now
+            if wait > waiting.margin:
+                sleep = min(wait - waiting.margin, 0.05)
+                executor.spin_once(timeout_sec=sleep)
+                if waiting.cap > 0 and (late := time.monotonic() - now - sleep) >= 0:
+                    waiting.observe(late)  # (< 0: an event ended the sleep early)
+            elif wait > 0:  # inside the margin: an active wait
+                while time.monotonic() < node.deadline:
+                    pass
             else:
                 node.on_deadline()
     except ExternalShutdownException:

@@ -272,7 +272,7 @@ class RealtimeDriver(EpisodeDriver):
         super().__init__(node)
         self.period = self.scenario.dt / self.p["realtime_factor"]
         # the active wait takes at most a quarter of a period (a fast realtime_factor keeps it)
-        node.deadline_margin = min(float(self.p.get("deadline_margin", 0.0)), 0.25 * self.period)
+        node.deadline_margin = min(float(self.p["deadline_margin"]), 0.25 * self.period)
         self.reset_episode()
 
     def reset_episode(self) -> None:

@@ -159,9 +159,11 @@ PARAMS = [
     ParamSpec(
         "deadline_margin",
         0.0,
-        "Realtime mode: how long before each tick the simulator stops sleeping and waits actively "
-        "(s, in [0, 0.05]; at most a quarter of the period is used): it absorbs the wake-up latency of "
-        "a sleep (0, the default: sleep to the tick). bench/realtime_rate.py --margins compares them.",
+        "Realtime mode: the longest active wait before each tick (s, in [0, 0.05]; at most a quarter "
+        "of the period): the simulator sleeps to shortly before the tick and reads the clock for the "
+        "rest, the margin following the wake-up latency it measures, so a sleep that wakes up late "
+        "does not delay the tick; it costs the margin's share of a core (0, the default: sleep to the "
+        "tick). bench/realtime_rate.py --margins compares them.",
         number_in(0.0, 0.05),
         True,
     ),
