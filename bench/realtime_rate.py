@@ -11,7 +11,8 @@ episode); late commands are the simulator's own count.
         [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10] [--margins 0 0.002]
 
 ``--margins`` compares the simulator's ``deadline_margin`` (sleep to shortly before each tick,
-then wait in short steps), with the whole graph's CPU per wall second beside each.
+then wait actively, the margin following the measured wake-ups, at most this), with the whole
+graph's CPU per wall second beside each.
 
 ``--hog N`` runs the whole measurement beside N busy processes at normal priority
 (bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of

@@ -5,6 +5,7 @@ import pytest
 
 from suppressor_node.core import (
     BetaSmoother,
+    FleetNoise,
     NoiseConfig,
     NoiseSource,
     Suppressor,
@@ -181,3 +182,24 @@ def test_runtime_beta_change_applies_next_step_and_mode_change_next_episode():
     assert s.config.mode == "command"
     s.reset(1)
     assert s.config.mode == "injection"
+
+
+@pytest.mark.parametrize(
+    ("kind", "std", "rho"), [("white", 0.1, 0.0), ("ou", 0.2, 0.7), ("none", 0.1, 0.0), ("white", 0.0, 0.0)]
+)
+def test_a_fleets_noise_is_each_slots_own_source_bit_for_bit(kind, std, rho):
+    """Drawn by blocks for every slot at once (the fleet path), equal to a NoiseSource per slot,
+    across block boundaries and with skipped steps."""
+    cfg = NoiseConfig(kind, std, rho)
+    slots = [(0, 3), (2, 0), (0, 4), (7, 11)]
+    fleet = FleetNoise(cfg, 2, slots)
+    single = []
+    for seed, episode in slots:
+        src = NoiseSource(cfg, 2, seed)
+        src.reset(episode)
+        single.append(src)
+    for step in [0, 1, 2, 5, *range(6, 40), 47, 48, 80]:  # skips, and past several blocks of 16
+        got = fleet.sample(step)
+        assert np.array_equal(got, np.stack([s.sample(step) for s in single]))
+    with pytest.raises(ValueError, match="already drawn"):
+        fleet.sample(3)

@@ -43,9 +43,10 @@ ROLES = (
 #: simulator starts at once after the handshake (the recorder said it is ready; the chain
 #: answered) and probes every 20 ms; the recorder does not end on the run's last episode but
 #: when the worker ends it, after the chain's nodes saw every command of theirs acknowledged,
-#: so its drain only has to empty its own queue (10 ms without a message).
+#: so its drain only has to empty its own queue (2 ms without a message: an acknowledged
+#: message is already in the recorder's reader and queued for its executor).
 WORKER_DEFAULTS = {"quad_sim": {"startup_settle": 0.0, "handshake_period": 0.02}}
-WORKER_OVERRIDES = {"recorder": {"stop_on_run_end": False, "drain_seconds": 0.01}}
+WORKER_OVERRIDES = {"recorder": {"stop_on_run_end": False, "drain_seconds": 0.002}}
 #: Wall seconds a node has to end after its run's ``end`` request (a SIGINT's grace).
 END_GRACE = 5.0
 #: Wall seconds the recorder has to close its bag once asked to.

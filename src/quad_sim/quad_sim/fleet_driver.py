@@ -62,8 +62,8 @@ class FleetDriver(Driver):
             return
         self.fleet.reset(self.batches[self.batch])
         self.running = True
-        for seed, episode in self.fleet.slots:
-            self.node.publish_info(protocol.STATUS_STARTED, "", seed, episode, 0)
+        for (seed, episode), x0 in zip(self.fleet.slots, self.fleet.states, strict=True):
+            self.node.publish_info(protocol.STATUS_STARTED, "", seed, episode, 0, x0=x0.copy())
         self._publish_state()
 
     def _end_slots(self, slots: Iterable[int], reason_of: Callable[[int], str]) -> None:

@@ -51,10 +51,12 @@ class SimHost(ManagedNode):
         steps: int,
         late: int = 0,
         jitter: tuple[float, float] | None = None,
+        x0: np.ndarray | None = None,
     ) -> None:
-        """The latched EpisodeInfo of one rollout; ``jitter`` is (p99 period deviation, max period).
-        Published as bytes (:func:`planar_quad_common.cdr.encode_episode_info`): a fleet batch
-        starts and ends with one per rollout, 288 per CI-3 run."""
+        """The latched EpisodeInfo of one rollout; ``jitter`` is (p99 period deviation, max period),
+        ``x0`` its initial state when the caller holds it (a fleet's reset drew it). Published as
+        bytes (:func:`planar_quad_common.cdr.encode_episode_info`): a fleet batch starts and ends
+        with one per rollout, 288 per CI-3 run."""
         r = cdr.EpisodeInfoRecord()
         r.frame_id = r.scenario = self.scenario.key
         r.seed, r.episode, r.n_episodes, r.horizon = seed, episode, self.driver.n_rollouts, self.p["horizon"]
@@ -70,7 +72,10 @@ class SimHost(ManagedNode):
             (float(jitter[0]), float(jitter[1])) if jitter is not None else (0.0, 0.0)
         )
         # the rollout's x_0, drawn once for its two records (its seeded draw costs 0.2 ms)
-        x0 = self._x0.pop((seed, episode), None) if status != protocol.STATUS_STARTED else None
+        if x0 is None and status != protocol.STATUS_STARTED:
+            x0 = self._x0.pop((seed, episode), None)
+        elif x0 is not None and status == protocol.STATUS_STARTED:
+            self._x0[(seed, episode)] = x0
         if x0 is None:
             x0 = self.scenario.initial_state(seed, episode)
             if status == protocol.STATUS_STARTED:

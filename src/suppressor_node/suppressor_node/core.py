@@ -111,6 +111,50 @@ class NoiseSource:
                 return eta
 
 
+class FleetNoise:
+    """The source noise of a fleet's slots, slot i its own ``(seed_i, episode_i)`` stream: the
+    same eta, bit for bit, as a :class:`NoiseSource` per slot (tested), computed for every slot
+    at once, each slot's standard normals drawn :attr:`BLOCK` steps at a time (numpy's
+    generators stream by value, so a block draw gives the draws one at a time would)."""
+
+    BLOCK = 16
+
+    def __init__(self, config: NoiseConfig, dim: int, slots: list[tuple[int, int]]) -> None:
+        self.config, self.dim = config, int(dim)
+        self._rngs = [episode_rng(seed, episode, STREAM_NOISE) for seed, episode in slots]
+        self._next = 0
+        self._prev = np.zeros((len(slots), self.dim))
+        self._w = np.zeros((len(slots), 0, self.dim))
+        self._w_first = 0  # the step of self._w[:, 0]
+
+    def _draws(self, k: int) -> np.ndarray:
+        """Every slot's standard normals of step ``k`` (steps are drawn in order)."""
+        while k >= self._w_first + self._w.shape[1]:
+            self._w_first += self._w.shape[1]
+            self._w = np.stack([r.standard_normal((self.BLOCK, self.dim)) for r in self._rngs])
+        return self._w[:, k - self._w_first]
+
+    def sample(self, step: int) -> np.ndarray:
+        """eta ``(n, dim)`` of ``step``; skipped steps drawn and discarded, as one slot's source."""
+        step = int(step)
+        if step < self._next:
+            raise ValueError(f"noise for step {step} was already drawn (next is {self._next})")
+        c = self.config
+        if c.kind == "none" or c.std == 0.0:
+            self._next = step + 1
+            return np.zeros((len(self._rngs), self.dim))
+        while True:
+            w = self._draws(self._next)
+            if c.kind == "white" or self._next == 0:
+                eta = c.std * w
+            else:
+                eta = c.correlation * self._prev + np.sqrt(1.0 - c.correlation**2) * c.std * w
+            self._prev = eta
+            self._next += 1
+            if self._next > step:
+                return eta
+
+
 @dataclass(frozen=True)
 class SuppressorConfig:
     """Everything that defines the suppressor's output for a given input sequence."""
@@ -286,7 +330,7 @@ class FleetSuppressor(_Path):
         self.config = config
         self._pending = config
         self.slots: list[tuple[int, int]] = []
-        self.noise: list[NoiseSource] = []
+        self.noise = FleetNoise(config.noise, config.dim, [])
         self.smoother = config.make_chain()
         self.next_step = 0
 
@@ -294,11 +338,7 @@ class FleetSuppressor(_Path):
         """Start a batch: fresh filter states and each slot's noise stream."""
         self.config = self._pending
         self.slots = [(int(s), int(e)) for s, e in slots]
-        self.noise = []
-        for seed, episode in self.slots:
-            src = NoiseSource(self.config.noise, self.config.dim, seed)
-            src.reset(episode)
-            self.noise.append(src)
+        self.noise = FleetNoise(self.config.noise, self.config.dim, self.slots)
         self.smoother = self.config.make_chain()
         self.next_step = 0
         self._forget_output()
@@ -310,7 +350,7 @@ class FleetSuppressor(_Path):
         if u_pi.shape != (n, dim):
             raise ValueError(f"fleet command has shape {u_pi.shape}, expected ({n}, {dim})")
         step = self.next_step if step is None else int(step)
-        eta = np.stack([src.sample(step) for src in self.noise]) if n else np.zeros((0, dim))
+        eta = self.noise.sample(step) if n else np.zeros((0, dim))
         self.next_step = step + 1
         return self._mix(u_pi, eta)
 
