@@ -237,16 +237,20 @@ class AnyBag:
         try:
             conns = [c for c in reader.connections if c.topic in topics]
             deserialize = _typestore(f, conns).deserialize_cdr
-            types = {c.topic: {d.msgtype for d in conns if d.topic == c.topic} for c in conns}
-            if all(len(v) == 1 for v in types.values()) and all(
-                kinds.setdefault(tp, next(iter(v))) == next(iter(v)) for tp, v in types.items()
-            ):
-                for conn, t_ns, raw in reader.messages_scan(conns):  # the order written
-                    yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
-            else:
-                for conn, t_ns, raw in reader.messages_scan(conns):
+            types: dict[str, set[str]] = {}
+            for c in conns:
+                types.setdefault(c.topic, set()).add(c.msgtype)
+            # one type per topic, in this file and the ones before: no check per message
+            checked = all(len(v) == 1 and kinds.get(t, next(iter(v))) in v for t, v in types.items())
+            if checked:
+                for t, v in types.items():
+                    kinds.setdefault(t, next(iter(v)))
+            for conn, t_ns, raw in reader.messages_scan(conns):  # in the order written
+                if not checked:
                     self._one_type(kinds, conn.topic, conn.msgtype, t_ns)
-                    yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
+                yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
+        except ReaderError as exc:  # a record that does not parse (a damaged file)
+            raise BagError(f"{str(f)!r}: rosbags cannot read it past a damaged record: {exc}") from None
         finally:
             reader.close()
 

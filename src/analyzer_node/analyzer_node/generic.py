@@ -3,10 +3,12 @@ the same metrics as for the graph's bags, and the measured amplifier. No rclpy.
 
 Alignment rule: the state samples define the steps t_0 < t_1 < ... (receive times); the command
 of step k is the last command received at or before t_{k+1}, the one a zero-order-hold plant ran
-on while it went from x_k to x_{k+1}. Steps before the first command are dropped. Episodes come
+on while it went from x_k to x_{k+1} (the raw command's likewise). Steps before the first command
+(and before the first raw command, when one is read) are dropped. Episodes come
 from a topic (each of its messages starts one), fixed windows of N steps, or gaps: a state stream
 pause longer than S seconds starts a new episode (default ``gap:1.0``). Episodes shorter than 3
-states are dropped and counted.
+states are dropped and counted. The bag is read once, in chunks, and each episode analysed as
+soon as it is complete (:class:`Episodes`), so memory holds about one episode.
 """
 
 from __future__ import annotations
