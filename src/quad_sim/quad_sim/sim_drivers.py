@@ -71,15 +71,19 @@ class SimHost(ManagedNode):
         r.period_jitter_p99, r.period_max = (
             (float(jitter[0]), float(jitter[1])) if jitter is not None else (0.0, 0.0)
         )
-        # the rollout's x_0, drawn once for its two records (its seeded draw costs 0.2 ms)
-        if x0 is None and status != protocol.STATUS_STARTED:
-            x0 = self._x0.pop((seed, episode), None)
-        elif x0 is not None and status == protocol.STATUS_STARTED:
-            self._x0[(seed, episode)] = x0
-        if x0 is None:
-            x0 = self.scenario.initial_state(seed, episode)
-            if status == protocol.STATUS_STARTED:
-                self._x0[(seed, episode)] = x0
+        # the rollout's x_0, drawn once for its two records (its seeded draw costs 0.1 ms)
+        key = (seed, episode)
+        if status == protocol.STATUS_STARTED:
+            x0 = self._x0[key] = self.scenario.initial_state(seed, episode) if x0 is None else x0
+        else:
+            kept = self._x0.pop(key, None)
+            x0 = (
+                x0
+                if x0 is not None
+                else kept
+                if kept is not None
+                else self.scenario.initial_state(seed, episode)
+            )
         r.initial_state = tuple(float(v) for v in x0)
         sec, nanosec = stamp_parts(sim_time(episode, 0, self.p["horizon"], self.scenario.dt))
         self.pub_info.publish(cdr.encode_episode_info(r, sec, nanosec))
