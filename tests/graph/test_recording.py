@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from analyzer_node.bag import read_messages, read_metadata, recover_bag
+from planar_quad_common import protocol
 from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 from planar_quad_eval.launcher import ros2_executable
 from planar_quad_msgs.msg import RotorCommand
@@ -219,6 +220,39 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
     msgs = [m for _, _, m in read_messages(tmp_path / "bag")]
     assert sorted(int(m.step) for m in msgs) == list(range(3000))
     assert all(m.u[0] == m.step for m in msgs)
+
+
+def test_the_recorder_is_ready_only_once_every_awaited_topic_delivered_a_message(graph, probe, tmp_path):
+    """expected_messages: a publisher matched on the recorder's side is not enough (its writer may
+    not have matched the recorder yet: a worker's first run lost its first 10 commands that way);
+    ready reads true once a message on the topic arrived."""
+    rec = graph.start(
+        "analyzer_node",
+        "recorder",
+        "recorder",
+        params={
+            "output": str(tmp_path / "bag"),
+            "topics": ["/quad/cmd"],
+            "expected_publishers": ["/quad/cmd=1"],
+            "expected_messages": ["/quad/cmd"],
+            "stop_on_run_end": False,
+        },
+    )
+    from std_msgs.msg import Bool
+
+    from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
+
+    ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
+    pub = probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
+    assert probe.wait_matched(pub), rec.log()
+    assert probe.spin_until(lambda: bool(ready), 30), rec.log()  # its latched false
+    # matched both ways and checked every 10 ms: a second here is 100 checks that must say no
+    probe.spin_until(lambda: any(m.data for m in ready), 1.0)
+    assert not any(m.data for m in ready), rec.log()
+    pub.publish(RotorCommand(episode=protocol.HANDSHAKE_EPISODE, step=0))
+    assert probe.spin_until(lambda: any(m.data for m in ready), 30), rec.log()
+    os.killpg(rec.pid, signal.SIGINT)
+    assert rec.proc.wait(timeout=30) == 0, rec.log()
 
 
 def test_a_bag_for_humble_has_its_metadata_version_and_reads_back_the_same(tmp_path):

@@ -129,6 +129,15 @@ PARAMS = [
         True,
     ),
     ParamSpec(
+        "expected_messages",
+        Parameter.Type.STRING_ARRAY,
+        "Topics that must each have delivered a message (a start-up probe) before 'recorder/ready' "
+        "reads true: proof that every writer on them reaches the recorder, which a matched publisher "
+        "seen from the recorder's side is not (the writer may not have matched the recorder yet).",
+        None,
+        True,
+    ),
+    ParamSpec(
         "queue_depth",
         1000,
         "Subscription history depth (KEEP_LAST) per topic, in [1, 100000].",
@@ -193,10 +202,17 @@ class RecorderNode(ManagedNode):
         unknown = sorted(set(self.expected) - set(topics))
         if unknown:
             raise ValueError(f"parameter expected_publishers names topics that are not recorded: {unknown}")
+        self.awaited = set(self.p["expected_messages"] or [])
+        unheard = sorted(self.awaited - set(topics))
+        if unheard:
+            raise ValueError(f"parameter expected_messages names topics that are not recorded: {unheard}")
+        self.heard: set[str] = set()
         self.pub_ready = self.create_publisher(Bool, protocol.RECORDER_READY, LATCHED_QOS)
         self.pub_ready.publish(Bool(data=False))
         # (every 10 ms: a simulator waiting for "ready" waits at most that long for this check)
-        self.ready_timer = self.create_timer(0.01, self._check_ready) if self.expected else None
+        self.ready_timer = (
+            self.create_timer(0.01, self._check_ready) if self.expected or self.awaited else None
+        )
         if self.p["flush_period"] > 0:
             self.flush_timer = self.create_timer(self.p["flush_period"], self.writer.flush)
         self.get_logger().info(f"recording {len(topics)} topics to {self.p['output']}")
@@ -208,11 +224,14 @@ class RecorderNode(ManagedNode):
         return [offered(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
 
     def _check_ready(self) -> None:
-        """Announce readiness once every expected publisher is matched on the recorder's side."""
+        """Announce readiness once every expected publisher is matched on the recorder's side and
+        every awaited topic delivered a message."""
         for sub in self.subs:
             need = self.expected.get(sub.topic_name, 0)
             if sub.get_publisher_count() < need:
                 return
+        if not self.awaited <= self.heard:
+            return
         self.ready_timer.cancel()
         self.pub_ready.publish(Bool(data=True))
         self.get_logger().info("ready: all expected publishers matched")
@@ -223,6 +242,8 @@ class RecorderNode(ManagedNode):
         def on_msg(raw: bytes) -> None:
             self.writer.write(topic, time.time_ns(), raw)
             self.t_last = time.monotonic()
+            if topic not in self.heard:
+                self.heard.add(topic)
             if is_info and self.p["stop_on_run_end"]:
                 info = deserialize_message(raw, EpisodeInfo)
                 if info.status != protocol.STATUS_STARTED:

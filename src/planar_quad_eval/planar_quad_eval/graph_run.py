@@ -156,6 +156,8 @@ def graph_nodes(spec: GraphRunSpec, bag: Path, domain: int) -> list[NodeSpec]:
                 "metadata_json": json.dumps(config),
                 "topics": topics,
                 "expected_publishers": [f"{t}=1" for t in topics],
+                # a probe heard on each chain topic: every chain writer reaches the recorder
+                "expected_messages": [bag_topic(t) for t in vehicle if bag_topic(t) in topics],
                 **spec.recorder_params,
             },
         ),

@@ -101,7 +101,8 @@ PARAMS = [
         "handshake",
         True,
         "Before the first episode, repeat a HANDSHAKE_EPISODE state until a command "
-        "answering it returns through the whole chain (policy, suppressor, ...).",
+        "answering it returns through the whole chain (policy, suppressor, ...) and every "
+        "wait_for_ready flag reads true (a recorder may wait for the probes).",
     ),
     ParamSpec(
         "handshake_period",
@@ -120,7 +121,8 @@ PARAMS = [
         "wait_for_ready",
         Parameter.Type.STRING_ARRAY,
         "Latched std_msgs/Bool topics (e.g. a recorder's "
-        "'recorder/ready') that must read true before the first episode.",
+        "'recorder/ready') that must read true before the first episode; the handshake's probes "
+        "go on until they do.",
         string_list_check,
     ),
     ParamSpec(
@@ -258,8 +260,10 @@ class SimNode(SimHost):
             self.driver.set_state_limit(float(values["state_limit"]))
 
     # --- start-up -------------------------------------------------------------------
-    def _missing_peers(self) -> list[str]:
-        """What the graph still lacks before the run can start (empty when ready)."""
+    def _missing_peers(self) -> tuple[list[str], list[str]]:
+        """What the graph still lacks before the run can start: peers (the handshake probes only
+        once they are there) and ready flags not yet true (the probes go on meanwhile: a
+        recorder waits for a probe on each chain topic before it reads true)."""
         missing = []
         n_sub = self.driver.pub_state.get_subscription_count()
         if n_sub < self.p["wait_for_subscribers"]:
@@ -267,22 +271,25 @@ class SimNode(SimHost):
         n_pub = self.driver.sub_cmd.get_publisher_count()
         if n_pub < self.p["wait_for_command_publishers"]:
             missing.append(f"{n_pub} command publishers (need {self.p['wait_for_command_publishers']})")
-        for topic in self.ready_topics:
-            if not self.ready_flags.get(topic, False):
-                missing.append(f"{topic} not yet true")
         for topic, need in self.topic_counts.items():
             have = self.count_subscribers(topic)
             if have < need:
                 missing.append(f"{have} subscriptions on {topic} (need {need})")
-        return missing
+        flags = [f"{t} not yet true" for t in self.ready_topics if not self.ready_flags.get(t, False)]
+        return missing, flags
 
     def _startup(self) -> None:
         now = time.monotonic()
-        missing = self._missing_peers()
-        awaiting_handshake = (
-            self.p["handshake"] and self.p["wait_for_command_publishers"] > 0 and not self.handshake_done
-        )
-        if not missing and awaiting_handshake and now - self.t_handshake >= self.p["handshake_period"]:
+        peers, flags = self._missing_peers()
+        missing = peers + flags
+        probes = self.p["handshake"] and self.p["wait_for_command_publishers"] > 0
+        awaiting_handshake = probes and not self.handshake_done
+        if (
+            probes
+            and not peers
+            and (awaiting_handshake or flags)
+            and now - self.t_handshake >= self.p["handshake_period"]
+        ):
             self.t_handshake = now
             self.driver.publish_handshake()  # peers are there: probe the whole chain, every handshake_period
         if missing or awaiting_handshake:
