@@ -226,6 +226,8 @@ class RecorderNode(ManagedNode):
     def _check_ready(self) -> None:
         """Announce readiness once every expected publisher is matched on the recorder's side and
         every awaited topic delivered a message."""
+        if self.ready_timer is None or self.ready_timer.is_canceled():
+            return
         for sub in self.subs:
             need = self.expected.get(sub.topic_name, 0)
             if sub.get_publisher_count() < need:
@@ -244,6 +246,8 @@ class RecorderNode(ManagedNode):
             self.t_last = time.monotonic()
             if topic not in self.heard:
                 self.heard.add(topic)
+                if topic in self.awaited:
+                    self._check_ready()  # at once, not at the check's next tick
             if is_info and self.p["stop_on_run_end"]:
                 info = deserialize_message(raw, EpisodeInfo)
                 if info.status != protocol.STATUS_STARTED:

@@ -243,9 +243,7 @@ class SimNode(SimHost):
         self.ready_topics = list(self.p["wait_for_ready"] or [])
         self.ready_flags: dict[str, bool] = {}
         for topic in self.ready_topics:
-            self.create_subscription(
-                Bool, topic, lambda m, t=topic: self.ready_flags.__setitem__(t, m.data), LATCHED_QOS
-            )
+            self.create_subscription(Bool, topic, lambda m, t=topic: self._on_ready(t, m.data), LATCHED_QOS)
         self.handshake_done = False
         self.t_handshake = 0.0
         self.startup_timer = self.create_timer(0.02, self._startup)
@@ -316,6 +314,18 @@ class SimNode(SimHost):
         if not self.handshake_done:
             self.handshake_done = True
             self.get_logger().info("handshake answered: the command chain is connected")
+            self._startup_now()
+
+    def _on_ready(self, topic: str, value: bool) -> None:
+        self.ready_flags[topic] = value
+        if value:
+            self._startup_now()
+
+    def _startup_now(self) -> None:
+        """What the start-up timer checks, at once (the answer or the flag that was missing came
+        in), rather than at its next tick: up to 20 ms less per run."""
+        if not self.startup_timer.is_canceled():
+            self._startup()
 
     # --- episodes -------------------------------------------------------------------
     def on_deadline(self) -> None:
