@@ -183,7 +183,13 @@ def test_replayed_raw_commands_through_a_suppressor_reproduce_the_applied_comman
         assert np.array_equal(replayed[key], u), key
 
 
-def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(graph, probe, tmp_path):
+def _recorder_of_commands(graph, probe, tmp_path, **params):
+    """A recorder of /quad/cmd expecting one publisher, its latched ready flags as they come, and
+    a command writer like the graph's (1000 samples kept for re-sending)."""
+    from std_msgs.msg import Bool
+
+    from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
+
     rec = graph.start(
         "analyzer_node",
         "recorder",
@@ -192,19 +198,20 @@ def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(gr
             "output": str(tmp_path / "bag"),
             "topics": ["/quad/cmd"],
             "expected_publishers": ["/quad/cmd=1"],
+            **params,
         },
     )
-    from rclpy.duration import Duration
-    from std_msgs.msg import Bool
-
-    from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
-
     ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
-    # A writer like the graph's (1000 samples kept for re-sending), matched both ways. Every 250
-    # commands, until the recorder's reader has them all (acknowledged: in its queue of 1000),
-    # so a recorder starved of CPU falls behind, never loses any. A 100-sample writer flooding
-    # it lost 597 of 3000 once (the suite in two workers).
-    pub = probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
+    return rec, ready, probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
+
+
+def test_sigint_of_the_recorder_finishes_a_valid_bag_with_everything_received(graph, probe, tmp_path):
+    from rclpy.duration import Duration
+
+    # The writer matched both ways. Every 250 commands, until the recorder's reader has them all
+    # (acknowledged: in its queue of 1000), so a recorder starved of CPU falls behind, never
+    # loses any. A 100-sample writer flooding it lost 597 of 3000 once (the suite in two workers).
+    rec, ready, pub = _recorder_of_commands(graph, probe, tmp_path)
     assert probe.spin_until(lambda: any(m.data for m in ready), 30), rec.log()
     assert probe.wait_matched(pub), rec.log()
     for k in range(3000):
@@ -226,24 +233,9 @@ def test_the_recorder_is_ready_only_once_every_awaited_topic_delivered_a_message
     """expected_messages: a publisher matched on the recorder's side is not enough (its writer may
     not have matched the recorder yet: a worker's first run lost its first 10 commands that way);
     ready reads true once a message on the topic arrived."""
-    rec = graph.start(
-        "analyzer_node",
-        "recorder",
-        "recorder",
-        params={
-            "output": str(tmp_path / "bag"),
-            "topics": ["/quad/cmd"],
-            "expected_publishers": ["/quad/cmd=1"],
-            "expected_messages": ["/quad/cmd"],
-            "stop_on_run_end": False,
-        },
+    rec, ready, pub = _recorder_of_commands(
+        graph, probe, tmp_path, expected_messages=["/quad/cmd"], stop_on_run_end=False
     )
-    from std_msgs.msg import Bool
-
-    from planar_quad_common.qos import LATCHED_QOS, STREAM_WRITER_QOS
-
-    ready = probe.collect(Bool, "/recorder/ready", LATCHED_QOS)
-    pub = probe.publisher(RotorCommand, "/quad/cmd", STREAM_WRITER_QOS)
     assert probe.wait_matched(pub), rec.log()
     assert probe.spin_until(lambda: bool(ready), 30), rec.log()  # its latched false
     # matched both ways and checked every 10 ms: a second here is 100 checks that must say no

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from planar_quad_common.seeding import STREAM_NOISE, episode_rng
 from suppressor_node.core import (
     BetaSmoother,
     FleetNoise,
@@ -184,22 +185,44 @@ def test_runtime_beta_change_applies_next_step_and_mode_change_next_episode():
     assert s.config.mode == "injection"
 
 
+def one_at_a_time(cfg, dim, seed, episode, steps):
+    """A slot's eta written out: its stream's normals drawn one step at a time, every step
+    (skipped ones too), white or AR(1) from the first draw on, nothing drawn without noise."""
+    rng = episode_rng(seed, episode, STREAM_NOISE)
+    out, prev = {}, np.zeros(dim)
+    for k in range(max(steps) + 1):
+        if cfg.kind == "none" or cfg.std == 0.0:
+            out[k] = np.zeros(dim)
+            continue
+        w = rng.standard_normal(dim)
+        if cfg.kind == "white" or k == 0:
+            prev = cfg.std * w
+        else:
+            prev = cfg.correlation * prev + np.sqrt(1.0 - cfg.correlation**2) * cfg.std * w
+        out[k] = prev
+    return out
+
+
 @pytest.mark.parametrize(
     ("kind", "std", "rho"), [("white", 0.1, 0.0), ("ou", 0.2, 0.7), ("none", 0.1, 0.0), ("white", 0.0, 0.0)]
 )
-def test_a_fleets_noise_is_each_slots_own_source_bit_for_bit(kind, std, rho):
-    """Drawn by blocks for every slot at once (the fleet path), equal to a NoiseSource per slot,
-    across block boundaries and with skipped steps."""
+def test_a_fleets_noise_is_each_slots_own_stream_drawn_one_step_at_a_time_bit_for_bit(kind, std, rho):
+    """Drawn by blocks for every slot at once (the fleet path; one vehicle's NoiseSource is a
+    fleet of one), equal to each slot's stream drawn step by step, across block boundaries and
+    with skipped steps."""
     cfg = NoiseConfig(kind, std, rho)
     slots = [(0, 3), (2, 0), (0, 4), (7, 11)]
+    steps = [0, 1, 2, 5, *range(6, 40), 47, 48, 80]  # skips, and past several blocks of 16
     fleet = FleetNoise(cfg, 2, slots)
     single = []
     for seed, episode in slots:
         src = NoiseSource(cfg, 2, seed)
         src.reset(episode)
         single.append(src)
-    for step in [0, 1, 2, 5, *range(6, 40), 47, 48, 80]:  # skips, and past several blocks of 16
-        got = fleet.sample(step)
-        assert np.array_equal(got, np.stack([s.sample(step) for s in single]))
+    want = [one_at_a_time(cfg, 2, seed, episode, steps) for seed, episode in slots]
+    for step in steps:
+        expected = np.stack([w[step] for w in want])
+        assert np.array_equal(fleet.sample(step), expected)
+        assert np.array_equal(np.stack([s.sample(step) for s in single]), expected)
     with pytest.raises(ValueError, match="already drawn"):
         fleet.sample(3)

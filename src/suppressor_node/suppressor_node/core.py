@@ -69,53 +69,12 @@ class NoiseConfig:
             raise ValueError(f"noise correlation={self.correlation!r} must lie in [0, 1)")
 
 
-class NoiseSource:
-    """Per-episode seeded source noise of dimension ``dim``; ``sample(step)`` gives eta_step."""
-
-    def __init__(self, config: NoiseConfig, dim: int, seed: int) -> None:
-        self.config, self.dim, self.seed = config, int(dim), int(seed)
-        self.episode = -1
-        self._rng: np.random.Generator | None = None
-        self._next = 0
-        self._prev = np.zeros(self.dim)
-
-    def reset(self, episode: int) -> None:
-        self.episode = int(episode)
-        self._rng = episode_rng(self.seed, self.episode, STREAM_NOISE)
-        self._next = 0
-        self._prev = np.zeros(self.dim)
-
-    def sample(self, step: int | None = None) -> np.ndarray:
-        """eta for ``step`` (default: the next one); skipped steps are drawn and discarded so
-        eta_k always comes from the k-th draw of the episode's stream."""
-        if self._rng is None:
-            raise RuntimeError("NoiseSource.sample before reset(episode)")
-        step = self._next if step is None else int(step)
-        if step < self._next:
-            raise ValueError(f"noise for step {step} was already drawn (next is {self._next})")
-        if self.config.kind == "none" or self.config.std == 0.0:
-            self._next = step + 1  # no noise: nothing to draw, however far the step jumps
-            return np.zeros(self.dim)
-        while True:
-            w = self._rng.standard_normal(self.dim)  # drawn for every kind: common random numbers
-            c = self.config
-            if c.kind == "none" or c.std == 0.0:
-                eta = np.zeros(self.dim)
-            elif c.kind == "white" or self._next == 0:
-                eta = c.std * w
-            else:
-                eta = c.correlation * self._prev + np.sqrt(1.0 - c.correlation**2) * c.std * w
-            self._prev = eta
-            self._next += 1
-            if self._next > step:
-                return eta
-
-
 class FleetNoise:
-    """The source noise of a fleet's slots, slot i its own ``(seed_i, episode_i)`` stream: the
-    same eta, bit for bit, as a :class:`NoiseSource` per slot (tested), computed for every slot
-    at once, each slot's standard normals drawn :attr:`BLOCK` steps at a time (numpy's
-    generators stream by value, so a block draw gives the draws one at a time would)."""
+    """The source noise of a fleet's slots, slot i its own ``(seed_i, episode_i)`` stream
+    (``SeedSequence([STREAM_NOISE, seed, episode])``; step k from its k-th ``dim`` standard
+    normals, drawn for every kind: common random numbers), computed for every slot at once, each
+    slot's normals drawn :attr:`BLOCK` steps at a time (numpy's generators stream by value, so a
+    block gives the draws one at a time would: tested)."""
 
     BLOCK = 16
 
@@ -127,6 +86,10 @@ class FleetNoise:
         self._w = np.zeros((len(slots), 0, self.dim))
         self._w_first = 0  # the step of self._w[:, 0]
 
+    @property
+    def next_step(self) -> int:
+        return self._next
+
     def _draws(self, k: int) -> np.ndarray:
         """Every slot's standard normals of step ``k`` (steps are drawn in order)."""
         while k >= self._w_first + self._w.shape[1]:
@@ -135,13 +98,13 @@ class FleetNoise:
         return self._w[:, k - self._w_first]
 
     def sample(self, step: int) -> np.ndarray:
-        """eta ``(n, dim)`` of ``step``; skipped steps drawn and discarded, as one slot's source."""
+        """eta ``(n, dim)`` of ``step``; skipped steps are drawn and discarded."""
         step = int(step)
         if step < self._next:
             raise ValueError(f"noise for step {step} was already drawn (next is {self._next})")
         c = self.config
         if c.kind == "none" or c.std == 0.0:
-            self._next = step + 1
+            self._next = step + 1  # no noise: nothing to draw, however far the step jumps
             return np.zeros((len(self._rngs), self.dim))
         while True:
             w = self._draws(self._next)
@@ -153,6 +116,27 @@ class FleetNoise:
             self._next += 1
             if self._next > step:
                 return eta
+
+
+class NoiseSource:
+    """Per-episode seeded source noise of dimension ``dim``; ``sample(step)`` gives eta_step: a
+    :class:`FleetNoise` of the one slot ``(seed, episode)``."""
+
+    def __init__(self, config: NoiseConfig, dim: int, seed: int) -> None:
+        self.config, self.dim, self.seed = config, int(dim), int(seed)
+        self.episode = -1
+        self._slot: FleetNoise | None = None
+
+    def reset(self, episode: int) -> None:
+        self.episode = int(episode)
+        self._slot = FleetNoise(self.config, self.dim, [(self.seed, self.episode)])
+
+    def sample(self, step: int | None = None) -> np.ndarray:
+        """eta for ``step`` (default: the next one); skipped steps are drawn and discarded so
+        eta_k always comes from the k-th draw of the episode's stream."""
+        if self._slot is None:
+            raise RuntimeError("NoiseSource.sample before reset(episode)")
+        return self._slot.sample(self._slot.next_step if step is None else step)[0]
 
 
 @dataclass(frozen=True)
