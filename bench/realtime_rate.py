@@ -8,11 +8,16 @@ the simulator itself (EpisodeInfo.period_jitter_p99: the ticks the plant really 
 episode); late commands are the simulator's own count.
 
     source ros2_ws/env.sh && python bench/realtime_rate.py [--seconds 60] [--factors 1 2 4 8 16]
-        [--priority 50 | --chain-priority 50] [--hog 2] [--threshold 10] [--margins 0 0.002]
+        [--priority 50 | --chain-priority 50 | --chain-slice 0.0002] [--hog 2] [--threshold 10]
+        [--margins 0 0.002]
 
 ``--margins`` compares the simulator's ``deadline_margin`` (sleep to shortly before each tick,
 then wait actively, the margin following the measured wake-ups, at most this), with the whole
 graph's CPU per wall second beside each.
+
+``--chain-slice S`` gives the simulator, the policy and the suppressor ``sched_slice:=S``: a
+shorter fair-scheduler slice than the kernel's, so each preempts a busy neighbour when its tick
+or message comes (normal scheduling, any user, Linux 6.12+).
 
 ``--hog N`` runs the whole measurement beside N busy processes at normal priority
 (bench/cpu_hog.py, the project's load condition); ``--threshold`` is the p99 jitter, in % of
@@ -41,7 +46,9 @@ from planar_quad_eval.graph_run import GraphRunSpec, run_graph
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 
 
-def one_rate(factor: float, seconds: float, priority: int = 0, margin: float = 0.0) -> dict:
+def one_rate(
+    factor: float, seconds: float, priority: int = 0, margin: float = 0.0, chain_slice: float = 0.0
+) -> dict:
     dt = 0.02 / factor
     horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
     episodes = max(1, math.ceil(seconds / dt / (horizon + 1)))
@@ -50,9 +57,14 @@ def one_rate(factor: float, seconds: float, priority: int = 0, margin: float = 0
         horizon=horizon,
         timing_mode="realtime",
         cmd_timeout=1.0,
-        policy_params={"policy": "torchscript"},
-        suppressor=SUPPRESSOR,
-        sim_params={"realtime_factor": float(factor), "sched_priority": priority, "deadline_margin": margin},
+        policy_params={"policy": "torchscript", "sched_slice": chain_slice},
+        suppressor={**SUPPRESSOR, "sched_slice": chain_slice},
+        sim_params={
+            "realtime_factor": float(factor),
+            "sched_priority": priority,
+            "deadline_margin": margin,
+            "sched_slice": chain_slice,
+        },
         record_all=False,
     )
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,6 +118,13 @@ def main() -> None:
         help="SCHED_FIFO priority of every node of the graph (this process's, inherited; the hog "
         "stays at normal priority); needs CAP_SYS_NICE or root",
     )
+    ap.add_argument(
+        "--chain-slice",
+        type=float,
+        default=0.0,
+        help="the chain's nodes' (simulator, policy, suppressor) sched_slice, s: the fair scheduler's "
+        "slice of their threads, normal scheduling, any user, Linux 6.12+ (0: the kernel's default)",
+    )
     ap.add_argument("--hog", type=int, default=0, help="busy processes beside the graph (0 = none)")
     ap.add_argument("--threshold", type=float, default=10.0, help="p99 jitter limit, %% of the period")
     ap.add_argument(
@@ -121,6 +140,7 @@ def main() -> None:
         f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
         f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}, "
         f"chain priority {args.chain_priority or 'normal'}, "
+        f"chain slice {f'{args.chain_slice * 1e3:g} ms' if args.chain_slice else 'default'}, "
         f"{args.hog or 'no'} busy processes beside it, held = p99 jitter < {args.threshold:g}%"
     )
     hog = None
@@ -149,7 +169,7 @@ def _measure(args: argparse.Namespace) -> float | None:
     for margin in args.margins:
         best = None
         for f in args.factors:
-            r = one_rate(f, args.seconds, args.priority, margin)
+            r = one_rate(f, args.seconds, args.priority, margin, args.chain_slice)
             held = r["ok"] and r["p99_jitter_pct"] < args.threshold and r["late"] == 0 and r["aborted"] == 0
             print(
                 f"{r['rate_hz']:6.0f} Hz, margin {r['margin_ms']:.1f} ms: {r['steps']} periods, median "

@@ -37,3 +37,31 @@ def test_an_unknown_parameter_is_refused_naming_the_nearest(graph, package, exe)
     """-p betta:=0.5 used to be ignored without a word."""
     out = run_refused(graph, package, exe, "-p", "betta:=0.5")
     assert out.returncode == 2 and "unknown parameter(s) betta (did you mean beta?)" in out.stderr, out.stderr
+
+
+@pytest.mark.skipif(
+    not __import__("test_sched").CUSTOM_SLICES, reason="custom fair-scheduler slices need Linux 6.12+"
+)
+@pytest.mark.parametrize(("package", "exe"), [("policy_node", "policy"), ("suppressor_node", "suppressor")])
+def test_sched_slice_is_given_to_every_thread_of_the_node(graph, package, exe):
+    """sched_slice:=0.0002: every thread of the node's process (``ros2 run`` execs it), the
+    middleware's started before the node included, runs with a 0.2 ms slice, said in the log."""
+    import time
+    from pathlib import Path
+
+    from planar_quad_common.sched import fair_slice
+
+    node = graph.start(package, exe, exe, params={"sched_slice": 0.0002})
+    deadline = time.monotonic() + 60  # (start-up takes 1-3 s here)
+    while "fair-scheduler slice" not in node.log() and time.monotonic() < deadline:
+        assert node.proc.poll() is None, node.log()
+        time.sleep(0.05)
+    assert "fair-scheduler slice 0.2 ms on the process's" in node.log(), node.log()
+    slices = {int(t.name): fair_slice(int(t.name)) for t in Path(f"/proc/{node.pid}/task").iterdir()}
+    assert len(slices) > 3 and set(slices.values()) == {0.0002}, slices
+
+
+def test_a_sched_slice_out_of_range_is_refused_by_value(graph):
+    out = run_refused(graph, "quad_sim", "sim", "-p", "sched_slice:=0.5")
+    assert out.returncode == 2 and "sched_slice" in out.stderr, out.stderr
+    assert "0 or [0.0001, 0.1]" in out.stderr and "Traceback" not in out.stderr, out.stderr

@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from planar_quad_common import worker
 from planar_quad_common.dds_profile import use_graph_profile
+from planar_quad_common.sched import set_process_fair_slice
 
 RCLError = rclpy_implementation.RCLError
 #: Wall seconds a chain node (policy, suppressor) waits on stop for its last commands to be
@@ -285,7 +286,31 @@ def build_node(factory: Callable[[], ManagedNode], prog: str) -> tuple[ManagedNo
             node.destroy_node()
         return None
     assert node is not None
+    apply_sched_slice(node)
     return node, executor
+
+
+#: The slice this process last set on its threads (0: the kernel's default): a worker's next run
+#: asks again only when its value differs.
+_SLICE_SET = {"seconds": 0.0}
+
+
+def apply_sched_slice(node: Node) -> None:
+    """Give every thread of the process the node's ``sched_slice`` (a node that declares it);
+    a kernel that cannot is warned about, and the node runs with the default slice."""
+    if not node.has_parameter("sched_slice"):
+        return
+    want = float(node.get_parameter("sched_slice").value)
+    if want == _SLICE_SET["seconds"]:
+        return
+    try:
+        threads = set_process_fair_slice(want)
+    except OSError as exc:
+        node.get_logger().warning(f"sched_slice={want} not applied ({exc}); the kernel's default slice")
+        return
+    _SLICE_SET["seconds"] = want
+    if want:
+        node.get_logger().info(f"fair-scheduler slice {want * 1e3:g} ms on the process's {threads} threads")
 
 
 def spin_node(

@@ -102,6 +102,20 @@ def zero_or_in(lo: float, hi: float) -> Ranged:
     )
 
 
+#: The fair-scheduler slice of the realtime chain's nodes (simulator, policy, suppressor): one spec,
+#: applied to every thread of the node's process when the node is built (:mod:`.sched`).
+SCHED_SLICE = ParamSpec(
+    "sched_slice",
+    0.0,
+    "Normal scheduling's time slice (s) for every thread of the node's process: 0.0001-0.1 asks the "
+    "kernel (Linux 6.12 or later, any user) for a shorter turn than its default, so the node "
+    "preempts a busy neighbour as soon as its message or tick comes; it gets no more CPU. 0 = the "
+    "kernel's default. A kernel that cannot: a warning, the default slice.",
+    zero_or_in(1e-4, 0.1),
+    True,
+)
+
+
 def parse_topic_counts(entries: list[str]) -> dict[str, int]:
     """``['quad/cmd=2', ...]`` to ``{'quad/cmd': 2}``; empty entries are ignored."""
     out = {}

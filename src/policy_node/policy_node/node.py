@@ -15,7 +15,14 @@ from rclpy.parameter import Parameter
 
 from planar_quad_common import cdr, fleet_cdr, protocol
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
-from planar_quad_common.params import ParamSpec, declare_params, float_list_check, one_of, zero_or_in
+from planar_quad_common.params import (
+    SCHED_SLICE,
+    ParamSpec,
+    declare_params,
+    float_list_check,
+    one_of,
+    zero_or_in,
+)
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
 from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
 from policy_node.errors import error_reason
@@ -107,6 +114,7 @@ PARAMS = [
         None,
         True,
     ),
+    SCHED_SLICE,
 ]
 
 

@@ -15,6 +15,7 @@ from std_msgs.msg import Bool
 from planar_quad_common import protocol
 from planar_quad_common.node import run_node
 from planar_quad_common.params import (
+    SCHED_SLICE,
     ParamSpec,
     declare_params,
     int_in,
@@ -192,6 +193,7 @@ PARAMS = [
         "Label: suppressor mode (command, injection, or empty).",
         one_of("", "command", "injection"),
     ),
+    SCHED_SLICE,
 ]
 
 

@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, run_node
 from planar_quad_common.params import (
+    SCHED_SLICE,
     ParamSpec,
     declare_params,
     float_list_check,
@@ -191,6 +192,7 @@ PARAMS = [
         number_in(1e-6, 60.0),
         True,
     ),
+    SCHED_SLICE,
 ]
 
 
