@@ -47,7 +47,12 @@ SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_s
 
 
 def one_rate(
-    factor: float, seconds: float, priority: int = 0, margin: float = 0.0, chain_slice: float = 0.0
+    factor: float,
+    seconds: float,
+    priority: int = 0,
+    margin: float = 0.0,
+    chain_slice: float = 0.0,
+    sim_slice: float | None = None,
 ) -> dict:
     dt = 0.02 / factor
     horizon = 500  # long episodes: the simulator's per-episode p99 is over 500 periods
@@ -63,7 +68,7 @@ def one_rate(
             "realtime_factor": float(factor),
             "sched_priority": priority,
             "deadline_margin": margin,
-            "sched_slice": chain_slice,
+            "sched_slice": chain_slice if sim_slice is None else sim_slice,
         },
         record_all=False,
     )
@@ -125,6 +130,12 @@ def main() -> None:
         help="the chain's nodes' (simulator, policy, suppressor) sched_slice, s: the fair scheduler's "
         "slice of their threads, normal scheduling, any user, Linux 6.12+ (0: the kernel's default)",
     )
+    ap.add_argument(
+        "--sim-slice",
+        type=float,
+        default=None,
+        help="the simulator's sched_slice, s, when it differs from --chain-slice's",
+    )
     ap.add_argument("--hog", type=int, default=0, help="busy processes beside the graph (0 = none)")
     ap.add_argument("--threshold", type=float, default=10.0, help="p99 jitter limit, %% of the period")
     ap.add_argument(
@@ -136,11 +147,12 @@ def main() -> None:
         "each tick)",
     )
     args = ap.parse_args()
+    sim_slice = "" if args.sim_slice is None else f"simulator slice {args.sim_slice * 1e3:g} ms, "
     print(
         f"# realtime rate, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}, {platform.machine()}, "
         f"{args.seconds:.0f} s per rate, simulator priority {args.priority or 'normal'}, "
         f"chain priority {args.chain_priority or 'normal'}, "
-        f"chain slice {f'{args.chain_slice * 1e3:g} ms' if args.chain_slice else 'default'}, "
+        f"chain slice {f'{args.chain_slice * 1e3:g} ms' if args.chain_slice else 'default'}, {sim_slice}"
         f"{args.hog or 'no'} busy processes beside it, held = p99 jitter < {args.threshold:g}%"
     )
     hog = None
@@ -169,7 +181,7 @@ def _measure(args: argparse.Namespace) -> float | None:
     for margin in args.margins:
         best = None
         for f in args.factors:
-            r = one_rate(f, args.seconds, args.priority, margin, args.chain_slice)
+            r = one_rate(f, args.seconds, args.priority, margin, args.chain_slice, args.sim_slice)
             held = r["ok"] and r["p99_jitter_pct"] < args.threshold and r["late"] == 0 and r["aborted"] == 0
             print(
                 f"{r['rate_hz']:6.0f} Hz, margin {r['margin_ms']:.1f} ms: {r['steps']} periods, median "
