@@ -12,7 +12,7 @@ from conftest import export_three
 
 from analyzer_node.episodes import iter_episodes
 from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.runs import reference_check
+from planar_quad_eval.runs import beyond_stop_kills, reference_check
 
 pytestmark = pytest.mark.graph
 
@@ -49,7 +49,14 @@ def test_one_network_in_three_formats_drives_the_graph_equal_to_its_reference(tm
         result = run_graph(
             spec, tmp_path / fmt, on_started=lambda nodes, _d, seen=seen: _torch_mapped(nodes, seen)
         )
-        assert result.ok, (fmt, result.problems, result.logs.get("policy", "")[-2000:])
+        # a node hung in rclpy's teardown after the run (rare; docs/RELIABILITY.md row 17) is
+        # SIGKILLed on stop: the run's data still stand, and the reference check below judges them
+        late, others = beyond_stop_kills(result)
+        assert result.ok or (late and not others), (
+            fmt,
+            result.problems,
+            result.logs.get("policy", "")[-2000:],
+        )
         assert reference_check(spec, result.bag) == 0.0, fmt
         states[fmt] = np.stack(
             [ep.states for ep in sorted(iter_episodes(result.bag), key=lambda e: e.episode)]

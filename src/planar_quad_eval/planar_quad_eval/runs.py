@@ -84,6 +84,18 @@ def killed_after_the_run(exit_codes: dict[str, int | None], events: list[dict[st
     return sorted(n for n, c in exit_codes.items() if c == -9)
 
 
+def beyond_stop_kills(res: Any) -> tuple[list[str], list[str]]:
+    """(the nodes SIGKILLed on stop after a run that went through, the run's other problems): a
+    node that hangs in rclpy's teardown after a complete run (docs/RELIABILITY.md, row 17) leaves
+    the data standing, which the caller still checks."""
+    late = killed_after_the_run(res.exit_codes, res.events)
+    # the kills themselves are reported as "<node> was killed by SIGKILL on stop"
+    others = [
+        p for p in res.problems if not any(p.startswith(f"{n} ") and p.endswith(" on stop") for n in late)
+    ]
+    return late, others
+
+
 def run_row(task: RunTask, runner: Callable[..., Any]) -> dict[str, Any]:
     """Run one task with ``runner(spec, out_dir, timeout=...)`` (a graph worker's ``run`` or
     :func:`run_graph`), retried up to :data:`RUN_RETRIES` times, and its report row."""
@@ -115,11 +127,7 @@ def run_row(task: RunTask, runner: Callable[..., Any]) -> dict[str, Any]:
         row["error"] = f"no bag was written; see {out / name / 'logs'}"
     elif task.check_reference:
         row["max_abs_diff_vs_reference"] = reference_check(spec, res.bag)
-        late = killed_after_the_run(res.exit_codes, res.events)
-        # the kills themselves are reported as "<node> was killed by SIGKILL on stop"
-        others = [
-            p for p in res.problems if not any(p.startswith(f"{n} ") and p.endswith(" on stop") for n in late)
-        ]
+        late, others = beyond_stop_kills(res)
         if late and not row["ok"] and not others and row["max_abs_diff_vs_reference"] == 0:
             # the bag is complete and equal to the reference: the data stand, the stop is
             # reported (the node's stack at the SIGKILL is in its log)
