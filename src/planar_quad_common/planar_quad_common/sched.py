@@ -3,8 +3,8 @@
 Linux 6.12 and later schedule normal tasks by EEVDF, where a task may ask for a shorter slice
 than the default (``sched_setattr`` with ``sched_runtime``, 0.1-100 ms): a task that wakes up
 with a shorter slice than the running one preempts it (a busy process beside a realtime graph
-otherwise keeps the core for the rest of its slice: a tick woke up to 4 ms late at 100 Hz,
-bench/realtime_rate.py). It gives no more CPU, only the turn sooner; any user may set it, and
+otherwise keeps the core for the rest of its slice: a loop sleeping to 10 ms deadlines woke up
+to 4 ms late, bench/wakeup_latency.py). It gives no more CPU, only the turn sooner; any user may set it, and
 children inherit it. No rclpy; Python has no ``sched_setattr``, so it is called through libc.
 """
 
