@@ -2,6 +2,7 @@
 
 import pytest
 from conftest import run_refused
+from test_sched import CUSTOM_SLICES
 
 pytestmark = pytest.mark.graph
 
@@ -39,9 +40,7 @@ def test_an_unknown_parameter_is_refused_naming_the_nearest(graph, package, exe)
     assert out.returncode == 2 and "unknown parameter(s) betta (did you mean beta?)" in out.stderr, out.stderr
 
 
-@pytest.mark.skipif(
-    not __import__("test_sched").CUSTOM_SLICES, reason="custom fair-scheduler slices need Linux 6.12+"
-)
+@pytest.mark.skipif(not CUSTOM_SLICES, reason="custom fair-scheduler slices need Linux 6.12+")
 @pytest.mark.parametrize(("package", "exe"), [("policy_node", "policy"), ("suppressor_node", "suppressor")])
 def test_sched_slice_is_given_to_every_thread_of_the_node(graph, package, exe):
     """sched_slice:=0.0002: every thread of the node's process (``ros2 run`` execs it), the

@@ -4,8 +4,8 @@ Linux 6.12 and later schedule normal tasks by EEVDF, where a task may ask for a 
 than the default (``sched_setattr`` with ``sched_runtime``, 0.1-100 ms): a task that wakes up
 with a shorter slice than the running one preempts it (a busy process beside a realtime graph
 otherwise keeps the core for the rest of its slice: a loop sleeping to 10 ms deadlines woke up
-to 4 ms late, bench/wakeup_latency.py). It gives no more CPU, only the turn sooner; any user may set it, and
-children inherit it. No rclpy; Python has no ``sched_setattr``, so it is called through libc.
+to 4 ms late, bench/wakeup_latency.py). It gives no more CPU, only the turn sooner; any user may
+set it, and children inherit it. No rclpy; Python has no ``sched_setattr``, so it is called through libc.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ import platform
 SLICE_MIN, SLICE_MAX = 1e-4, 0.1
 #: sched_setattr, sched_getattr by architecture.
 _SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}
+#: The C library the system calls go through (errno kept for the messages).
+_LIBC = ctypes.CDLL(None, use_errno=True)
 
 
 class _Attr(ctypes.Structure):
@@ -44,9 +46,8 @@ def _syscalls() -> tuple[int, int]:
 
 
 def _get(pid: int) -> _Attr:
-    libc = ctypes.CDLL(None, use_errno=True)
     attr = _Attr()
-    if libc.syscall(_syscalls()[1], pid, ctypes.byref(attr), ctypes.sizeof(_Attr), 0) != 0:
+    if _LIBC.syscall(_syscalls()[1], pid, ctypes.byref(attr), ctypes.sizeof(_Attr), 0) != 0:
         err = ctypes.get_errno()
         raise OSError(err, f"sched_getattr: {os.strerror(err)}")
     return attr
@@ -75,8 +76,7 @@ def set_fair_slice(seconds: float, pid: int = 0) -> float:
         )
     attr = _Attr(size=ctypes.sizeof(_Attr), sched_policy=current.sched_policy, sched_nice=current.sched_nice)
     attr.sched_runtime = round(seconds * 1e9)
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.syscall(_syscalls()[0], pid, ctypes.byref(attr), 0) != 0:
+    if _LIBC.syscall(_syscalls()[0], pid, ctypes.byref(attr), 0) != 0:
         err = ctypes.get_errno()
         raise OSError(err, f"slice {seconds} s not applied: sched_setattr: {os.strerror(err)}")
     got = fair_slice(pid)
