@@ -16,7 +16,8 @@ if [[ -n "${ROS_DISTRO:-}" && -n "$_pq_cli" ]] && ! grep -q "Stand-in for the ro
 else
     PQ_MODE=wheels
     PQ_DISTRO="${PLANAR_QUAD_ROS_DISTRO:-jazzy}"
-    if [[ ! -f "$_pq_here/distros/$PQ_DISTRO/requirements-ros-wheels.txt" ]]; then
+    # a distro's name only: a path such as jazzy/ or ../distros/jazzy would name other folders
+    if [[ ! "$PQ_DISTRO" =~ ^[a-z]+$ || ! -f "$_pq_here/distros/$PQ_DISTRO/requirements-ros-wheels.txt" ]]; then
         echo "PLANAR_QUAD_ROS_DISTRO=$PQ_DISTRO refused: expected jazzy (the default, the LTS) or kilted" >&2
         unset _pq_here _pq_cli
         return 2

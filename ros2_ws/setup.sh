@@ -9,6 +9,10 @@
 # PLANAR_QUAD_VENV (venv path, default ros2_ws/.venv-DISTRO), PLANAR_QUAD_SETUP_VERBOSE=1 to
 # show pip and colcon output.
 set -euo pipefail
+if [[ "${1:-}" == -h || "${1:-}" == --help ]]; then  # the header above, without doing the set-up
+    sed -n '2,/^set -euo/{/^set -euo/d;s/^# \{0,1\}//;p}' "${BASH_SOURCE[0]}"
+    exit 0
+fi
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROOT="$(dirname "$WS")"
 # shellcheck source=distro.sh

@@ -117,6 +117,9 @@ def test_the_distro_is_one_setting_with_its_own_venv_and_build_and_a_real_instal
     assert kilted == ["wheels", "kilted", str(WS / ".venv-kilted"), str(WS / "install-kilted")]
     bad = _distro({**base, "PLANAR_QUAD_ROS_DISTRO": "rolling"})
     assert bad.returncode == 2 and "PLANAR_QUAD_ROS_DISTRO=rolling refused: expected jazzy" in bad.stderr
+    for path in ("jazzy/", "../distros/jazzy", "./jazzy"):  # issue 32 item 21: paths passed the check
+        bad = _distro({**base, "PLANAR_QUAD_ROS_DISTRO": path})
+        assert bad.returncode == 2 and f"PLANAR_QUAD_ROS_DISTRO={path} refused" in bad.stderr, path
     # a sourced real install (ROS_DISTRO and a real ros2 on PATH) wins; the stand-in is no install
     fake = tmp_path / "bin"
     fake.mkdir()
@@ -157,3 +160,14 @@ def test_the_jazzy_stack_walk_through_smooths_and_analyses_a_twist_stamped_stack
     assert bag["reduction_pct"]["du_rms"] > 30  # beta 0.3 on white jitter
     amp = bag["amplifier"]
     assert amp["r2"] > 0.95 and all(0.7 < amp["a"][i][i] < 0.95 for i in (0, 1)), amp
+
+
+@pytest.mark.parametrize("script", ["setup.sh", "run_suite.sh"])
+def test_help_answers_without_running_the_set_up(tmp_path, script):
+    """Issue 32 item 21: ``setup.sh --help`` and ``run_suite.sh --help`` ran the whole set-up first."""
+    venv = tmp_path / "venv"  # a set-up would make it
+    env = {**os.environ, "PLANAR_QUAD_VENV": str(venv)}
+    out = subprocess.run([str(WS / script), "--help"], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and not venv.exists(), out.stderr
+    assert ("PLANAR_QUAD_ROS_DISTRO" in out.stdout) if script == "setup.sh" else ("--quick" in out.stdout)
+    assert "[setup]" not in out.stdout + out.stderr

@@ -48,7 +48,7 @@ def plant(seed: int = 0):
 
 
 def write_mcap(
-    path, episodes, nan_at=None, reset_after=None, t0=1_000_000_000, cmd_type="twist"
+    path, episodes, nan_at=None, reset_after=None, t0=1_000_000_000, cmd_type="twist", chunk_size=1024 * 1024
 ) -> tuple[int, int]:
     """An MCAP of /joint_states (position = x) and /cmd_vel (Twist); the message count and the
     span. A fault on request (tests/analyzer_node/test_any_bag_reliability.py): a NaN state at
@@ -57,7 +57,7 @@ def write_mcap(
 
     n = 0
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, chunk_size=chunk_size)
         s_cmd = w.register_msgdef("geometry_msgs/msg/Twist", TWIST)
         s_js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         t = t0

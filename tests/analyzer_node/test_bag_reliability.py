@@ -43,7 +43,7 @@ def _bag(path, episodes=3, horizon=5, config: str | None = None):
     ("param", "expected"),
     [
         ("metadata_json:='[1]'", "metadata_json='[1]' refused: expected a JSON object, got an array"),
-        ("output:={file}/bag", "cannot create bag"),
+        ("output:={file}/bag", "/bag': Not a directory: "),  # issue 32 item 21: it said "File exists"
         ("output:=/proc/planar_quad_bag", "cannot create bag '/proc/planar_quad_bag'"),
     ],
 )

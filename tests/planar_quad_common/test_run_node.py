@@ -64,3 +64,22 @@ def test_a_sched_slice_out_of_range_is_refused_by_value(graph):
     out = run_refused(graph, "quad_sim", "sim", "-p", "sched_slice:=0.5")
     assert out.returncode == 2 and "sched_slice" in out.stderr, out.stderr
     assert "0 or [0.0001, 0.1]" in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
+def test_one_type_rule_integers_are_the_floats_they_mean_at_start_up_and_at_runtime(graph, probe):
+    """Issue 32 item 19: ``sched_slice:=0`` (the documented default) and ``obs_scale:=[1, ...]``
+    were refused as integers while ``safe_command=[1, 2]`` was taken: one rule now, everywhere."""
+    policy = graph.start(
+        "policy_node",
+        "policy",
+        "policy",
+        params={"policy": "torchscript", "sched_slice": 0, "obs_scale": [1, 1, 1, 1, 1, 1]},
+    )
+    sup = graph.start("suppressor_node", "suppressor", "suppressor", params={"sched_slice": 0, "beta": 1})
+    for node, line in ((policy, "policy=torchscript:policy.pt"), (sup, "beta=1.0")):
+        assert probe.spin_until(lambda n=node, t=line: t in n.log(), 30), node.log()
+    ok = probe.set_params("suppressor", {"beta": 1, "safe_command": [1, 2]})
+    assert all(r.successful for r in ok), [r.reason for r in ok]
+    refused = probe.set_params("suppressor", {"max_step_skip": 80.0})[0]
+    assert not refused.successful
+    assert "max_step_skip=80.0 refused: expected an integer (write 80, not 80.0)" in refused.reason

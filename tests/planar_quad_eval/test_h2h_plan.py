@@ -1,6 +1,7 @@
 """The head-to-head's plan: its size, its conditions, common random numbers, its policies."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -123,3 +124,80 @@ def test_an_unreachable_ray_cluster_is_an_error_and_ctrl_c_one_line(tmp_path, ca
     assert h2h_cli.main(["--quick", "--out", str(tmp_path / "int")]) == 130
     err = capsys.readouterr().err
     assert err.strip().endswith(f"h2h: interrupted; no report written (runs done so far: {tmp_path / 'int'})")
+
+
+def _copy_shipped(root, names=("ppo_s0", "ppo_filtered_s0")):
+    import shutil
+
+    from planar_quad_eval.h2h import policy_root
+
+    for n in names:
+        shutil.copytree(policy_root() / n, root / n)
+    return root
+
+
+@pytest.mark.parametrize("damage", ["truncated_policy", "no_config", "corrupt_config", "config_not_object"])
+def test_a_bad_policy_of_the_plan_is_exit_2_naming_the_file_before_any_run(
+    tmp_path, capsys, monkeypatch, damage
+):
+    """Issue 32 item 4: 71 s of graph runs, then a traceback from the reference check."""
+    root = _copy_shipped(tmp_path / "root")
+    folder = root / "ppo_filtered_s0"
+    if damage == "truncated_policy":
+        (folder / "policy.pt").write_bytes((folder / "policy.pt").read_bytes()[:3000])
+        expected = f"policy_file '{folder / 'policy.pt'}' is "
+    elif damage == "no_config":
+        (folder / "config.json").unlink()
+        expected = f"policy ppo_filtered_s0 is missing ({folder}: no config.json)"
+    elif damage == "corrupt_config":
+        (folder / "config.json").write_text('{"timesteps": 10,')
+        expected = f"config '{folder / 'config.json'}' cannot be read as JSON"
+    else:
+        (folder / "config.json").write_text("[1, 2]")
+        expected = f"config '{folder / 'config.json'}': expected a JSON object with timesteps, wall_s"
+    monkeypatch.setattr(h2h_cli, "run_h2h", lambda *a, **k: pytest.fail("a graph run started"))
+    code = h2h_cli.main(["--quick", "--out", str(tmp_path / "out"), "--policy-root", str(root)])
+    err = capsys.readouterr().err
+    assert code == 2 and expected in err and "Traceback" not in err, err
+
+
+def test_a_figure_that_cannot_be_drawn_never_costs_the_report(tmp_path):
+    """Issue 32 item 5: a learning curve of its header only (``train --timesteps 1``) raised
+    IndexError after every graph run, and no report.json or report.md was written."""
+    root = _copy_shipped(tmp_path / "root")
+    (root / "ppo_s0" / "learning_curve.csv").write_text("timesteps,episode_return,episode_length\n")
+    plan = H2HPlan(**QUICK, policy_root=str(root))
+    out = tmp_path / "out"
+    out.mkdir()
+    assert h2h_cli.learning_curves_figure(plan, out) == ["h2h_learning_curves.png"]
+
+    def broken(rep, out):
+        raise IndexError("index 0 is out of bounds")
+
+    names, problems = h2h_cli.drawn((broken, ({}, out)), (h2h_cli.learning_curves_figure, (plan, out)))
+    assert names == ["h2h_learning_curves.png"]
+    assert problems == ["broken not drawn: IndexError: index 0 is out of bounds"]
+
+
+@pytest.mark.parametrize("where", ["file", "under_file", "under_proc"])
+def test_h2h_output_folders_and_addresses_are_checked_before_the_work(tmp_path, capsys, monkeypatch, where):
+    """Issue 32 items 14 and 16: tracebacks after the runs, and --address ignored without ray."""
+    monkeypatch.setattr(h2h_cli, "run_h2h", lambda *a, **k: pytest.fail("a graph run started"))
+    target = tmp_path / "f"
+    if where == "file":
+        target.write_text("x")
+        expected = "is a file, not a folder"
+    elif where == "under_file":
+        target.write_text("x")
+        target = target / "sub"
+        expected = "cannot be made or written"
+    else:  # unwritable whoever runs it, root included
+        target = Path("/proc/planar_quad_h2h_out")
+        expected = "cannot be made or written"
+    assert h2h_cli.main(["--quick", "--out", str(target)]) == 2
+    assert expected in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        h2h_cli.main(["--quick", "--out", str(tmp_path / "o"), "--address", "127.0.0.1:6379"])
+    assert (
+        exc.value.code == 2 and "--address '127.0.0.1:6379' is for --backend ray" in capsys.readouterr().err
+    )

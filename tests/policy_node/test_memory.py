@@ -46,8 +46,11 @@ def test_steps_out_of_order_are_refused_and_the_node_params_build_it(actor):
     assert isinstance(pol, CommandMemoryPolicy) and pol.beta == 0.5
     xs = np.zeros((3, 6))
     policy_batch(pol, xs, 0)
-    with pytest.raises(ValueError, match="needs every step of an episode in order"):
-        policy_batch(pol, xs, 2)
+    policy_batch(pol, xs, 1)
+    with pytest.raises(ValueError, match="needs the steps of an episode in order, from step 0"):
+        policy_batch(pol, xs, 1)  # a repeat
+    with pytest.raises(ValueError, match="for one batch size"):
+        policy_batch(pol, xs[:2], 2)
     with pytest.raises(ValueError, match="keeps a memory: it needs the step"):
         policy_batch(pol, xs)
     with pytest.raises(ValueError, match="needs policy torchscript and its policy_file"):
@@ -64,6 +67,32 @@ def test_steps_out_of_order_are_refused_and_the_node_params_build_it(actor):
             },
             get_scenario("NH"),
         )
+
+
+def test_missing_states_are_bridged_with_the_command_held_and_a_nan_leaves_the_memory(actor):
+    """Issue 32 items 8 and 11: one missing state ended the episode's answers (every later step
+    was refused), and a NaN state's NaN answer poisoned the memory."""
+    beta = 0.4
+    pol, ref = CommandMemoryPolicy(actor, beta), CommandMemoryPolicy(actor, beta)
+    rng = np.random.default_rng(3)
+    xs = rng.normal(size=(5, 2, 6))
+    for k in (0, 1):
+        u = pol.batch_at(xs[k], k)
+        ref.batch_at(xs[k], k)
+    nan = xs[2].copy()
+    nan[0, 3] = np.nan
+    with pytest.raises(ValueError, match="non-finite command .* for step 2; the memory is kept"):
+        pol.batch_at(nan, 2)
+    assert np.array_equal(pol.last, ref.last) and pol.next_step == 2
+    # steps 2 and 3 never answered: the memory follows the command held (step 1's, clipped)
+    u4 = pol.batch_at(xs[4], 4)
+    held = np.clip(u, -1, 1)
+    y = ref.last
+    for _ in range(2):
+        y = (1 - beta) * y + beta * held
+    expect = ref.net_batch(xs[4], y)
+    assert np.array_equal(u4, expect) and pol.gaps == 1 and pol.last_gap == (2, 2)
+    assert np.all(np.isfinite(pol.last))
 
 
 def test_a_six_input_actor_is_refused_with_the_expected_observation(tmp_path):
@@ -98,3 +127,18 @@ def test_the_deployed_loop_of_a_memory_policy_is_the_chain_loop_plus_its_memory(
         want = np.sort_complex(np.concatenate([np.linalg.eigvals(b), [0.7, 0.7]]))
         assert np.allclose(np.sort_complex(np.linalg.eigvals(a)), want, atol=1e-9)
         assert a.shape == (8 + f.a.shape[0],) * 2 and g.shape == (a.shape[0], 2)
+
+
+def test_a_lost_first_state_of_an_episode_is_bridged_when_the_episode_is_known(actor):
+    """A node knows each state's episode: the memory restarts on a new one even when its step 0
+    never arrived (without it, every later step of that episode was refused)."""
+    pol, fresh = CommandMemoryPolicy(actor, 0.5), CommandMemoryPolicy(actor, 0.5)
+    xs = np.random.default_rng(4).normal(size=(4, 1, 6))
+    for k in range(3):
+        pol.batch_at(xs[k], k, episode=0)
+    u = pol.batch_at(xs[3], 1, episode=1)  # episode 1's step 0 lost
+    fresh.batch_at(np.zeros((1, 6)), 0)  # an episode started at rest: y_0 follows the held zeros
+    y = 0.5 * np.zeros((1, 2))
+    assert np.array_equal(u, fresh.net_batch(xs[3], y)) and pol.last_gap == (0, 1)
+    with pytest.raises(ValueError, match="in order"):
+        pol.batch_at(xs[3], 1, episode=1)  # the same step again: refused, not answered twice

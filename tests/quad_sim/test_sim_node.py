@@ -54,10 +54,14 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
         ("beta:=1.5", "parameter beta=1.5 refused: expected a value in (0.0, 1.0]"),
         ("seeds:=[1,-2]", "parameter seeds=[1, -2] refused: expected a list of integers in [0, 4294967295]"),
         ("horizon:=abc", "parameter horizon='abc' refused: expected an integer, got a string"),
+        (  # issue 32 item 19: the hint says what an integer parameter needs (it said "write 1.0, not 1")
+            "horizon:=80.0",
+            "parameter horizon=80.0 refused: expected an integer (write 80, not 80.0), got a floating-point "
+            "number",
+        ),
         (
-            "cmd_timeout:=1",
-            "parameter cmd_timeout=1 refused: expected a floating-point number (write 1.0, not 1), got an "
-            "integer",
+            "cmd_timeout:=[1]",
+            "parameter cmd_timeout=[1] refused: expected a floating-point number, got a list of integers",
         ),
         ("handshake:=3", "parameter handshake=3 refused: expected a boolean (true/false), got an integer"),
     ],

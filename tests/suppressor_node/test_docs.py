@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from planar_quad_common.param_rules import Unset
 from suppressor_node.node import PARAMS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "suppressor.md"
@@ -46,7 +47,7 @@ def test_every_numeric_parameter_of_every_node_has_a_finite_documented_range():
         "analyzer_node.recorder_node",
     ):
         for p in importlib.import_module(module).PARAMS:
-            if isinstance(p.default, (bool, str, list, Parameter.Type)):
+            if isinstance(p.default, (bool, str, list, Parameter.Type, Unset)):
                 continue
             huge = 2**70 if isinstance(p.default, int) else 1e300
             assert p.check is not None and p.check(huge) and p.check(-huge), f"{module} {p.name} is unbounded"

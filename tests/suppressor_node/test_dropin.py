@@ -180,6 +180,33 @@ def test_the_lifecycle_node_answers_only_while_active(graph, probe):
     assert probe.spin_until(lambda: pub.get_subscription_count() == 0, 10)  # the topics are gone
 
 
+def test_a_transition_not_valid_in_the_current_state_is_refused_and_the_node_stays(graph, probe):
+    """Issue 32 item 1: activate while unconfigured, configure twice (a manager re-sending): rclpy's
+    service raised RCLError and ended the process; now ``success: false`` and the same state."""
+    from lifecycle_msgs.msg import Transition
+    from std_msgs.msg import Float64MultiArray
+
+    params = {"message_type": "float64_multi_array", "action_dim": 1, "watchdog_timeout": 0.0}
+    node = graph.start("suppressor_node", "suppressor_lifecycle", "suppressor", params=params)
+    assert not _transition(probe, Transition.TRANSITION_ACTIVATE)
+    assert not _transition(probe, Transition.TRANSITION_DEACTIVATE)
+    assert probe.spin_until(
+        lambda: "transition 3 refused: not valid from state 'unconfigured'" in node.log(), 10
+    )
+    assert node.proc.poll() is None, node.log()
+    assert _transition(probe, Transition.TRANSITION_CONFIGURE), node.log()
+    assert not _transition(probe, Transition.TRANSITION_CONFIGURE)  # configure again: refused
+    assert probe.spin_until(lambda: "not valid from state 'inactive'" in node.log(), 10), node.log()
+    assert node.proc.poll() is None, node.log()
+    out = probe.collect(Float64MultiArray, "/quad/cmd")
+    pub = probe.publisher(Float64MultiArray, "/quad/cmd_raw")
+    assert _transition(probe, Transition.TRANSITION_ACTIVATE), node.log()  # still inactive: activates
+    assert probe.wait_matched(pub, outputs=(out,)), node.log()
+    assert probe.prime(pub, Float64MultiArray(data=[2.0]), out), node.log()
+    assert not _transition(probe, Transition.TRANSITION_ACTIVATE)
+    assert node.proc.poll() is None, node.log()
+
+
 def test_a_lifecycle_configure_that_cannot_succeed_fails_the_transition_and_says_why(graph, probe):
     from lifecycle_msgs.msg import Transition
 

@@ -187,3 +187,29 @@ def test_the_chains_lyapunov_prediction_lies_inside_the_monte_carlo_ci_in_inject
     boots = [np.trace(np.cov(x[rng.integers(0, rollouts, rollouts)].T)) for _ in range(400)]
     lo, hi = np.quantile(boots, [0.025, 0.975])
     assert lo <= pred <= hi, (lo, pred, hi)
+
+
+@pytest.mark.parametrize(
+    ("chain", "expected"),
+    [  # issue 32 item 10: each was coerced (max: yes -> 1.0, beta: true -> 1.0, '0.5' -> 0.5)
+        (
+            "[{type: clamp, min: -1, max: yes}]",
+            r"stage 0 \(clamp\): max=True: expected a number .* the boolean true",
+        ),
+        (
+            "[{type: smoother, beta: true}]",
+            r"stage 0 \(smoother\): beta=True: expected a number .* the boolean true",
+        ),
+        (
+            "[{type: smoother, beta: '0.5'}]",
+            r"stage 0 \(smoother\): beta='0.5': expected a number .* a string",
+        ),
+        ("[{type: rate_limit, max_increase: [1, '2'], max_decrease: 1}]", "max_increase=.*a list"),
+    ],
+)
+def test_strings_and_booleans_where_numbers_belong_are_refused(chain, expected):
+    from suppressor_node.chain import parse_chain
+    from suppressor_node.filters import StageError
+
+    with pytest.raises(StageError, match=expected):
+        parse_chain(chain, 2, 0.02)

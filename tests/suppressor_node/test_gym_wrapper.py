@@ -96,3 +96,35 @@ def test_it_wraps_a_gymnasium_env_and_the_ppo_filtered_observation_reads_it():
     assert np.allclose(obs[6:], [0.5, -0.5])  # the filter starts from its first input
     obs, *_ = env.step(np.array([0.0, 0.0]))
     assert np.allclose(obs[6:], [0.35, -0.35], atol=1e-7)
+
+
+@pytest.mark.parametrize(
+    ("params", "expected"),
+    [  # issue 32 item 9: each was accepted (or failed without the parameter's name)
+        ({"noise_std": 1e308}, r"noise_std=1e\+308 refused: expected a value in \[0.0, 1000000.0\]"),
+        ({"seed": 2**40}, r"seed=1099511627776 refused: expected an integer in \[0, 4294967295\]"),
+        ({"seed": 1.7}, r"seed=1.7 refused: expected an integer, got a floating-point number"),
+        ({"beta": "high"}, r"beta='high' refused: expected a floating-point number, got a string"),
+        ({"beta": 0.5, "filter_chain": "[{type: clamp, min: -1, max: 1}]"}, "refused together"),
+        ({"safe_command": [1.0]}, r"safe_command=\[1.0\] refused: expected 2 values"),
+    ],
+)
+def test_the_wrapper_refuses_what_the_node_refuses_naming_the_parameter(params, expected):
+    with pytest.raises(ValueError, match=expected):
+        SuppressorWrapper(Recorder(), **params)
+
+
+def test_a_non_finite_or_wrong_length_action_is_refused_and_never_poisons_the_filter(caplog):
+    """A NaN action made u_app [1.0, nan], then nan for the rest of the episode."""
+    env = SuppressorWrapper(Recorder(), beta=0.5)
+    env.reset()
+    env.step(np.array([1.0, 0.0]))
+    for bad in ([np.nan, 0.0], [np.inf, 1.0], [1.0, 2.0, 3.0]):
+        env.step(np.array(bad))
+        assert np.array_equal(env.unwrapped.got[-1], [1.0, 0.0])  # the last valid applied command
+    env.step(np.array([0.0, 0.0]))
+    assert np.array_equal(env.unwrapped.got[-1], [0.5, 0.0])  # the filter went on from [1, 0]
+    assert env.rejected == 3 and sum("refused action" in r.message for r in caplog.records) == 1
+    env.reset()
+    env.step(np.array([np.nan, np.nan]))
+    assert np.array_equal(env.unwrapped.got[-1], [0.0, 0.0])  # nothing valid yet: safe_command

@@ -249,7 +249,7 @@ def test_twist_drop_in_between_remapped_topics(graph, probe):
         ("mode:=both", "parameter mode='both' refused: expected one of 'command', 'injection'"),
         ("noise_correlation:=1.0", "parameter noise_correlation=1.0 refused: expected a value in [0.0, 1.0)"),
         ("safe_command:=[0.0,0.0,0.0]", "parameter safe_command=[0.0, 0.0, 0.0] refused: expected 2 values"),
-        ("beta:=high", "parameter beta='high' refused: expected a floating-point number (write 1.0, not 1)"),
+        ("beta:=high", "parameter beta='high' refused: expected a floating-point number, got a string"),
         ("message_type:=fleet", "parameter message_type='fleet' refused: expected one of 'rotor_command'"),
     ],
 )

@@ -4,28 +4,28 @@ path. No rclpy, no hard-coded message types.
 A bag is a rosbag2 directory (metadata.yaml of versions 5-9, MCAP or SQLite storage, read with
 rosbags, whose reader registers the types the bag defines), or MCAP files without metadata.yaml
 (one ``.mcap`` file, or a directory of them, read with ``mcap`` and ``mcap-ros2-support``, which
-decode from the schemas stored in the file). Field paths name numeric leaves with dots and
-indices: ``twist.twist.linear.x``, ``data[2]``; a path ending at a sub-message or an array takes
-every numeric leaf under it, in definition order.
+decode from the schemas stored in the file); field paths are :mod:`analyzer_node.fields`'. An
+MCAP file cut short or damaged (no readable summary) is read record by record up to the damage,
+as the graph's own bags are, and the bag says so (:attr:`AnyBag.damage`); a channel that cannot
+be decoded (no definition, one that does not parse or does not fit the bytes, not CDR) is that
+bag's named error.
 """
 
 from __future__ import annotations
 
-import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from analyzer_node.bag.decode import decoded as _decoded
+from analyzer_node.bag.decode import store_of as _store_of
+from analyzer_node.bag.decode import typestore as _typestore
 from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.metadata import read_metadata
-
-_STEP = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
-_LEAF = re.compile(r"^(.*?)(?:\[(\d+)\])?$")  # a leaf path: its base and its last index
-_NAME = re.compile(r"^[A-Za-z_]\w*$")
+from analyzer_node.fields import FieldReader, expand, leaves, value_at  # noqa: F401  (the bag's API)
+from planar_quad_common.excerpt import excerpt
 
 
 @dataclass(frozen=True)
@@ -42,84 +42,6 @@ class TopicSpec:
         if not topic.startswith("/"):
             raise BagError(f"topic {topic!r} in {text!r}: expected an absolute name such as /cmd_vel")
         return TopicSpec(topic, tuple(f.strip() for f in fields.split(",") if f.strip()))
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-
-
-def _fields_of(msg: Any) -> list[str]:
-    slots = getattr(msg, "__slots__", None) or getattr(msg, "__dataclass_fields__", None)
-    if slots is None:
-        return [k for k in vars(msg) if not k.startswith("_")] if hasattr(msg, "__dict__") else []
-    return [s.lstrip("_") for s in slots if not s.startswith("__")]
-
-
-def leaves(msg: Any, prefix: str = "", skip_meta: bool = True) -> list[str]:
-    """Every numeric leaf path under ``msg`` in definition order (headers, stamps and
-    covariances left out when ``skip_meta``)."""
-    out: list[str] = []
-    for name in _fields_of(msg):
-        if skip_meta and (name in ("header", "stamp") or "covariance" in name):
-            continue
-        v = getattr(msg, name, None)
-        path = f"{prefix}{name}"
-        if _is_number(v):
-            out.append(path)
-        elif isinstance(v, list | tuple | np.ndarray):
-            arr = np.asarray(v)
-            if arr.dtype.kind in "iuf":
-                out += [f"{path}[{i}]" for i in range(arr.size)]
-        elif v is not None and not isinstance(v, str | bytes):
-            out += leaves(v, path + ".", skip_meta)
-    return out
-
-
-def _resolve(msg: Any, path: str) -> Any:
-    """What sits at ``path``; BagError naming the step and what that level has."""
-    v = msg
-    for step in path.split("."):
-        m = _STEP.match(step)
-        if m is None or not hasattr(v, m.group(1)):
-            have = ", ".join(_fields_of(v)) or "no fields"
-            raise BagError(f"field path {path!r}: no field {step!r} here; this level has: {have}")
-        v = getattr(v, m.group(1))
-        if m.group(2) is not None:
-            i, n = int(m.group(2)), len(v)
-            if i >= n:
-                raise BagError(f"field path {path!r}: index {i} outside the {n} values of {m.group(1)}")
-            v = v[i]
-    return v
-
-
-def value_at(msg: Any, path: str) -> float:
-    """The number at ``path``; BagError naming the path and what the message has there."""
-    v = _resolve(msg, path)
-    if not _is_number(v):
-        raise BagError(
-            f"field path {path!r} is not a number but a {type(v).__name__}; under it: {expand(msg, (path,))}"
-        )
-    return float(v)
-
-
-def expand(msg: Any, paths: tuple[str, ...]) -> list[str]:
-    """Field paths to numeric leaves: each path as given if it names a number, else every leaf
-    under it (a sub-message or an array); no paths: every leaf of the message."""
-    if not paths:
-        return leaves(msg)
-    out: list[str] = []
-    for p in paths:
-        v = _resolve(msg, p)
-        if _is_number(v):
-            out.append(p)
-        elif isinstance(v, list | tuple | np.ndarray):
-            out += [f"{p}[{i}]" for i in range(len(v))]
-        else:
-            found = leaves(v, p + ".", skip_meta=False)
-            if not found:
-                raise BagError(f"field path {p!r} names a {type(v).__name__} without numbers")
-            out += found
-    return out
 
 
 def offered_qos(metadata: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
@@ -165,8 +87,16 @@ class AnyBag:
             self.files = sorted(self.path.glob("*.mcap"))
             if not self.files:
                 raise BagError(f"{str(self.path)!r} has neither metadata.yaml nor .mcap files: not a bag")
+        #: MCAP files without a readable summary (cut short, damaged): read up to the damage,
+        #: record by record, and why (:attr:`damage` says it for the report).
+        self.damaged: dict[Path, str] = {}
         self.topics = self._topics()
         self.offered_qos = offered_qos(self.metadata)
+
+    @property
+    def damage(self) -> list[str]:
+        """What could not be read, file by file (empty: the whole bag was)."""
+        return list(self.damaged.values())
 
     def _topics(self) -> dict[str, str]:
         if self.rosbag2:
@@ -176,13 +106,34 @@ class AnyBag:
 
         out: dict[str, str] = {}
         for f in self.files:
-            with f.open("rb") as fh:
-                summary = make_reader(fh).get_summary()
-                if summary is None:
-                    raise BagError(f"{str(f)!r} has no MCAP summary (a file cut short: run recover first)")
-                for ch in summary.channels.values():
-                    out[ch.topic] = summary.schemas[ch.schema_id].name if ch.schema_id else "?"
+            try:
+                with f.open("rb") as fh:
+                    summary = make_reader(fh).get_summary()
+            except Exception:  # the mcap library raises its own types for damaged files
+                summary = None
+            if summary is None:
+                out.update(self._damaged_topics(f))
+                continue
+            for ch in summary.channels.values():
+                out[ch.topic] = summary.schemas[ch.schema_id].name if ch.schema_id else "?"
+        if not out:
+            raise BagError(f"{str(self.path)!r}: nothing readable: " + "; ".join(self.damage))
         return out
+
+    def _damaged_topics(self, f: Path) -> dict[str, str]:
+        """The topics of a file without a readable summary, from its records up to the damage."""
+        from analyzer_node.bag.mcap_scan import RawScan, scan_raw
+
+        if f.stat().st_size == 0:
+            self.damaged[f] = f"{str(f)!r} is empty (0 bytes): not an MCAP file"
+            return {}
+        scan = RawScan()
+        topics = {r.topic: r.msgtype or "?" for r in scan_raw(f, scan)}
+        end = scan.error if not scan.complete else f"{scan.messages} messages"
+        self.damaged[f] = (
+            f"{str(f)!r} has no readable summary (cut short or damaged); read up to the damage: {end}"
+        )
+        return topics
 
     @contextmanager
     def _rosbags(self) -> Iterator[Any]:
@@ -228,6 +179,9 @@ class AnyBag:
         from rosbags.rosbag2.errors import ReaderError
         from rosbags.rosbag2.storage_mcap import McapReader
 
+        if f in self.damaged:
+            yield from self._raw_messages(f, topics, kinds)
+            return
         reader = McapReader(f)
         try:
             reader.open()
@@ -248,7 +202,7 @@ class AnyBag:
             for conn, t_ns, raw in reader.messages_scan(conns):  # in the order written
                 if not checked:
                     self._one_type(kinds, conn.topic, conn.msgtype, t_ns)
-                yield conn.topic, t_ns, deserialize(raw, conn.msgtype)
+                yield conn.topic, t_ns, _decoded(deserialize, raw, conn.msgtype, conn.topic, f, t_ns)
         except ReaderError as exc:  # a record that does not parse (a damaged file)
             raise BagError(f"{str(f)!r}: rosbags cannot read it past a damaged record: {exc}") from None
         finally:
@@ -257,18 +211,54 @@ class AnyBag:
     def _mcap_library_messages(
         self, f: Path, topics: list[str], kinds: dict[str, str]
     ) -> Iterator[tuple[str, int, Any]]:
+        from mcap.exceptions import DecoderNotFoundError
         from mcap.reader import make_reader
         from mcap_ros2.decoder import DecoderFactory
 
         with f.open("rb") as fh:
             reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            for ch in summary.channels.values() if summary else []:
+                schema = summary.schemas.get(ch.schema_id) if summary and ch.schema_id else None
+                if ch.topic in topics and (ch.message_encoding != "cdr" or schema is None):
+                    raise BagError(
+                        f"{str(f)!r}: channel {ch.topic} is {ch.message_encoding}-encoded with "
+                        f"{f'a {schema.encoding} schema' if schema else 'no schema'}; expected CDR with its "
+                        "ros2msg or ros2idl message definition (a ROS 2 bag's)"
+                    )
             # in the order written, so a clock that went backwards shows (time order would
             # interleave two episodes silently)
-            for schema, channel, message, decoded in reader.iter_decoded_messages(
-                topics=topics, log_time_order=False
-            ):
-                self._one_type(kinds, channel.topic, schema.name if schema else "?", message.log_time)
-                yield channel.topic, int(message.log_time), decoded
+            try:
+                for schema, channel, message, decoded in reader.iter_decoded_messages(
+                    topics=topics, log_time_order=False
+                ):
+                    self._one_type(kinds, channel.topic, schema.name if schema else "?", message.log_time)
+                    yield channel.topic, int(message.log_time), decoded
+            except (BagError, GeneratorExit):
+                raise
+            except DecoderNotFoundError as exc:
+                raise BagError(f"{str(f)!r}: a channel it holds cannot be decoded: {exc}") from None
+            except Exception as exc:  # the schema's parser and the CDR decoder raise many types
+                raise BagError(
+                    f"{str(f)!r}: a message cannot be decoded by its channel's schema (or the schema "
+                    f"does not parse): {type(exc).__name__}: {excerpt(str(exc), 200)}"
+                ) from None
+
+    def _raw_messages(
+        self, f: Path, topics: list[str], kinds: dict[str, str]
+    ) -> Iterator[tuple[str, int, Any]]:
+        """A damaged file's messages up to the damage (:func:`analyzer_node.bag.mcap_scan.scan_raw`),
+        decoded by type stores of the definitions its schema records hold."""
+        from analyzer_node.bag.mcap_scan import scan_raw
+
+        stores: dict[str, Any] = {}
+        for r in scan_raw(f):
+            if r.topic not in topics:
+                continue
+            self._one_type(kinds, r.topic, r.msgtype, r.log_time)
+            if r.msgtype not in stores:
+                stores[r.msgtype] = _store_of(f, r.topic, r.msgtype, r.msgdef).deserialize_cdr
+            yield r.topic, r.log_time, _decoded(stores[r.msgtype], r.data, r.msgtype, r.topic, f, r.log_time)
 
     def _one_type(self, kinds: dict[str, str], topic: str, kind: str, t_ns: int) -> None:
         """BagError when ``topic`` turns out to hold a second message type."""
@@ -277,89 +267,3 @@ class AnyBag:
                 f"{str(self.path)!r}: topic {topic} holds two message types, {kinds[topic]} and {kind} "
                 f"(at t = {int(t_ns)} ns); expected one per topic"
             )
-
-
-def _typestore(f: Path, conns: list[Any]) -> Any:
-    """A rosbags type store of the message definitions an MCAP file stores for ``conns``;
-    BagError naming a channel that stores none."""
-    from rosbags.interfaces import MessageDefinitionFormat
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
-    typs: dict[str, Any] = {}
-    for c in conns:
-        if c.msgdef.format == MessageDefinitionFormat.MSG:
-            typs.update(get_types_from_msg(c.msgdef.data, c.msgtype))
-        elif c.msgdef.format == MessageDefinitionFormat.IDL:
-            sep = "=" * 80 + "\n"
-            data = c.msgdef.data
-            for part in data.split(sep)[1:] if data.startswith(f"{sep}IDL: ") else [data]:
-                typs.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
-        else:
-            raise BagError(
-                f"{str(f)!r}: channel {c.topic} ({c.msgtype}) stores no message definition; expected a "
-                "ros2msg or ros2idl schema to decode it by"
-            )
-    store = get_typestore(Stores.EMPTY)
-    store.register(typs)
-    return store
-
-
-class FieldReader:
-    """The numbers at a topic's leaf paths (from :func:`expand`), read from each message by
-    ``operator.attrgetter`` (whole arrays as they are), and a chunk of rows as one array."""
-
-    def __init__(self, paths: list[str]) -> None:
-        import operator
-
-        self.paths = paths
-        parsed = [_LEAF.match(p).groups() for p in paths]  # type: ignore[union-attr]
-        simple = all("[" not in base and all(_NAME.match(s) for s in base.split(".")) for base, _ in parsed)
-        self.bases = list(dict.fromkeys(base for base, _ in parsed))
-        self.index = [(self.bases.index(base), None if i is None else int(i)) for base, i in parsed]
-        self.whole = simple and len(self.bases) == 1 and self.index == [(0, k) for k in range(len(paths))]
-        self.scalars = simple and all(i is None for _, i in self.index)
-        get = operator.attrgetter(*self.bases) if simple else None
-        if self.whole or (self.scalars and len(self.bases) > 1):
-            self.read: Callable[[Any], Any] = get  # type: ignore[assignment]
-        elif self.scalars:
-            self.read = lambda msg: (get(msg),)  # type: ignore[misc]
-        elif simple:
-            one = len(self.bases) == 1
-            idx = self.index
-
-            def read(msg: Any) -> list[Any]:
-                vals = (get(msg),) if one else get(msg)  # type: ignore[misc]
-                return [vals[b] if i is None else vals[b][i] for b, i in idx]
-
-            self.read = read
-        else:
-            self.read = lambda msg: [_resolve(msg, p) for p in paths]
-
-    def __call__(self, msg: Any) -> Any:
-        try:
-            return self.read(msg)
-        except (IndexError, AttributeError):
-            return [value_at(msg, p) for p in self.paths]  # the error naming the path
-
-    def array(self, rows: list[Any]) -> np.ndarray:
-        """``(len(rows), len(paths))`` floats; BagError naming the path when an array of a later
-        message is shorter than the first message's."""
-        k = len(self.paths)
-        if self.whole:
-            lens = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
-            if (lens < k).any():
-                i = int(np.argmax(lens < k))
-                raise BagError(
-                    f"field path {self.paths[-1]!r}: index {k - 1} outside the {int(lens[i])} values of "
-                    f"{self.bases[0].rpartition('.')[2]}"
-                )
-            if (lens > k).any():
-                rows = [r[:k] for r in rows]
-        try:
-            return np.array(rows, dtype=float).reshape(len(rows), k)
-        except (TypeError, ValueError):
-            for r in rows:  # the first value that is not a number, by its path
-                for p, v in zip(self.paths, r, strict=True):
-                    if not _is_number(v):
-                        raise BagError(f"field path {p!r} is not a number but a {type(v).__name__}") from None
-            raise

@@ -23,8 +23,9 @@ import numpy as np
 
 from analyzer_node import metrics
 from analyzer_node.analysis import bootstrap_ci
-from analyzer_node.anybag import AnyBag, FieldReader, TopicSpec, expand
+from analyzer_node.anybag import AnyBag, TopicSpec
 from analyzer_node.bag.errors import BagError
+from analyzer_node.fields import FieldReader, expand
 from analyzer_node.identify import IdentificationError, Transitions, TransitionSet, measured_amplifier
 
 #: The per-episode figures of any bag (the graph's, without the planar-quad-specific ones).
@@ -394,4 +395,6 @@ def analyze_bag(path: str | Path, spec: GenericSpec, n_boot: int = 500, seed: in
         out["amplifier"] = measured_amplifier(parts, n_boot=min(n_boot, 500), seed=seed)
     except IdentificationError as exc:
         out["amplifier"] = {"error": str(exc)}
+    if bag.damage:  # read up to the damage, as the graph's own bags are: said, and an error
+        out.update(recovered=True, error="; ".join(bag.damage))
     return out

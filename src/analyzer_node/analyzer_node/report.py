@@ -24,6 +24,7 @@ from analyzer_node.episodes import READ_TOPICS
 from analyzer_node.jsonio import write_json
 from analyzer_node.markdown import table_section
 from analyzer_node.results import BagRecord, Group, MetricStats, Reduction
+from planar_quad_common.outputs import output_folder_refusal
 
 SCHEMA = "planar_quad.analysis/1"
 
@@ -278,6 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.command and not args.state:
         ap.error("--command needs --state (the state topic and its fields)")
+    refused = output_folder_refusal(args.out, must_be_empty=False)  # before the analysis, not after
+    if refused:
+        ap.error(refused)
     try:
         if args.state:
             return generic_cli.run(args)

@@ -67,14 +67,32 @@ def policy_params(method: str, train_seed: int, root: Path | None = None) -> dic
     """The policy node's parameters of one trained policy: its TorchScript file and what its
     config.json asks the node for (``obs_command_beta`` of a ``ppo_filtered`` policy)."""
     folder = policy_folder(method, train_seed, root)
-    config = folder / "config.json"
-    if not (folder / "policy.pt").is_file() or not config.is_file():
+    absent = [f for f in ("policy.pt", "config.json") if not (folder / f).is_file()]
+    if absent:
         raise FileNotFoundError(
-            f"policy {folder.name} is missing ({folder}): train it with "
-            f"`ros2 run policy_node train_methods --methods {method} --seeds {train_seed}`"
+            f"policy {folder.name} is missing ({folder}{'' if len(absent) == 2 else ': no ' + absent[0]}): "
+            f"train it with `ros2 run policy_node train_methods --methods {method} --seeds {train_seed}`"
         )
-    extra = json.loads(config.read_text()).get("policy_params", {})
+    from policy_node.folders import read_config
+
+    extra = read_config(folder).get("policy_params", {})
     return {"policy": "torchscript", "policy_file": str(folder / "policy.pt"), **extra}
+
+
+def policy_problems(methods: list[str], train_seeds: list[int], root: Path | None) -> list[str]:
+    """Why each trained policy a plan needs cannot run: each one's folder, config and policy file
+    loaded now, before the first graph run (a bad one found later cost every run before it)."""
+    from policy_node.policies import policy_from_params
+    from quad_sim.scenarios import get_scenario
+
+    problems = []
+    for m in methods:
+        for ts in train_seeds:
+            try:
+                policy_from_params(policy_params(m, ts, root), get_scenario("nominal_hover"))
+            except (OSError, ValueError) as exc:  # missing, unreadable config, refused policy file
+                problems.append(str(exc))
+    return problems
 
 
 @dataclass
@@ -139,6 +157,12 @@ class H2HPlan:
             policy_params=policy_params(run["method"], run["train_seed"], root),
             suppressor=sup,
             condition=f"h2h:{run['method']}_s{run['train_seed']}:{run['condition']}",
+        )
+
+    def policy_problems(self) -> list[str]:
+        """Why each trained policy the plan needs cannot run (:func:`policy_problems`)."""
+        return policy_problems(
+            self.methods, self.train_seeds, Path(self.policy_root) if self.policy_root else None
         )
 
     def missing_policies(self) -> list[str]:

@@ -11,7 +11,6 @@ missing trained policy (named, with the command that trains it).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import asdict
@@ -19,8 +18,17 @@ from pathlib import Path
 from typing import Any
 
 from analyzer_node.jsonio import write_json
+from planar_quad_common.outputs import output_folder_refusal
 from planar_quad_eval import ci3
-from planar_quad_eval.h2h import CONDITIONS, QUICK, H2HPlan, conditions, h2h_run_name, policy_folder
+from planar_quad_eval.h2h import (
+    CONDITIONS,
+    QUICK,
+    H2HPlan,
+    conditions,
+    h2h_run_name,
+    policy_folder,
+)
+from policy_node.folders import read_config
 
 COLUMNS = {
     "tracking_cost": "tracking cost",
@@ -55,7 +63,9 @@ def run_h2h(plan: H2HPlan, out: Path, quick: bool, backend: Any = None) -> tuple
             "quick": quick,
         }
     )
-    rep["figures"] = pareto_figure(rep, out) + learning_curves_figure(plan, out)
+    rep["figures"], rep["figure_problems"] = drawn(
+        (pareto_figure, (rep, out)), (learning_curves_figure, (plan, out))
+    )
     write_json(out / "report.json", rep)
     (out / "report.md").write_text(markdown(rep))
     failed = ci3.failed_or_differing(rows)
@@ -64,13 +74,28 @@ def run_h2h(plan: H2HPlan, out: Path, quick: bool, backend: Any = None) -> tuple
     return rep, 1 if failed else 0
 
 
+def drawn(*makers: tuple[Any, tuple[Any, ...]]) -> tuple[list[str], list[str]]:
+    """``(figures drawn, why the others were not)``: a figure that cannot be drawn (a learning
+    curve with no episode, say) is named in the report and never costs the report itself."""
+    names: list[str] = []
+    problems: list[str] = []
+    for make, args in makers:
+        try:
+            names += make(*args)
+        except Exception as exc:  # matplotlib and numpy raise many types; the report goes on
+            problems.append(f"{make.__name__} not drawn: {type(exc).__name__}: {exc}")
+            print(f"h2h: warning: {problems[-1]}", file=sys.stderr)
+    return names, problems
+
+
 def training_table(plan: H2HPlan) -> list[dict[str, Any]]:
-    """Each policy's training budget and wall time (its config.json)."""
+    """Each policy's training budget and wall time (its config.json, read by
+    :func:`~policy_node.folders.read_config` before the first run)."""
     root = Path(plan.policy_root) if plan.policy_root else None
     out = []
     for m in plan.methods:
         for ts in plan.train_seeds:
-            cfg = json.loads((policy_folder(m, ts, root) / "config.json").read_text())
+            cfg = read_config(policy_folder(m, ts, root))
             hp = cfg.get("hyperparameters", {})
             out.append(
                 {
@@ -158,7 +183,8 @@ def markdown(rep: dict[str, Any]) -> str:
             f"| {t['method']}_s{t['train_seed']} | {t['algorithm']} | {t['timesteps']} | {t['wall_s']} | "
             f"{'-' if sp is None else f'{sp:.4f}'} |"
         )
-    lines += ["", "Figures: " + ", ".join(rep.get("figures", [])), ""]
+    lines += ["", "Figures: " + (", ".join(rep.get("figures", [])) or "none"), ""]
+    lines += [f"- {p}" for p in rep.get("figure_problems", [])]
     return "\n".join(lines)
 
 
@@ -224,9 +250,9 @@ def learning_curves_figure(plan: H2HPlan, out: Path) -> list[str]:
     for ax, m in zip(axes.flat, plan.methods, strict=False):
         for ts in plan.train_seeds:
             csv = policy_folder(m, ts, root) / "learning_curve.csv"
-            if not csv.is_file():
-                continue
-            data = np.atleast_2d(np.loadtxt(csv, delimiter=",", skiprows=1))
+            if not csv.is_file() or len(csv.read_text().splitlines()) < 2:
+                continue  # no curve, or a training too short to end an episode: its header only
+            data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
             k = max(1, min(20, len(data)))
             ax.plot(
                 data[k - 1 :, 0], np.convolve(data[:, 1], np.ones(k) / k, mode="valid"), label=f"seed {ts}"
@@ -236,7 +262,8 @@ def learning_curves_figure(plan: H2HPlan, out: Path) -> list[str]:
     for ax in axes.flat[len(plan.methods) :]:
         ax.axis("off")
     axes[0, 0].set_ylabel("return (max 200)")
-    axes[0, 0].legend(fontsize=7)
+    if axes[0, 0].get_legend_handles_labels()[0]:
+        axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "h2h_learning_curves.png", dpi=100)
     plt.close(fig)
@@ -275,8 +302,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
-    if args.out.exists() and any(args.out.iterdir()):
-        ap.error(f"output folder {str(args.out)!r} exists and is not empty")
+    if args.address is not None and args.backend != "ray":
+        ap.error(f"--address {args.address!r} is for --backend ray")
     try:
         plan = plan_of(args)
     except ValueError as exc:
@@ -289,7 +316,11 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
+    problems = plan.policy_problems()  # every policy loaded before the first run
+    refused = output_folder_refusal(args.out)
+    if problems or refused:
+        print("h2h: error: " + "\nh2h: error: ".join(problems + [refused] * bool(refused)), file=sys.stderr)
+        return 2
     try:
         backend = make_backend(args.backend, args.jobs, args.out / "workers", args.address)
         try:

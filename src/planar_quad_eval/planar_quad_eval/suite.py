@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from analyzer_node.jsonio import write_json
+from planar_quad_common.outputs import output_folder_refusal
 from planar_quad_eval import ci3, ci3_summary, paper
 from planar_quad_eval.backends import BACKENDS, make_backend
 from planar_quad_eval.suite_report import ci3_figure, markdown
@@ -52,17 +53,7 @@ def _seed(text: str) -> int:
 
 def _output_folder(out: Path) -> str | None:
     """Why ``out`` cannot be the suite's output folder (made here when missing), or None."""
-    if out.exists() and not out.is_dir():
-        return f"output folder {str(out)!r} is a file, not a folder"
-    if out.exists() and any(out.iterdir()):
-        return f"output folder {str(out)!r} exists and is not empty"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / ".write_test").touch()
-        (out / ".write_test").unlink()
-    except OSError as exc:
-        return f"output folder {str(out)!r} cannot be made or written: {exc.strerror or exc}"
-    return None
+    return output_folder_refusal(out)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -221,16 +212,9 @@ def _graph_protocols(args: argparse.Namespace, out: Path, report: dict[str, Any]
         report["figures"] += [f"sweep/{f}" for f in sweep["figures"]]
         status = status or sweep_status
     if "h2h" in args.only:
-        from planar_quad_eval.h2h import QUICK as H2H_QUICK
-        from planar_quad_eval.h2h import H2HPlan
         from planar_quad_eval.h2h_cli import run_h2h
 
-        plan = H2HPlan(**(H2H_QUICK if args.quick else {}), jobs=args.jobs)
-        missing = plan.missing_policies()
-        if missing:
-            print(f"run_suite: error: h2h: trained policies missing: {', '.join(missing)}", file=sys.stderr)
-            return 2
-        h2h, h2h_status = run_h2h(plan, out / "h2h", args.quick, backend)
+        h2h, h2h_status = run_h2h(_h2h_plan(args), out / "h2h", args.quick, backend)
         report["h2h"] = {
             k: h2h[k]
             for k in ("leaderboard", "composition", "structure", "graph_runs", "graph_wall_s", "pooling")
@@ -240,6 +224,22 @@ def _graph_protocols(args: argparse.Namespace, out: Path, report: dict[str, Any]
     return status
 
 
+def _h2h_plan(args: argparse.Namespace) -> Any:
+    from planar_quad_eval.h2h import QUICK as H2H_QUICK
+    from planar_quad_eval.h2h import H2HPlan
+
+    return H2HPlan(**(H2H_QUICK if args.quick else {}), jobs=args.jobs)
+
+
+def _h2h_problems(args: argparse.Namespace) -> list[str]:
+    """Why the head-to-head's policies cannot run, found before any protocol starts."""
+    if "h2h" not in args.only:
+        return []
+    plan = _h2h_plan(args)
+    missing = plan.missing_policies()
+    return [f"trained policies missing: {', '.join(missing)}"] if missing else plan.policy_problems()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.jobs < 1:
@@ -247,6 +247,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.address is not None and args.backend != "ray":
         print(f"run_suite: error: --address {args.address!r} is for --backend ray", file=sys.stderr)
+        return 2
+    problems = _h2h_problems(args)
+    if problems:
+        print("run_suite: error: h2h: " + "\nrun_suite: error: h2h: ".join(problems), file=sys.stderr)
         return 2
     out = args.out or Path("runs") / datetime.now().strftime("suite-%Y%m%d-%H%M%S")
     refused = _output_folder(out)

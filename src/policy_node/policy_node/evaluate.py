@@ -120,6 +120,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
+    from planar_quad_common.outputs import output_folder_refusal
+
+    for flag, value in (("--episodes", args.episodes), ("--horizon", args.horizon)):
+        if value < 1:
+            ap.error(f"{flag} {value}: expected at least 1")
+    if not 0 <= args.seed <= 2**32 - 1:
+        ap.error(f"--seed {args.seed}: expected an integer in [0, {2**32 - 1}]")
+    refused = output_folder_refusal(args.out, must_be_empty=False)  # before the evaluation, not after
+    if refused:
+        ap.error(refused)
     params, behind = None, None
     if args.policy_dir is not None:
         cfg = args.policy_dir / "config.json"
@@ -130,7 +140,11 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         args.policy, args.policy_file = "torchscript", str(args.policy_dir / "policy.pt")
-        config = json.loads(cfg.read_text())
+        try:
+            config = json.loads(cfg.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            print(f"evaluate: error: config {str(cfg)!r} cannot be read as JSON: {exc}", file=sys.stderr)
+            return 2
         params = config.get("policy_params", {})
         behind = config.get("hyperparameters", {}).get("env_filter_beta")
     try:

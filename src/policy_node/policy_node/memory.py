@@ -8,6 +8,11 @@ policy's own commands clipped to the plant's range, as the training env applied 
 ``y_{-1} = 0`` (hover), ``y_0 = clip(u_0)``, ``y_t = (1 - beta) y_{t-1} + beta clip(u_t)``. It
 restarts at every episode's step 0. The policy does not see the deployment's noise or filter:
 it carries the model of the filter it was trained with (what a deployed copy can know).
+
+States missing within an episode (a realtime plant steps on, holding its last command) are
+bridged: the memory advances over each missed step with the last command held, as the plant
+applied it, and the gap is counted (``gaps``, ``last_gap``); a repeated or earlier step, or a
+batch of another size, is refused. A non-finite answer is refused and leaves the memory as it was.
 """
 
 from __future__ import annotations
@@ -40,30 +45,53 @@ class CommandMemoryPolicy:
         inputs = f"[state (6), smoothed command (2)] observations (obs_command_beta={self.beta})"
         self.module = load_actor(self.path, OBS_DIM, inputs, "observation batch")
         self.last = np.zeros((0, ACTION_DIM))
+        self.held = np.zeros((0, ACTION_DIM))  # the last command answered, clipped (what a plant holds)
         self.next_step = 0
+        self.episode: int | None = None
+        self.gaps = 0
+        self.last_gap: tuple[int, int] | None = None  # (first missing step, steps missed)
+
+    def _start(self, n: int, episode: int | None) -> None:
+        """An episode starts: the memory at rest (``y_{-1} = 0``), nothing answered yet."""
+        self.memory.reset()
+        self.last = np.zeros((n, ACTION_DIM))
+        self.held = np.zeros((n, ACTION_DIM))
+        self.next_step = 0
+        self.episode = episode
 
     def _observation(self, xs: np.ndarray, step: int) -> np.ndarray:
-        xs = np.asarray(xs, dtype=float).reshape(-1, STATE_DIM)
-        if step == 0:
-            self.memory.reset()
-            self.last = np.zeros((len(xs), ACTION_DIM))
-        elif step != self.next_step or len(xs) != len(self.last):
+        if step < self.next_step or len(xs) != len(self.last):
             raise ValueError(
                 f"memory policy asked for step {step} of {len(xs)} rollouts after step "
-                f"{self.next_step - 1} of {len(self.last)}: it needs every step of an episode in order"
+                f"{self.next_step - 1} of {len(self.last)}: it needs the steps of an episode in order, "
+                "from step 0, for one batch size"
             )
+        if step > self.next_step:  # states missed: the memory follows the command held meanwhile
+            for _ in range(step - self.next_step):
+                self.last = self.memory(self.held)
+            self.gaps += 1
+            self.last_gap = (self.next_step, step - self.next_step)
         return np.concatenate([xs, self.last], axis=1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Refused: the memory needs the step (:func:`quad_sim.controllers.policy_command`)."""
         raise ValueError("a policy with a command memory needs the step of each state (policy_command)")
 
-    def batch_at(self, xs: np.ndarray, step: int) -> np.ndarray:
-        """Commands ``(N, 2)`` for the states ``(N, 6)`` of ``step``; advances the memory."""
+    def batch_at(self, xs: np.ndarray, step: int, episode: int | None = None) -> np.ndarray:
+        """Commands ``(N, 2)`` for the states ``(N, 6)`` of ``step``; advances the memory. Step 0
+        starts an episode, and so does a new ``episode`` (None: not known)."""
+        xs = np.asarray(xs, dtype=float).reshape(-1, STATE_DIM)
+        if int(step) == 0 or (episode is not None and episode != self.episode):
+            self._start(len(xs), episode)
+        saved = (self.memory.state, self.last, self.held, self.next_step)  # (arrays replaced, never written)
         obs = self._observation(xs, int(step))
         with torch.no_grad():
             u = self.module(torch.as_tensor(obs)).numpy()
-        self.last = self.memory(np.clip(u, self.low, self.high))
+        if not np.all(np.isfinite(u)):
+            self.memory.state, self.last, self.held, self.next_step = saved
+            raise ValueError(f"non-finite command {u.tolist()} for step {step}; the memory is kept as it was")
+        self.held = np.clip(u, self.low, self.high)
+        self.last = self.memory(self.held)
         self.next_step = int(step) + 1
         return u
 

@@ -60,6 +60,16 @@ PARAMS = [
         True,
     ),
     ParamSpec(
+        "policy_file_trusted",
+        False,
+        "sb3 only. false (default): the .zip is read without running code from it (its JSON, an "
+        "allowlist of the classes a policy is rebuilt from, weights-only tensors); true: SB3's own "
+        "loader, which unpickles the file and so runs any code in it: only for a file you trust (e.g. "
+        "one naming your own policy class).",
+        None,
+        True,
+    ),
+    ParamSpec(
         "obs_command_beta",
         0.0,
         "0: the policy observes the state only. In (0, 1]: it also observes its own previous commands, "
@@ -138,6 +148,7 @@ class PolicyNode(ManagedNode):
                 PlanarQuadState, protocol.STATE, self._on_state, STREAM_QOS, raw=True
             )
         self.policy_errors = 0
+        self.error_burst = 0
         self.get_logger().info(
             f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}"
         )
@@ -157,7 +168,9 @@ class PolicyNode(ManagedNode):
             return
         # (a copy: the states are a read-only view of the message's bytes)
         u = self._evaluate(
-            lambda x: policy_batch(self.policy, x, step), np.array(xs), f"fleet batch {batch} step {step}"
+            lambda x: policy_batch(self.policy, x, step, batch),
+            np.array(xs),
+            f"fleet batch {batch} step {step}",
         )
         if u is not None:
             self.pub.publish(fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), batch, step, rollouts, u))
@@ -171,25 +184,41 @@ class PolicyNode(ManagedNode):
         if terminal:
             return
         u = self._evaluate(
-            lambda x: policy_command(self.policy, x, step), np.array(state), f"episode {episode} step {step}"
+            lambda x: policy_command(self.policy, x, step, episode),
+            np.array(state),
+            f"episode {episode} step {step}",
         )
         if u is not None:
             self.pub.publish(cdr.encode_command(cdr.header_bytes(raw), episode, step, u))
 
     def _evaluate(self, fn, x: np.ndarray, what: str) -> np.ndarray | None:
-        """The policy's answer, or None when it raised: the error is counted and logged (the
-        first of a burst), nothing is sent, and the suppressor's watchdog or the plant's own
-        timeout takes over; the next state is evaluated afresh."""
+        """The policy's answer, or None when it raised or answered a non-finite command: counted
+        and logged (the first of each burst, then every 1000th), nothing is sent, and the
+        suppressor's watchdog or the plant's own timeout takes over; the next state is evaluated
+        afresh. A memory policy's bridged gap is logged as it happens."""
+        gaps = getattr(self.policy, "gaps", 0)
         try:
-            u = fn(x)
+            u = np.asarray(fn(x), dtype=float)
+            if not np.all(np.isfinite(u)):
+                raise ValueError(f"non-finite command {u.tolist()} (state {np.asarray(x).tolist()})")
         except Exception as exc:  # a TorchScript module raises RuntimeError, ValueError, ...
             self.policy_errors += 1
-            if self.policy_errors == 1 or self.policy_errors % 1000 == 0:
+            self.error_burst += 1
+            if self.error_burst == 1 or self.policy_errors % 1000 == 0:
                 reason = error_reason(exc)
                 self.get_logger().error(
-                    f"the policy raised for {what} ({self.policy_errors} so far), no command sent: {reason}"
+                    f"the policy failed for {what} ({self.policy_errors} so far), no command sent: {reason}"
                 )
             return None
+        if self.error_burst:
+            self.get_logger().info(f"answering again at {what} after {self.error_burst} unanswered")
+            self.error_burst = 0
+        if getattr(self.policy, "gaps", 0) != gaps:
+            first, missed = self.policy.last_gap
+            self.get_logger().warning(
+                f"{what}: {missed} state(s) from step {first} never arrived; the command memory was "
+                "advanced over them with the last command held, and the policy answers on"
+            )
         return u
 
 

@@ -60,9 +60,11 @@ def load_policy(
     lqr_q: list[float] | tuple[float, ...] = DEFAULT_LQR_Q,
     lqr_r: list[float] | tuple[float, ...] = DEFAULT_LQR_R,
     io: PolicyIO | None = None,
+    trusted: bool = False,
 ) -> Policy:
     """``lqr``: the scenario's LQR baseline; ``torchscript``: the file given, or the shipped
-    policy; ``onnx``, ``sb3``: the file given; each file behind ``io`` (None: identity)."""
+    policy; ``onnx``, ``sb3``: the file given; each file behind ``io`` (None: identity).
+    ``trusted``: an SB3 save is loaded by SB3's own loader, which runs the file's code."""
     if kind == "lqr":
         return lqr_policy(scenario, lqr_q, lqr_r)
     if kind not in POLICY_FORMATS:
@@ -78,7 +80,7 @@ def load_policy(
         return TorchPolicy(path)
     from policy_node.policy_files import FilePolicy
 
-    return FilePolicy(path, kind, io)
+    return FilePolicy(path, kind, io, trusted)
 
 
 def io_from_params(params: dict[str, Any]) -> PolicyIO:
@@ -91,17 +93,34 @@ def io_from_params(params: dict[str, Any]) -> PolicyIO:
 def policy_from_params(params: dict[str, Any], scenario: Scenario) -> Policy:
     """The policy a policy node runs with these parameters (missing ones: the node's defaults):
     the one mapping, used by the node and by whoever rebuilds its output (reference runner)."""
+    kind = params.get("policy", "lqr")
+    given = sorted(k for k in ("policy_file", *IO_PARAMS) if params.get(k) not in (None, "", [], ()))
+    if kind == "lqr" and [k for k in given if k != "obs_fields" or tuple(params[k]) != STATE_FIELDS]:
+        raise ValueError(
+            f"parameters policy=lqr and {', '.join(given)} refused together: the LQR baseline reads no "
+            "file and observes the whole state; set policy to the file's format (torchscript, onnx, sb3)"
+        )
+    if params.get("obs_fields") is not None and not list(params["obs_fields"]):
+        raise ValueError("parameter obs_fields=[] refused: expected at least one state field to observe")
     beta = float(params.get("obs_command_beta") or 0.0)
     if beta:
         return memory_policy(params, beta)
-    return load_policy(
-        params.get("policy", "lqr"),
+    policy = load_policy(
+        kind,
         scenario,
         params.get("policy_file") or None,
         params.get("lqr_q", DEFAULT_LQR_Q),
         params.get("lqr_r", DEFAULT_LQR_R),
         io_from_params(params),
+        bool(params.get("policy_file_trusted", False)),
     )
+    fixed = getattr(getattr(policy, "net", None), "batch_size", None)
+    if params.get("fleet") and fixed is not None:
+        raise ValueError(
+            f"policy_file {str(params.get('policy_file'))!r} has a fixed batch dimension of {fixed}; fleet "
+            "mode answers a whole fleet in one batch: expected a free batch dimension (dynamic_axes)"
+        )
+    return policy
 
 
 def memory_policy(params: dict[str, Any], beta: float) -> Policy:

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from policy_node.errors import finite_at_zero
 from quad_sim.model import ACTION_DIM, STATE_DIM
 
 #: The formats a policy file can have (the policy node's ``policy`` values besides lqr).
@@ -147,6 +148,13 @@ def check_format(path: Path, fmt: str) -> None:
     if not path.is_file():
         raise PolicyFileError(f"{where} does not exist; expected {_WHAT[fmt]}")
     found = detect_format(path)
+    if found in ("sb3", "torchscript"):  # both inflate the zip: its declared sizes bounded first
+        from policy_node.sb3_file import SB3FileError, check_inflated_size
+
+        try:
+            check_inflated_size(path).close()
+        except SB3FileError as exc:
+            raise PolicyFileError(f"{where} {exc}") from None
     if found != fmt:
         said = f"is {_WHAT[found]}" if found else "is none of " + ", ".join(_WHAT.values())
         hint = f" (set policy:={found})" if found else ""
@@ -169,6 +177,14 @@ class _Onnx:
         self.dtype = np.float32 if inp[0].type == "tensor(float)" else np.float64
         last = inp[0].shape[-1] if inp[0].shape else None
         self.input_size: int | None = last if isinstance(last, int) else None
+        first = inp[0].shape[0] if len(inp[0].shape or ()) > 1 else None
+        #: A batch dimension fixed in the model (None: free), which no fleet larger than it fits.
+        self.batch_size: int | None = first if isinstance(first, int) else None
+        if self.batch_size is not None and self.batch_size != 1:
+            raise PolicyFileError(
+                f"has a fixed batch dimension of {self.batch_size} (input {self.input!r} of shape "
+                f"{list(inp[0].shape)}); expected a free one (dynamic_axes) or 1"
+            )
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return np.asarray(self.session.run(None, {self.input: obs.astype(self.dtype)})[0], dtype=float)
@@ -178,6 +194,7 @@ class _Torch:
     """A TorchScript actor in float64 on one thread."""
 
     input_size: int | None = None
+    batch_size: int | None = None
 
     def __init__(self, path: Path) -> None:
         import torch
@@ -194,27 +211,39 @@ class _Torch:
 class _SB3:
     """The policy of a stable-baselines3 save, whatever the algorithm: its deterministic action
     (the mean of a Gaussian, a squashed one unscaled to the action space), without SB3's clip to
-    the action space (the spec's ``act_low``/``act_high`` clip instead), in the saved float32."""
+    the action space (the spec's ``act_low``/``act_high`` clip instead), in the saved float32.
+    Read without running the file's code unless ``trusted`` (:mod:`policy_node.sb3_file`)."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, trusted: bool = False) -> None:
         import torch
-        from stable_baselines3.common.save_util import load_from_zip_file
+
+        from policy_node.sb3_file import SB3FileError, read_sb3
 
         torch.set_num_threads(1)
         self.torch = torch
-        data, params, _ = load_from_zip_file(str(path), device="cpu", print_system_info=False)
-        if data is None or "policy_class" not in data or params is None or "policy" not in params:
-            raise PolicyFileError("holds no policy class and weights (an SB3 save of an algorithm)")
+        try:
+            data, state = read_sb3(path, trusted)
+        except SB3FileError as exc:
+            hint = (
+                ""
+                if trusted
+                else " (policy_file_trusted:=true loads it with SB3's own loader, running its code)"
+            )
+            raise PolicyFileError(f"{exc}{hint}") from None
+        missing = [k for k in ("policy_class", "observation_space", "action_space") if k not in data]
+        if missing:
+            raise PolicyFileError(f"holds no {', '.join(missing)} (an SB3 save of an algorithm)")
         policy = data["policy_class"](
             observation_space=data["observation_space"],
             action_space=data["action_space"],
             lr_schedule=lambda _: 0.0,
-            **data.get("policy_kwargs", {}),
+            **(data.get("policy_kwargs") or {}),
         )
-        policy.load_state_dict(params["policy"])
+        policy.load_state_dict(state)
         self.policy = policy.eval()
         shape = getattr(data["observation_space"], "shape", None)
         self.input_size: int | None = int(shape[-1]) if shape else None
+        self.batch_size: int | None = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         with self.torch.no_grad():
@@ -227,6 +256,7 @@ class _Net(Protocol):
     """A network of one of the formats: observations ``(N, k)`` to outputs ``(N, m)``."""
 
     input_size: int | None
+    batch_size: int | None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...
 
@@ -241,7 +271,7 @@ _NETS: dict[str, type[_Onnx] | type[_Torch] | type[_SB3]] = {
 class FilePolicy:
     """A policy file of one of :data:`POLICY_FORMATS` behind a :class:`PolicyIO`: ``u = policy(x)``."""
 
-    def __init__(self, path: str | Path, fmt: str, io: PolicyIO = PolicyIO()) -> None:
+    def __init__(self, path: str | Path, fmt: str, io: PolicyIO = PolicyIO(), trusted: bool = False) -> None:
         self.path, self.format, self.io = Path(path), fmt, io
         where = f"policy_file {str(self.path)!r}"
         if fmt not in _NETS:
@@ -250,7 +280,7 @@ class FilePolicy:
             )
         check_format(self.path, fmt)
         try:
-            self.net: _Net = _NETS[fmt](self.path)
+            self.net: _Net = _SB3(self.path, trusted) if fmt == "sb3" else _NETS[fmt](self.path)
         except PolicyFileError as exc:
             raise PolicyFileError(f"{where} {exc}") from None
         except Exception as exc:  # the runtimes raise their own types for bad files
@@ -277,11 +307,9 @@ class FilePolicy:
                 f"{where} maps a (1, {k}) observation batch to {out.shape}; expected (1, {ACTION_DIM}) "
                 "rotor commands"
             )
-        if not np.all(np.isfinite(out)):
-            raise PolicyFileError(
-                f"{where} gives a non-finite command {out[0].tolist()} for the zero state; expected "
-                "finite numbers"
-            )
+        reason = finite_at_zero(where, out)
+        if reason is not None:
+            raise PolicyFileError(reason)
 
     def batch(self, xs: np.ndarray) -> np.ndarray:
         """Commands ``(N, 2)`` for states ``(N, 6)``."""

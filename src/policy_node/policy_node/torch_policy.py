@@ -12,12 +12,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from policy_node.errors import error_reason
+from policy_node.errors import error_reason, finite_at_zero
+from policy_node.policy_files import PolicyFileError  # noqa: F401  (one error type for every format)
 from quad_sim.model import ACTION_DIM, STATE_DIM
-
-
-class PolicyFileError(ValueError):
-    """A policy file cannot be used; the message says what was expected."""
 
 
 def load_actor(path: str | Path, n_inputs: int, inputs: str, batch: str) -> torch.nn.Module:
@@ -46,6 +43,7 @@ def load_actor(path: str | Path, n_inputs: int, inputs: str, batch: str) -> torc
     except Exception as exc:
         raise PolicyFileError(
             f"policy_file {str(path)!r} does not accept a batch of {inputs}: {error_reason(exc)}"
+            + _memory_hint(module, n_inputs)
         ) from exc
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != (1, ACTION_DIM):
         shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
@@ -53,7 +51,26 @@ def load_actor(path: str | Path, n_inputs: int, inputs: str, batch: str) -> torc
             f"policy_file {str(path)!r} maps a (1, {n_inputs}) {batch} to {shape}; "
             f"expected (1, {ACTION_DIM}) rotor commands"
         )
+    reason = finite_at_zero(f"policy_file {str(path)!r}", out.numpy())
+    if reason is not None:
+        raise PolicyFileError(reason)
     return module
+
+
+def _memory_hint(module: torch.nn.Module, n_inputs: int) -> str:
+    """What to set when a state-only load meets an actor that takes the smoothed command too
+    (a ``ppo_filtered`` actor run without ``obs_command_beta``)."""
+    if n_inputs != STATE_DIM:
+        return ""
+    try:
+        with torch.no_grad():
+            module(torch.zeros(1, STATE_DIM + ACTION_DIM, dtype=torch.float64))
+    except Exception:
+        return ""
+    return (
+        f"; it takes {STATE_DIM + ACTION_DIM} inputs, the state and the smoothed previous command (a "
+        "ppo_filtered actor): run it with obs_command_beta, the beta of its config.json policy_params"
+    )
 
 
 class TorchPolicy:

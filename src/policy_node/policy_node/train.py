@@ -3,10 +3,14 @@ recipe, or a training method of the head-to-head), export the actor to TorchScri
 its config and learning curve (``evaluate`` writes its evaluation).
 
     ros2 run policy_node train --out DIR [--method ppo] [--timesteps N] [--seed 0] [--scenario nominal_hover]
+                                         [--replace]
 
 ``--method`` picks a training-time smoothing method of the head-to-head (:data:`METHODS`).
 
-Seeded and single-threaded, so a rerun on the same machine gives the same weights. Needs
+The policy is written whole or not at all: into a staging folder beside DIR, moved to DIR at
+the end (an existing DIR is refused, or replaced whole with ``--replace``); Ctrl-C or SIGTERM
+removes the staging folder and exits 130 (143) with one line. Seeded and single-threaded, so a
+rerun on the same machine gives the same weights. Needs
 the development extra (ros2_ws/requirements-train.txt); the runtime needs torch only.
 """
 
@@ -23,6 +27,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from policy_node.folders import staged
+from policy_node.interrupt import interruptible
 from policy_node.methods import (
     DEFAULT_TIMESTEPS,
     HYPERPARAMS,
@@ -31,6 +37,9 @@ from policy_node.methods import (
     make_env,
     method_hyperparams,
 )
+
+#: The largest training seed (numpy's, which SB3 seeds).
+MAX_SEED = 2**32 - 1
 
 
 class Actor(nn.Module):
@@ -252,14 +261,18 @@ def main(argv: list[str] | None = None) -> int:
         + ", ".join(f"{k} {v}" for k, v in DEFAULT_TIMESTEPS.items())
         + ")",
     )
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help=f"training seed in [0, {MAX_SEED}] (default 0)")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument(
         "--scenario",
         default="nominal_hover",
         help="plant to train on (key or abbreviation, e.g. HP); the policy is matched to it",
     )
+    ap.add_argument(
+        "--replace", action="store_true", help="replace an existing --out folder whole at the end"
+    )
     args = ap.parse_args(argv)
+    from planar_quad_common.outputs import output_folder_refusal
     from quad_sim.scenarios import get_scenario
 
     try:
@@ -269,6 +282,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(e))
     if args.timesteps is not None and args.timesteps < 1:
         ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
+    if not 0 <= args.seed <= MAX_SEED:
+        ap.error(f"--seed {args.seed}: expected an integer in [0, {MAX_SEED}] (numpy's seed range)")
+    if args.out.is_dir() and any(args.out.iterdir()) and not args.replace:
+        ap.error(f"output folder {str(args.out)!r} exists and is not empty (--replace replaces it whole)")
+    refused = output_folder_refusal(args.out.parent, must_be_empty=False) or (
+        f"output folder {str(args.out)!r} is a file, not a folder" if args.out.is_file() else None
+    )
+    if refused:
+        ap.error(refused)
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -277,9 +299,13 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    cfg = train(args.out, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method)
-    print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
-    return 0
+    with interruptible("train") as stopped:
+        with staged(args.out) as tmp:
+            cfg = train(tmp, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method)
+        print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
+        return 0
+    print(f"train: interrupted ({stopped.signal}); nothing written to {args.out}", file=sys.stderr)
+    return stopped.exit_code
 
 
 if __name__ == "__main__":

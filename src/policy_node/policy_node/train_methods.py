@@ -2,9 +2,13 @@
 each into ``OUT/<method>_s<seed>/`` (TorchScript, config, learning curve, evaluation), several at
 a time (each training single-threaded and seeded, so a rerun gives the same weights).
 
-    ros2 run policy_node train_methods [--out src/policy_node/policies] [--methods ...]
-                                       [--seeds 0 1 2] [--jobs 2] [--skip-existing]
+    ros2 run policy_node train_methods [--out DIR] [--methods ...] [--seeds 0 1 2] [--jobs 2]
+                                       [--timesteps N] [--skip-existing]
 
+Each policy is trained and evaluated in a staging folder beside its own and replaces it whole
+when both are done, so a folder is always one complete policy or absent (``--skip-existing``
+keeps the complete ones and redoes the rest). Ctrl-C or SIGTERM stops every training and
+evaluation it started, removes their staging folders and exits 130 (143) with one line.
 Prints one JSON line per policy (its wall time) and writes ``OUT/training_times.json``.
 """
 
@@ -12,13 +16,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO, Any
 
+from policy_node.folders import incomplete, read_config, staging_path, swap_in
+from policy_node.interrupt import interruptible
 from policy_node.methods import METHODS
+
+#: Seconds a stopped child gets to clean up after SIGINT before it is killed.
+STOP_GRACE = 10.0
 
 
 def policy_dir_name(method: str, seed: int) -> str:
@@ -26,73 +40,202 @@ def policy_dir_name(method: str, seed: int) -> str:
     return f"{method}_s{seed}"
 
 
-def _one(out: Path, method: str, seed: int) -> dict:
-    """Train then evaluate one policy in child processes (a failure is that policy's alone)."""
-    folder = out / policy_dir_name(method, seed)
-    t0 = time.monotonic()
-    train = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "policy_node.train",
-            "--out",
-            str(folder),
-            "--method",
-            method,
-            "--seed",
-            str(seed),
-            "--quiet",
-        ],  # fmt: skip
-        capture_output=True,
-        text=True,
-    )
-    row: dict = {"policy": folder.name, "method": method, "seed": seed, "exit_code": train.returncode}
-    if train.returncode == 0:
-        ev = subprocess.run(
-            [sys.executable, "-m", "policy_node.evaluate", "--policy-dir", str(folder), "--out", str(folder)],
-            capture_output=True,
+def default_out() -> Path:
+    """The folder the head-to-head runs its policies from (the installed share directory, else
+    the source tree): what the documented retrain replaces."""
+    from policy_node.policies import shipped_policy_path
+
+    return shipped_policy_path().parents[1]
+
+
+@dataclass
+class _Job:
+    """One policy's training, then its evaluation, in its staging folder."""
+
+    out: Path
+    method: str
+    seed: int
+    timesteps: int | None = None
+    t0: float = field(default_factory=time.monotonic)
+    proc: subprocess.Popen | None = None
+    log: IO[str] | None = None
+    stage: str = "train"
+    row: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def folder(self) -> Path:
+        return self.out / policy_dir_name(self.method, self.seed)
+
+    @property
+    def staging(self) -> Path:
+        return staging_path(self.folder)
+
+    def start(self) -> None:
+        """The child of the current stage (a training starts from an empty staging folder)."""
+        if self.stage == "train":
+            shutil.rmtree(self.staging, ignore_errors=True)
+            cmd = ["-m", "policy_node.train", "--out", str(self.staging), "--method", self.method]
+            cmd += ["--seed", str(self.seed), "--quiet"]
+            cmd += ["--timesteps", str(self.timesteps)] if self.timesteps else []
+        else:
+            cmd = [
+                "-m",
+                "policy_node.evaluate",
+                "--policy-dir",
+                str(self.staging),
+                "--out",
+                str(self.staging),
+            ]
+        self.log = tempfile.TemporaryFile("w+")
+        # its own session: a Ctrl-C in the terminal reaches this process, which stops the children
+        self.proc = subprocess.Popen(
+            [sys.executable, *cmd],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
             text=True,
+            start_new_session=True,
         )
-        row["eval_exit_code"] = ev.returncode
-        if ev.returncode:
-            row["error"] = ev.stderr.strip().splitlines()[-1:] or ["evaluate failed"]
-        config = json.loads((folder / "config.json").read_text())
-        row["train_wall_s"] = config["wall_s"]
-        row["timesteps"] = config["timesteps"]
-    else:
-        row["error"] = train.stderr.strip().splitlines()[-3:]
-    row["wall_s"] = round(time.monotonic() - t0, 1)
-    return row
+
+    def _tail(self, n: int) -> list[str]:
+        assert self.log is not None
+        self.log.seek(0)
+        return [line for line in self.log.read().strip().splitlines() if line.strip()][-n:]
+
+    def advance(self) -> bool:
+        """Poll the running child; True when the job is done (its row filled)."""
+        assert self.proc is not None
+        rc = self.proc.poll()
+        if rc is None:
+            return False
+        tail = self._tail(3)
+        if self.stage == "train":
+            self.row = {"policy": self.folder.name, "method": self.method, "seed": self.seed, "exit_code": rc}
+            if rc:
+                self.row["error"] = tail
+                return self._finish()
+            self.stage = "evaluate"
+            self.start()
+            return False
+        self.row["eval_exit_code"] = rc
+        if rc:
+            self.row["error"] = tail[-1:] or ["evaluate failed"]
+            return self._finish()
+        config = read_config(self.staging)
+        self.row["train_wall_s"], self.row["timesteps"] = config["wall_s"], config["timesteps"]
+        swap_in(self.staging, self.folder)
+        return self._finish()
+
+    def _finish(self) -> bool:
+        shutil.rmtree(self.staging, ignore_errors=True)  # a failed one leaves nothing
+        self.row["wall_s"] = round(time.monotonic() - self.t0, 1)
+        return True
+
+    def stop(self) -> None:
+        """SIGINT to the child's group (it removes its own staging), SIGKILL after the grace."""
+        if self.proc is not None and self.proc.poll() is None:
+            with_group = os.getpgid(self.proc.pid)
+            os.killpg(with_group, signal.SIGINT)
+            try:
+                self.proc.wait(STOP_GRACE)
+            except subprocess.TimeoutExpired:
+                os.killpg(with_group, signal.SIGKILL)
+                self.proc.wait()
+        shutil.rmtree(self.staging, ignore_errors=True)
+
+
+def _run(
+    out: Path,
+    todo: list[tuple[str, int]],
+    jobs: int,
+    rows: list[dict[str, Any]],
+    timesteps: int | None = None,
+) -> None:
+    """Every (method, seed) of ``todo``, ``jobs`` at a time, each one's row appended to ``rows``
+    as it ends; stops them all when interrupted."""
+    pending = [_Job(out, m, s, timesteps) for m, s in todo]
+    running: list[_Job] = []
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                job = pending.pop(0)
+                job.start()
+                running.append(job)
+            time.sleep(0.2)
+            for job in [j for j in running if j.advance()]:
+                running.remove(job)
+                print(json.dumps(job.row), flush=True)
+                rows.append(job.row)
+    except BaseException:
+        for job in running:
+            job.stop()
+        raise
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="train_methods", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "policies")
+    from planar_quad_common.outputs import output_folder_refusal
+
+    ap = argparse.ArgumentParser(prog="train_methods", description=" ".join(__doc__.split("\n\n")[0].split()))
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the folder of <method>_s<seed>/ policies (default: the one the head-to-head runs, "
+        f"{default_out()}; a rebuild installs src/policy_node/policies there again)",
+    )
     ap.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds (default 0 1 2)")
     ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (default 2, one per core)")
-    ap.add_argument("--skip-existing", action="store_true", help="keep folders that already hold a policy.pt")
+    ap.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="environment steps of each training (default: the method's)",
+    )
+    ap.add_argument(
+        "--skip-existing",
+        action="store_true",
+        help="keep the complete policy folders, redo the incomplete ones",
+    )
     args = ap.parse_args(argv)
+    out = args.out or default_out()
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs}: expected at least 1")
+    if args.timesteps is not None and args.timesteps < 1:
+        ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
+    bad = [s for s in args.seeds if not 0 <= s <= 2**32 - 1]
+    if bad:
+        ap.error(f"--seeds {bad}: expected integers in [0, {2**32 - 1}]")
+    refused = output_folder_refusal(out, must_be_empty=False)
+    if refused:
+        ap.error(refused)
     todo = [
         (m, s)
         for m in args.methods
         for s in args.seeds
-        if not (args.skip_existing and (args.out / policy_dir_name(m, s) / "policy.pt").is_file())
+        if not (args.skip_existing and incomplete(out / policy_dir_name(m, s)) is None)
     ]
     # the off-policy trainings are the long ones: start them first
     todo.sort(key=lambda ms: METHODS[ms[0]].get("algorithm") != "SAC")
-    rows = []
-    with ThreadPoolExecutor(args.jobs) as pool:
-        for row in pool.map(lambda ms: _one(args.out, *ms), todo):
-            print(json.dumps(row), flush=True)
-            rows.append(row)
-    times = args.out / "training_times.json"
+    rows: list[dict[str, Any]] = []
+    with interruptible("train_methods") as stopped:
+        _run(out, todo, args.jobs, rows, args.timesteps)
+    _write_times(out, rows)
+    if stopped.signal:
+        print(
+            f"train_methods: interrupted ({stopped.signal}); every training it started was stopped, the "
+            f"{len(rows)} policies completed before are kept in {out}",
+            file=sys.stderr,
+        )
+        return stopped.exit_code
+    return 0 if all(r["exit_code"] == 0 and r.get("eval_exit_code", 0) == 0 for r in rows) else 1
+
+
+def _write_times(out: Path, rows: list[dict[str, Any]]) -> None:
+    """OUT/training_times.json: the rows of this run over those of earlier runs, by policy."""
+    times = out / "training_times.json"
     old = json.loads(times.read_text()) if times.is_file() else []
     keep = {r["policy"]: r for r in old} | {r["policy"]: r for r in rows}
     times.write_text(json.dumps(sorted(keep.values(), key=lambda r: r["policy"]), indent=1) + "\n")
-    return 0 if all(r["exit_code"] == 0 and r.get("eval_exit_code", 0) == 0 for r in rows) else 1
 
 
 if __name__ == "__main__":

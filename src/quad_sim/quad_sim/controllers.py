@@ -26,17 +26,20 @@ class Policy(Protocol):
     def __call__(self, x: np.ndarray) -> np.ndarray: ...
 
 
-def policy_command(policy: Policy, x: np.ndarray, step: int) -> np.ndarray:
+def policy_command(policy: Policy, x: np.ndarray, step: int, episode: int | None = None) -> np.ndarray:
     """One vehicle's command ``(2,)`` for its state ``(6,)`` at ``step`` (see :func:`policy_batch`)."""
     if getattr(policy, "batch_at", None) is not None:
-        return policy_batch(policy, np.asarray(x, dtype=float).reshape(1, -1), step)[0]
+        return policy_batch(policy, np.asarray(x, dtype=float).reshape(1, -1), step, episode)[0]
     return np.asarray(policy(x), dtype=float)
 
 
-def policy_batch(policy: Policy, xs: np.ndarray, step: int | None = None) -> np.ndarray:
+def policy_batch(
+    policy: Policy, xs: np.ndarray, step: int | None = None, episode: int | None = None
+) -> np.ndarray:
     """Commands ``(N, 2)`` for states ``(N, 6)`` of ``step``: a policy with memory answers by its
-    ``batch_at(xs, step)`` (it needs the step: step 0 restarts it), else the policy's own
-    ``batch`` when it has one (one evaluation for a fleet), else one call per row."""
+    ``batch_at(xs, step)`` (it needs the step: step 0 restarts it, and so does a new ``episode``
+    when one is given: a node knows it, so a lost step 0 does not cost the episode), else the
+    policy's own ``batch`` when it has one (one evaluation for a fleet), else one call per row."""
     xs = np.asarray(xs, dtype=float)
     batch_at = getattr(policy, "batch_at", None)
     if batch_at is not None:
@@ -44,7 +47,8 @@ def policy_batch(policy: Policy, xs: np.ndarray, step: int | None = None) -> np.
             raise ValueError(
                 f"policy {type(policy).__name__} keeps a memory: it needs the step of each state"
             )
-        return np.asarray(batch_at(xs, int(step)), dtype=float).reshape(len(xs), -1)
+        answer = batch_at(xs, int(step)) if episode is None else batch_at(xs, int(step), episode=int(episode))
+        return np.asarray(answer, dtype=float).reshape(len(xs), -1)
     batch = getattr(policy, "batch", None)
     if batch is not None:
         return np.asarray(batch(xs), dtype=float).reshape(len(xs), -1)

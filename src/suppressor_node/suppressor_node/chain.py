@@ -53,12 +53,35 @@ def _build(i: int, spec: Any, dim: int, dt: float) -> Stage:
         raise StageError(
             f"{label}: unknown key(s) {', '.join(extra)}; expected {', '.join(sorted(allowed[kind]))}"
         )
+    for key, value in args.items():
+        if key != "kind" and not _numbers(value):
+            raise StageError(
+                f"{label}: {key}={excerpt(value)}: expected a number or a list of numbers, got "
+                f"{_kind_of(value)} (YAML reads yes/true as a boolean and quoted values as strings)"
+            )
     try:
         return _MAKERS[kind](label, args, dim, dt)
     except (TypeError, ValueError) as exc:
         if isinstance(exc, StageError):
             raise
         raise StageError(f"{label}: {excerpt(str(exc), 200)}") from None
+
+
+def _numbers(v: Any) -> bool:
+    """A number, or a non-empty list of numbers (per axis); booleans and strings are neither."""
+
+    def one(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    return v is None or one(v) or (isinstance(v, list) and bool(v) and all(map(one, v)))
+
+
+def _kind_of(v: Any) -> str:
+    if isinstance(v, bool):
+        return f"the boolean {str(v).lower()}"
+    if isinstance(v, str):
+        return "a string"
+    return f"a {type(v).__name__}"
 
 
 def _smoother(label: str, args: dict[str, Any], dim: int, dt: float) -> Stage:

@@ -9,7 +9,6 @@ watchdog and the safe command, and calls :meth:`Channel.publish_safe` when one i
 
 from __future__ import annotations
 
-import math
 import struct
 from typing import Any
 
@@ -23,6 +22,7 @@ from planar_quad_common.qos import LATCHED_QOS, latched_qos
 from planar_quad_msgs.msg import EpisodeInfo, FleetCommand, SuppressorStatus
 from suppressor_node.adapters import Adapter
 from suppressor_node.core import FleetSuppressor, Suppressor, SuppressorConfig
+from suppressor_node.guard import CommandGuard
 from suppressor_node.watchdog import Watchdog
 
 #: Latched history of the fleet's episode info: every slot's record of several batches.
@@ -74,6 +74,7 @@ class VehicleChannel(Channel):
         self.adapter = adapter
         self.dim = dim
         self.core = Suppressor(node.config())
+        self.guard = CommandGuard(self.core, node.safe_command)
         self.pub = node.create_publisher(adapter.msg_type, protocol.COMMAND, pub_qos)
         self.pub_status = node.create_publisher(SuppressorStatus, protocol.SUPPRESSOR_STATUS, pub_qos)
         self.sub = node.create_subscription(
@@ -86,10 +87,19 @@ class VehicleChannel(Channel):
         self.burst = 0
         self.core.reset(0)
 
+    @property  # type: ignore[override]
+    def last_valid(self) -> np.ndarray | None:
+        """The last valid applied command (the guard's: what a refused command is answered by)."""
+        return self.guard.last_valid if "guard" in vars(self) else None
+
+    @last_valid.setter
+    def last_valid(self, value: np.ndarray | None) -> None:
+        if "guard" in vars(self):
+            self.guard.last_valid = value
+
     def _start_episode(self, episode: int) -> None:
-        self.core.reset(episode)
+        self.guard.start_episode(episode)
         self.last_step = None
-        self.last_valid = None
 
     def _on_episode(self, msg: EpisodeInfo) -> None:
         if msg.status == protocol.STATUS_STARTED:
@@ -131,17 +141,20 @@ class VehicleChannel(Channel):
         else:
             step = self.core.next_step
             counters = (self.core.episode, step)
-        reason = self._bad_vector(vec)
+        reason = self.guard.bad_vector(vec)
         if reason is not None:
             self._hold(msg, counters, step, reason)
             return
         if self.burst:
             self.node.get_logger().info(f"valid raw commands again after {self.burst} refused")
             self.burst = 0
-        res = self.core.step(vec, step)
+        res, u_app, ok = self.guard.apply(vec, step)
         self.last_step = step
-        u_app = self._finite_or_held(res.u_app, counters)
-        self.last_valid = u_app
+        if not ok:
+            self._refused(
+                f"non-finite applied command {res.u_app.tolist()} for (episode {counters[0]}, step "
+                f"{counters[1]}); holding the last valid applied command"
+            )
         self._publish(u_app, msg, counters, res.u_pi, res.eta, res.u_raw)
         if counters[0] == protocol.HANDSHAKE_EPISODE:
             self.node.watchdog.rest()  # a start-up probe: no further command is due, the watchdog rests
@@ -156,34 +169,9 @@ class VehicleChannel(Channel):
         )
         self._send_held(msg, counters)
 
-    def _held(self) -> np.ndarray:
-        """What goes out in place of a refused command: the last valid one, or the safe one."""
-        return self.last_valid if self.last_valid is not None else self.node.safe_command()
-
     def _send_held(self, msg: Any, counters: tuple[int, int]) -> None:
         nan = np.full(self.dim, np.nan)
-        self._publish(self._held(), msg, counters, nan, nan, nan)
-
-    def _finite_or_held(self, u_app: np.ndarray, counters: tuple[int, int]) -> np.ndarray:
-        """The boundary check: whatever the stages before it did (a huge noise, an overflowing
-        filter), a non-finite command never goes out; the last valid one (or the safe one) does,
-        and the filter continues from it."""
-        if all(map(math.isfinite, u_app.tolist())):
-            return u_app
-        held = self._held()
-        self._refused(
-            f"non-finite applied command {u_app.tolist()} for (episode {counters[0]}, step "
-            f"{counters[1]}); holding the last valid applied command"
-        )
-        self.core.sent_instead(held)
-        return held
-
-    def _bad_vector(self, vec: np.ndarray) -> str | None:
-        if vec.shape != (self.dim,):
-            return f"length {vec.size}, expected {self.dim}"
-        if not all(map(math.isfinite, vec.tolist())):
-            return f"non-finite values {vec.tolist()}"
-        return None
+        self._publish(self.guard.held(), msg, counters, nan, nan, nan)
 
     def _hold(self, msg: Any, counters: tuple[int, int], step: int, reason: str) -> None:
         """A refused vector: the last valid applied command (or the safe one) goes out instead."""
@@ -191,9 +179,9 @@ class VehicleChannel(Channel):
             f"refused raw command (episode {counters[0]}, step {step}): {reason}; "
             "holding the last valid applied command"
         )
+        self.guard.refuse(step)
         self._send_held(msg, counters)
         self.last_step = step
-        self.core.next_step = step + 1
 
     def _refused(self, warning: str) -> None:
         """Count a refused raw command; the first of a burst is logged."""
@@ -329,7 +317,7 @@ class FleetChannel(Channel):
         res = self.fleet.step(u, step)
         u_app = np.where(bad[:, None], u, res.u_app)
         bad_out = ~np.all(np.isfinite(u_app), axis=1)
-        if bad_out.any():  # the boundary check, per slot (see VehicleChannel._finite_or_held)
+        if bad_out.any():  # the boundary check, per slot (see CommandGuard.apply)
             self.rejected += int(bad_out.sum())
             self.node.get_logger().warning(
                 f"non-finite applied command for {int(bad_out.sum())} slot(s) of batch {batch} step "

@@ -8,13 +8,17 @@ only while configured, so a bad one can be corrected and configure tried again);
 starts answering, with a fresh filter state; ``deactivate`` stops publishing (inputs are dropped,
 not filtered);
 ``cleanup`` and ``shutdown`` remove the topics and timers. Parameters are those of
-:mod:`suppressor_node.node`.
+:mod:`suppressor_node.node`. A transition that is not valid from the current state (activate while
+unconfigured; configure twice, as a lifecycle manager re-sending may do) is answered
+``success: false`` and logged, and the node stays in its state (rclpy's own service raised and
+ended the process).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from lifecycle_msgs.srv import ChangeState
 from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 
 from planar_quad_common.node import run_node
@@ -30,6 +34,24 @@ class LifecycleSuppressorNode(SuppressorNode, LifecycleNode):
         self.active = False
         # start-up parameters are read-only while configured, and can be corrected while not
         self.declare(locked=lambda: getattr(self, "channel", None) is not None)
+        self._answer_change = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
+
+    def _on_change_state(self, req: ChangeState.Request, resp: ChangeState.Response) -> ChangeState.Response:
+        """rclpy's change_state answer, for transitions valid from the current state only."""
+        state_id, state = self._state_machine.current_state
+        valid = {t[0]: t[1] for t in self._state_machine.available_transitions}
+        wanted = req.transition.label or req.transition.id
+        if (req.transition.label and req.transition.label not in valid.values()) or (
+            not req.transition.label and req.transition.id not in valid
+        ):
+            self.get_logger().warning(
+                f"transition {wanted!r} refused: not valid from state {state!r}; valid: "
+                + (", ".join(f"{label} ({tid})" for tid, label in sorted(valid.items())) or "none")
+            )
+            resp.success = False
+            return resp
+        return self._answer_change(req, resp)
 
     def publish(self, pub: Any, msg: Any) -> bool:
         return super().publish(pub, msg) if self.active else False

@@ -74,6 +74,11 @@ class BagWriter:
             raise BagError(
                 f"unknown message types {unknown}; expected standard Kilted types or given .msg definitions"
             )
+        blocking = next((p for p in self.path.parents if p.exists()), None)
+        if blocking is not None and not blocking.is_dir():  # mkdir would say "File exists"
+            raise BagError(
+                f"cannot create bag {str(self.path)!r}: Not a directory: {str(blocking)!r} is a file"
+            )
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             # version 5 is 8's layout (the QoS a string of numeric policies) under its own number
