@@ -89,3 +89,44 @@ def test_two_concurrent_runs_never_see_each_other_and_stay_on_loopback(tmp_path)
             assert np.max(np.abs(rec.episode_commands("/quad/cmd", r.episode) - r.u_app)) <= 1e-12
     assert sum(inside.counts.values()) > 0, "the packet counter saw no RTPS on loopback: it is not working"
     assert outside.counts == {name: 0 for name in outside.counts}, outside.counts
+
+
+def _udp_sockets(pid: int) -> list[tuple[str, int]]:
+    """(address, port) of every UDP socket process ``pid`` holds (/proc: its fds' inodes)."""
+    import ipaddress
+    import os
+    from pathlib import Path
+
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    out = []
+    for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
+        cols = line.split()
+        if cols[9] in inodes:
+            hexaddr, hexport = cols[1].split(":")
+            addr = str(ipaddress.IPv4Address(bytes.fromhex(hexaddr)[::-1]))
+            out.append((addr, int(hexport, 16)))
+    return out
+
+
+def test_with_discovery_on_loopback_no_rtps_port_is_bound_off_loopback(graph, probe):
+    """Issue 32 item 17: every node bound its RTPS ports on the wildcard address (0 packets left
+    loopback, but the sockets listened there). Now every port outside the kernel's ephemeral range
+    (the RTPS ports of the leased domain, and Fast DDS's others) is bound to 127.0.0.1; what remains
+    off loopback are Fast DDS's sending sockets on ephemeral ports (docs/RELIABILITY.md)."""
+    from pathlib import Path
+
+    lo, hi = map(int, Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
+    node = graph.start("suppressor_node", "suppressor", "suppressor")
+    assert probe.spin_until(lambda: "type=rotor_command" in node.log(), 30), node.log()
+    socks = _udp_sockets(node.proc.pid)
+    unicast = 7400 + 250 * graph.domain + 10  # the domain's first participant's metatraffic port
+    assert any(port >= unicast for _, port in socks), socks  # positive control: RTPS sockets seen
+    fixed = [(a, p) for a, p in socks if not lo <= p <= hi]
+    assert fixed and all(a == "127.0.0.1" for a, _ in fixed), socks

@@ -13,6 +13,11 @@ reads ``FASTDDS_DEFAULT_PROFILES_FILE`` with ``heartbeat_period``; Fast DDS 2.x 
 reads ``FASTRTPS_DEFAULT_PROFILES_FILE`` with ``heartbeatPeriod`` and refuses the other spelling
 (and 3.x still reads the old variable, refusing 2.x's spelling). So the installed generation is
 found (its library's name) and only its variable is set, to its file.
+
+With discovery on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, which every process of
+this project sets) the ``*_loopback.xml`` variant is loaded: the same writer profile, and the
+participant's transports (shared memory; UDPv4 allowed on 127.0.0.1 only) so that no socket
+listens on the wildcard or an external address.
 """
 
 from __future__ import annotations
@@ -47,10 +52,13 @@ def fastdds_generation(env: MutableMapping[str, str] = os.environ, prefix: str =
     return DISTRO_FASTDDS.get(env.get("ROS_DISTRO", ""), 3)
 
 
-def profile_path(generation: int = 3) -> Path:
-    """The installed profile of a Fast DDS generation: ``share/planar_quad_common/<file>``."""
+def profile_path(generation: int = 3, loopback: bool = False) -> Path:
+    """The installed profile of a Fast DDS generation: ``share/planar_quad_common/<file>``
+    (``loopback``: its variant with the transports confined to loopback)."""
     # <prefix>/lib/pythonX.Y/site-packages/planar_quad_common/ -> <prefix>/share/planar_quad_common
     name = PROFILE_NAMES[generation]
+    if loopback:
+        name = name.replace(".xml", "_loopback.xml")
     here = Path(__file__).resolve().parent
     for prefix in here.parents:
         candidate = prefix / "share" / "planar_quad_common" / name
@@ -66,7 +74,7 @@ def use_graph_profile(env: MutableMapping[str, str] = os.environ) -> str | None:
         if env.get(var):
             return env[var]
     generation = fastdds_generation(env)
-    path = profile_path(generation)
+    path = profile_path(generation, loopback=env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST")
     if not path.is_file():
         return None
     env[PROFILE_ENVS[generation]] = str(path)
