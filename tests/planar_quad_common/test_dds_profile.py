@@ -54,3 +54,25 @@ def test_the_users_profile_wins_and_ours_is_set_otherwise():
     assert use_graph_profile(env) == str(profile_path(gen)) == env[ours] and other not in env
     env = {ours: ""}  # set but empty: as if unset
     assert use_graph_profile(env) == str(profile_path(gen))
+
+
+@pytest.mark.parametrize("generation", [2, 3])
+def test_discovery_on_loopback_loads_the_loopback_profile_of_the_generation(generation, monkeypatch):
+    """Issue 32 item 17: the transports confined to loopback, the same writer profile."""
+    import planar_quad_common.dds_profile as dp
+
+    monkeypatch.setattr(dp, "fastdds_generation", lambda env=None, prefix=None: generation)
+    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    path = use_graph_profile(env)
+    assert path == str(profile_path(generation, loopback=True)) and path.endswith("_loopback.xml")
+    root = ET.parse(path).getroot().find("d:profiles", NS)
+    rtps = root.find("d:participant/d:rtps", NS)
+    assert rtps.findtext("d:useBuiltinTransports", namespaces=NS) == "false"
+    udp = [t for t in root.findall("d:transport_descriptors/d:transport_descriptor", NS)
+           if t.findtext("d:type", namespaces=NS) == "UDPv4"]  # fmt: skip
+    allowed = "d:interfaceWhiteList/d:address" if generation == 2 else "d:interfaces/d:allowlist/d:interface"
+    found = udp[0].find(allowed, NS)
+    assert (found.text if generation == 2 else found.get("name")) == "127.0.0.1"
+    plain = ET.parse(profile_path(generation)).getroot().find("d:profiles/d:data_writer", NS)
+    assert ET.tostring(root.find("d:data_writer", NS)) == ET.tostring(plain)
+    assert use_graph_profile({}) == str(profile_path(generation))  # other discovery: the plain one

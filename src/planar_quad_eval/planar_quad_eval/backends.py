@@ -141,8 +141,12 @@ class RayBackend:
             raise ValueError(f"jobs={jobs} refused: expected at least 1 Ray actor")
         self._own = not ray.is_initialized()
         if self._own:
-            check_reachable(address if address is not None else os.environ.get("RAY_ADDRESS"))
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, **(init_kwargs or {}))
+            target = address if address is not None else os.environ.get("RAY_ADDRESS")
+            check_reachable(target)
+            try:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False, **(init_kwargs or {}))
+            except ConnectionError as exc:
+                raise ConnectionError(f"{exc}; {connect_hint(target)}") from None
         cls = _ray_actor_class()
         self.actors = [cls.remote() for _ in range(jobs)]
         self.mark = secrets.token_hex(8)
@@ -224,6 +228,31 @@ def check_reachable(address: str | None, timeout: float = 5.0) -> None:
             f"no Ray cluster answers at {address!r} ({exc.strerror or exc}); start one with "
             "`ray start --head` there, or leave --address out for a local cluster (docs/workers.md)"
         ) from None
+
+
+#: What a client needs to join a cluster of this Ray (docs/workers.md).
+AUTH_VARS = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
+SINGLE_HOST_VAR = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def connect_hint(address: str | None) -> str:
+    """Why a cluster that answers may still refuse this client, and what to set: Ray's token
+    authentication and, for a cluster kept on one host's loopback, Ray's single-host setting,
+    each as the cluster has it (Ray never falls back between modes)."""
+    shown = {v: "***" if v == "RAY_AUTH_TOKEN" else os.environ.get(v) for v in (*AUTH_VARS, SINGLE_HOST_VAR)}
+    have = ", ".join(f"{v}={val}" for v, val in shown.items() if os.environ.get(v))
+    hint = (
+        "a cluster with token authentication (RAY_AUTH_MODE=token) takes clients that set "
+        "RAY_AUTH_MODE=token and its token (RAY_AUTH_TOKEN, RAY_AUTH_TOKEN_PATH, or ~/.ray/auth_token), "
+        "one without it clients that set neither"
+    )
+    host = (address or "").removeprefix("ray://").rpartition(":")[0]
+    if host in ("127.0.0.1", "localhost", "::1"):
+        hint += (
+            f"; a cluster kept on loopback (started with {SINGLE_HOST_VAR}=0) takes clients that set "
+            f"{SINGLE_HOST_VAR}=0 too (Ray otherwise turns 127.0.0.1 into this host's external address)"
+        )
+    return f"{hint}; this shell has {have or 'none of them'} (docs/workers.md)"
 
 
 def make_backend(kind: str, jobs: int, log_dir: Path, address: str | None = None) -> Any:

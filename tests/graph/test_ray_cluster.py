@@ -1,0 +1,111 @@
+"""Issue 32 item 18: a Ray cluster started as docs/workers.md says (token authentication on, one
+host on loopback) runs a protocol through ``--backend ray --address``, and a client whose
+settings differ is exit 2 naming what it needs. The cluster is this test's own: its processes
+in one session, its temporary folder and token under the test's folders, ended in teardown."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+from conftest import end_session, session_process
+
+pytestmark = pytest.mark.graph
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ray_pids(marker: str) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if marker in (d / "cmdline").read_bytes().decode(errors="replace"):
+                    out.append(int(d.name))
+            except OSError:
+                continue
+    return out
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """``ray start --head`` the documented way, in its own session; (address, its shell's env)."""
+    ray = Path(sys.executable).parent / "ray"
+    home = tmp_path / "home"
+    home.mkdir()
+    temp = Path(tempfile.mkdtemp(prefix="pqray", dir="/tmp"))  # short: Ray's sockets live there
+    env = {
+        **os.environ,
+        "HOME": str(home),  # ~/.ray/auth_token is this test's
+        "RAY_AUTH_MODE": "token",
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+        "RAY_USAGE_STATS_ENABLED": "0",
+    }
+    env.pop("RAY_ADDRESS", None)
+    gen = subprocess.run([str(ray), "get-auth-token", "--generate"], env=env, capture_output=True, text=True)
+    assert gen.returncode == 0 and (home / ".ray" / "auth_token").is_file(), gen.stderr
+    port = _free_port()
+    head = session_process(
+        [str(ray), "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard=false",
+         "--temp-dir", str(temp), "--block"],
+        env,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and head.poll() is None:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        assert head.poll() is None, head.communicate(timeout=5)
+        yield f"127.0.0.1:{port}", env
+    finally:
+        end_session(head, signal.SIGTERM)
+        for pid in _ray_pids(str(temp)):  # any Ray process of this cluster that left the session
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def test_the_documented_cluster_runs_the_quick_head_to_head_and_a_client_without_the_token_is_exit_2(
+    cluster, tmp_path
+):
+    address, env = cluster
+    cmd = [
+        sys.executable,
+        "-m",
+        "planar_quad_eval.h2h_cli",
+        "--quick",
+        "--backend",
+        "ray",
+        "--address",
+        address,
+    ]
+    ok = subprocess.run(
+        [*cmd, "--out", str(tmp_path / "h2h")], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert ok.returncode == 0, ok.stderr[-3000:]
+    rep = json.loads((tmp_path / "h2h" / "report.json").read_text())
+    assert rep["graph_runs"] == 6 and all(
+        r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in rep["runs"]
+    )
+    # the same client without the cluster's authentication setting: refused, named, exit 2
+    bare = {k: v for k, v in env.items() if k != "RAY_AUTH_MODE"}
+    refused = subprocess.run([*cmd, "--out", str(tmp_path / "no")], env=bare, capture_output=True, text=True,
+                             timeout=300)  # fmt: skip
+    assert refused.returncode == 2, refused.stderr[-3000:]
+    last = refused.stderr.strip().splitlines()[-1]
+    assert last.startswith("h2h: error: ") and "RAY_AUTH_MODE=token" in last and "docs/workers.md" in last
+    assert "this shell has RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0" in last
