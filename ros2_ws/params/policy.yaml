@@ -9,6 +9,7 @@ policy:
     # A policy file (policy: torchscript, onnx or sb3) and its observation/action spec
     # (docs/model.md "The raw controllers"); unset = identity.
     # policy_file: /path/to/policy.onnx
+    policy_file_trusted: false                 # (R) sb3: true runs SB3's loader, and so any code in the .zip
     obs_fields: [x, z, theta, vx, vz, omega]   # (R) state fields the network sees, in its order
     obs_command_beta: 0.0                      # (R) > 0: a ppo_filtered policy, which also sees its smoothed commands
     # obs_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # (R) subtracted, one per obs_fields entry

@@ -179,3 +179,16 @@ def test_two_bags_of_the_same_labels_and_seed_keep_every_episode(tmp_path):
     (group,) = rep.groups
     assert group.n_episodes == 8 and group.bags == [str(tmp_path / "a"), str(tmp_path / "b")]
     assert "episodes [0, 1, 2, 3] of the same labels and seed are also in another bag" in rep.bags[1].error
+
+
+@pytest.mark.parametrize("generic", [False, True])
+def test_analyze_refuses_an_unwritable_output_before_the_analysis(tmp_path, capsys, monkeypatch, generic):
+    """Issue 32 item 14: the output folder was made after the whole analysis (a traceback then)."""
+    from analyzer_node import report
+
+    _bag(tmp_path / "good")
+    monkeypatch.setattr(report, "build_report", lambda *a, **k: pytest.fail("the analysis started"))
+    extra = ["--state", "/quad/state:x", "--command", "/quad/cmd:u"] if generic else []
+    with pytest.raises(SystemExit) as exc:
+        report.main([str(tmp_path / "good"), "--out", "/proc/planar_quad_analysis", *extra])
+    assert exc.value.code == 2 and "cannot be made or written" in capsys.readouterr().err

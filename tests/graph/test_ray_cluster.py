@@ -103,6 +103,7 @@ def test_the_documented_cluster_runs_the_quick_head_to_head_and_a_client_without
     )
     # the same client without the cluster's authentication setting: refused, named, exit 2
     bare = {k: v for k, v in env.items() if k != "RAY_AUTH_MODE"}
+    bare["RAY_NUM_REDIS_GET_RETRIES"] = "2"  # Ray's retries of a refused connection: 2 s, not 20
     refused = subprocess.run([*cmd, "--out", str(tmp_path / "no")], env=bare, capture_output=True, text=True,
                              timeout=300)  # fmt: skip
     assert refused.returncode == 2, refused.stderr[-3000:]

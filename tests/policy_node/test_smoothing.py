@@ -138,3 +138,56 @@ def test_pink_sac_draws_its_streams_only_in_rollouts(tmp_path):
     assert model._n_updates > 0  # SAC's training step ran, on its own Gaussian
     assert len(draws) == rollout_steps
     assert all(not np.allclose(d[0], d[1]) for d in draws)
+
+
+@pytest.mark.parametrize("method", ["ppo_caps", "ppo_gradcaps"])
+def test_the_smoothness_terms_gradient_reaches_the_optimiser_step(method, monkeypatch):
+    """Issue 32 item 22: the term is added by patching ``optimizer.zero_grad``; were SB3 to zero
+    the gradients elsewhere, the term would be dropped without a word. At the first update's
+    gradient clipping (right before the step), the actor's gradient of a run with the term at
+    scale 1 and 2 differs from the run without it by d and 2 d (d != 0), the critic's not at all."""
+    import copy
+
+    import torch
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from policy_node.methods import build_model, make_env, method_hyperparams
+
+    seen: list[dict[str, torch.Tensor]] = []
+    real = torch.nn.utils.clip_grad_norm_
+
+    def record(params, *args, **kwargs):
+        params = list(params)
+        if not seen[-1]:
+            seen[-1].update(
+                {str(i): p.grad.detach().clone() for i, p in enumerate(params) if p.grad is not None}
+            )
+        return real(params, *args, **kwargs)
+
+    monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", record)
+
+    def first_update(scale: float) -> tuple[dict[str, torch.Tensor], list[str]]:
+        hp = copy.deepcopy(method_hyperparams(method))
+        hp.update(n_envs=1, n_steps=64, batch_size=32, n_epochs=1)
+        sm = hp["smoothing"]
+        for k in ("lambda_t", "lambda_s", "weight"):
+            if k in sm:
+                sm[k] = 10.0 * scale
+        torch.manual_seed(0)
+        venv = DummyVecEnv([lambda: make_env("nominal_hover", 50, 11, hp)])
+        model = build_model(hp, venv, seed=5)
+        seen.append({})
+        model.learn(total_timesteps=64)
+        names = [n for n, _ in model.policy.named_parameters()]
+        return seen[-1], names
+
+    g0, names = first_update(0.0)
+    g1, _ = first_update(1.0)
+    g2, _ = first_update(2.0)
+    actor = [str(i) for i, n in enumerate(names) if "policy_net" in n or n.startswith("action_net")]
+    critic = [str(i) for i, n in enumerate(names) if "value_net" in n]
+    assert actor and critic
+    d1 = torch.cat([(g1[k] - g0[k]).flatten() for k in actor])
+    d2 = torch.cat([(g2[k] - g0[k]).flatten() for k in actor])
+    assert d1.norm() > 1e-6 and torch.allclose(d2, 2 * d1, rtol=1e-4, atol=1e-7)
+    assert all(torch.equal(g1[k], g0[k]) for k in critic)

@@ -4,7 +4,6 @@ stop every child on Ctrl-C / SIGTERM with one line, and their outputs are checke
 import json
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -45,35 +44,28 @@ def test_staged_folders_are_swapped_in_whole_or_removed(tmp_path):
     assert sorted(f.name for f in out.iterdir()) == ["policy.pt"] and sorted(os.listdir(tmp_path)) == ["p"]
 
 
-def test_skip_existing_redoes_an_incomplete_folder_and_a_retrain_replaces_it_whole(tmp_path):
+def test_skip_existing_redoes_an_incomplete_folder_and_a_retrain_replaces_it_whole(tmp_path, capsys):
     """A folder with policy.pt but no config.json counted as done; a retrain kept the old eval."""
+    import shutil
+
+    from planar_quad_eval.h2h import policy_root
+
     out = tmp_path / "policies"
     args = ["--out", str(out), "--methods", "ppo", "--seeds", "0", "--timesteps", "600", "--jobs", "1"]
-    run = subprocess.run(
-        [*PY, "policy_node.train_methods", *args], capture_output=True, text=True, timeout=600
-    )
-    assert run.returncode == 0, run.stderr
     folder = out / "ppo_s0"
-    assert incomplete(folder) is None and json.loads((folder / "config.json").read_text())["timesteps"] == 600
+    shutil.copytree(policy_root() / "ppo_s0", folder)  # a trained policy, complete
+    assert incomplete(folder) is None
     (folder / "config.json").unlink()
     (folder / "stale.png").write_text("a previous policy's figure")
     assert incomplete(folder) == f"{folder} has no config.json"
-    run = subprocess.run(
-        [*PY, "policy_node.train_methods", *args, "--skip-existing"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert run.returncode == 0 and '"policy": "ppo_s0"' in run.stdout, run.stderr
+    capsys.readouterr()
+    assert train_methods.main([*args, "--skip-existing"]) == 0
+    assert '"policy": "ppo_s0"' in capsys.readouterr().out
     assert incomplete(folder) is None and not (folder / "stale.png").exists()
+    assert json.loads((folder / "config.json").read_text())["timesteps"] == 600  # the new one
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no staging folder left
-    run = subprocess.run(
-        [*PY, "policy_node.train_methods", *args, "--skip-existing"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert run.returncode == 0 and run.stdout == ""  # complete: kept
+    assert train_methods.main([*args, "--skip-existing"]) == 0
+    assert capsys.readouterr().out == ""  # complete: kept, nothing trained
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
