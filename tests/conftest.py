@@ -74,6 +74,22 @@ def export_three(out, seed: int = 3) -> dict:
     return three_formats(out, seed)
 
 
+def pids_naming(marker: str) -> list[int]:
+    """PIDs of the processes whose command line holds ``marker`` (a folder a test made: the
+    processes it started, and theirs)."""
+    from pathlib import Path
+
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if marker in (d / "cmdline").read_bytes().decode(errors="replace"):
+                    out.append(int(d.name))
+            except OSError:
+                continue
+    return out
+
+
 def session_process(cmd: list[str], env: dict, stdin: bool = False):
     """A process in its own session with text pipes, ended with its group in the caller's
     ``finally`` by :func:`end_session` (also when the test failed first)."""

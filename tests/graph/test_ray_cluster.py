@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import end_session, session_process
+from conftest import end_session, pids_naming
 
 pytestmark = pytest.mark.graph
 
@@ -23,18 +23,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _ray_pids(marker: str) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if marker in (d / "cmdline").read_bytes().decode(errors="replace"):
-                    out.append(int(d.name))
-            except OSError:
-                continue
-    return out
 
 
 @pytest.fixture
@@ -55,10 +43,11 @@ def cluster(tmp_path):
     gen = subprocess.run([str(ray), "get-auth-token", "--generate"], env=env, capture_output=True, text=True)
     assert gen.returncode == 0 and (home / ".ray" / "auth_token").is_file(), gen.stderr
     port = _free_port()
-    head = session_process(
+    log = (tmp_path / "ray_start.log").open("w")  # not a pipe: nobody reads it while the test runs
+    head = subprocess.Popen(
         [str(ray), "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard=false",
          "--temp-dir", str(temp), "--block"],
-        env,
+        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 90
@@ -68,11 +57,12 @@ def cluster(tmp_path):
                 break
             except OSError:
                 time.sleep(0.5)
-        assert head.poll() is None, head.communicate(timeout=5)
+        assert head.poll() is None, (tmp_path / "ray_start.log").read_text()
         yield f"127.0.0.1:{port}", env
     finally:
-        end_session(head, signal.SIGTERM)
-        for pid in _ray_pids(str(temp)):  # any Ray process of this cluster that left the session
+        end_session(head, grace=10)  # SIGINT: ray start --block ends its cluster (it ignores SIGTERM)
+        log.close()
+        for pid in pids_naming(str(temp)):  # any Ray process of this cluster that left the session
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:

@@ -9,26 +9,13 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import end_session, session_process
+from conftest import end_session, pids_naming, session_process
 
 from policy_node import train as train_cli
 from policy_node import train_methods
 from policy_node.folders import incomplete, staged
 
 PY = [sys.executable, "-m"]
-
-
-def _children_of(marker: str) -> list[int]:
-    """PIDs whose command line names ``marker`` (a staging folder: the trainings started)."""
-    pids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if marker in (d / "cmdline").read_bytes().decode(errors="replace"):
-                    pids.append(int(d.name))
-            except OSError:
-                continue
-    return pids
 
 
 def test_staged_folders_are_swapped_in_whole_or_removed(tmp_path):
@@ -76,9 +63,9 @@ def test_a_signal_to_train_methods_stops_every_training_it_started(tmp_path, sig
     proc = session_process([*cmd, "--timesteps", "10000000"], dict(os.environ))
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len(_children_of(str(out / ".ppo_s"))) < 2:
+        while time.monotonic() < deadline and len(pids_naming(str(out / ".ppo_s"))) < 2:
             time.sleep(0.2)  # both trainings started (their staging folders on their command lines)
-        children = _children_of(str(out / ".ppo_s"))
+        children = pids_naming(str(out / ".ppo_s"))
         assert len(children) == 2, (children, proc.poll())
         os.kill(proc.pid, sig)  # the parent only, not its group
         _, err = proc.communicate(timeout=60)

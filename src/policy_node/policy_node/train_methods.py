@@ -140,7 +140,9 @@ class _Job:
             except subprocess.TimeoutExpired:
                 os.killpg(with_group, signal.SIGKILL)
                 self.proc.wait()
-        shutil.rmtree(self.staging, ignore_errors=True)
+        # the training's own staging folder (train stages too), had it no time to remove it
+        for leftover in [self.staging, *self.staging.parent.glob(f".{self.staging.name}.partial-*")]:
+            shutil.rmtree(leftover, ignore_errors=True)
 
 
 def _run(
