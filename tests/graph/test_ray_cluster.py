@@ -1,5 +1,5 @@
 """Issue 32 item 18: a Ray cluster started as docs/workers.md says (token authentication on, one
-host on loopback) runs a protocol through ``--backend ray --address``, and a client whose
+host on loopback) runs graph runs through ``--backend ray --address``, and a client whose
 settings differ is exit 2 naming what it needs. The cluster is this test's own: its processes
 in one session, its temporary folder and token under the test's folders, ended in teardown."""
 
@@ -69,28 +69,18 @@ def cluster(tmp_path):
                 pass
 
 
-def test_the_documented_cluster_runs_the_quick_head_to_head_and_a_client_without_the_token_is_exit_2(
-    cluster, tmp_path
-):
+def test_the_documented_cluster_runs_graph_runs_and_a_client_without_the_token_is_exit_2(cluster, tmp_path):
     address, env = cluster
-    cmd = [
-        sys.executable,
-        "-m",
-        "planar_quad_eval.h2h_cli",
-        "--quick",
-        "--backend",
-        "ray",
-        "--address",
-        address,
-    ]
+    cmd = [sys.executable, "-m", "planar_quad_eval.suite", "--quick", "--only", "ci3", "--modes", "injection"]
+    cmd += ["--betas", "stated", "--jobs", "1", "--backend", "ray", "--address", address]  # 8 graph runs
     ok = subprocess.run(
-        [*cmd, "--out", str(tmp_path / "h2h")], env=env, capture_output=True, text=True, timeout=600
+        [*cmd, "--out", str(tmp_path / "ok")], env=env, capture_output=True, text=True, timeout=600
     )
     assert ok.returncode == 0, ok.stderr[-3000:]
-    rep = json.loads((tmp_path / "h2h" / "report.json").read_text())
-    assert rep["graph_runs"] == 6 and all(
-        r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in rep["runs"]
-    )
+    rep = json.loads((tmp_path / "ok" / "report.json").read_text())
+    runs = rep["ci3"]["runs"]
+    assert rep["backend"] == "ray" and len(runs) == 8
+    assert all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in runs)
     # the same client without the cluster's authentication setting: refused, named, exit 2
     bare = {k: v for k, v in env.items() if k != "RAY_AUTH_MODE"}
     bare["RAY_NUM_REDIS_GET_RETRIES"] = "2"  # Ray's retries of a refused connection: 2 s, not 20
@@ -98,5 +88,7 @@ def test_the_documented_cluster_runs_the_quick_head_to_head_and_a_client_without
                              timeout=300)  # fmt: skip
     assert refused.returncode == 2, refused.stderr[-3000:]
     last = refused.stderr.strip().splitlines()[-1]
-    assert last.startswith("h2h: error: ") and "RAY_AUTH_MODE=token" in last and "docs/workers.md" in last
+    assert (
+        last.startswith("run_suite: error: ") and "RAY_AUTH_MODE=token" in last and "docs/workers.md" in last
+    )
     assert "this shell has RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0" in last

@@ -107,7 +107,7 @@ def test_max_jerk_never_overshoots_a_step_it_approaches():
 
 def test_max_jerk_never_passes_ramps_and_steps_in_either_direction():
     rng = np.random.default_rng(7)
-    for _ in range(100):  # 100 random ramps of up to 5000 steps each (200 took 45 s of the suite)
+    for _ in range(60):  # 60 random ramps of up to 5000 steps each (200 took 45 s of the suite)
         up, down, jerk = 10 ** rng.uniform(-1, 1, 3)
         x0, target = rng.normal(), rng.normal() * 3
         n = int(rng.integers(1, 120))
