@@ -72,7 +72,10 @@ class _Job:
 
     def start(self) -> None:
         """The child of the current stage (a training starts from an empty staging folder)."""
+        if self.log is not None:
+            self.log.close()
         if self.stage == "train":
+            self.t0 = time.monotonic()  # the policy's wall time: from its training's start
             shutil.rmtree(self.staging, ignore_errors=True)
             cmd = ["-m", "policy_node.train", "--out", str(self.staging), "--method", self.method]
             cmd += ["--seed", str(self.seed), "--quiet"]
@@ -127,6 +130,8 @@ class _Job:
 
     def _finish(self) -> bool:
         shutil.rmtree(self.staging, ignore_errors=True)  # a failed one leaves nothing
+        if self.log is not None:
+            self.log.close()
         self.row["wall_s"] = round(time.monotonic() - self.t0, 1)
         return True
 
