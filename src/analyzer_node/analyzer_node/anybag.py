@@ -4,7 +4,7 @@ path. No rclpy, no hard-coded message types.
 A bag is a rosbag2 directory (metadata.yaml of versions 5-9, MCAP or SQLite storage, read with
 rosbags, whose reader registers the types the bag defines), or MCAP files without metadata.yaml
 (one ``.mcap`` file, or a directory of them, read with ``mcap`` and ``mcap-ros2-support``, which
-decode from the schemas stored in the file); field paths are :mod:`analyzer_node.fields`'. An
+decode from the schemas stored in the file); field paths are those of :mod:`analyzer_node.fields`. An
 MCAP file cut short or damaged (no readable summary) is read record by record up to the damage,
 as the graph's own bags are, and the bag says so (:attr:`AnyBag.damage`); a channel that cannot
 be decoded (no definition, one that does not parse or does not fit the bytes, not CDR) is that
@@ -24,7 +24,6 @@ from analyzer_node.bag.decode import store_of as _store_of
 from analyzer_node.bag.decode import typestore as _typestore
 from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.metadata import read_metadata
-from analyzer_node.fields import FieldReader, expand, leaves, value_at  # noqa: F401  (the bag's API)
 from planar_quad_common.excerpt import excerpt
 
 

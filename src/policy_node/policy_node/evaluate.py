@@ -121,12 +121,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     from planar_quad_common.outputs import output_folder_refusal
+    from planar_quad_common.protocol import U32_MAX
 
     for flag, value in (("--episodes", args.episodes), ("--horizon", args.horizon)):
         if value < 1:
             ap.error(f"{flag} {value}: expected at least 1")
-    if not 0 <= args.seed <= 2**32 - 1:
-        ap.error(f"--seed {args.seed}: expected an integer in [0, {2**32 - 1}]")
+    if not 0 <= args.seed <= U32_MAX:
+        ap.error(f"--seed {args.seed}: expected an integer in [0, {U32_MAX}]")
     refused = output_folder_refusal(args.out, must_be_empty=False)  # before the evaluation, not after
     if refused:
         ap.error(refused)

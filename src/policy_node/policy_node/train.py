@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from planar_quad_common.protocol import U32_MAX
 from policy_node.folders import staged
 from policy_node.interrupt import interruptible
 from policy_node.methods import (
@@ -38,8 +39,8 @@ from policy_node.methods import (
     method_hyperparams,
 )
 
-#: The largest training seed (numpy's, which SB3 seeds).
-MAX_SEED = 2**32 - 1
+#: The largest training seed (numpy's, which SB3 seeds: a uint32).
+MAX_SEED = U32_MAX
 
 
 class Actor(nn.Module):

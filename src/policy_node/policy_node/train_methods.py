@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from planar_quad_common.protocol import U32_MAX
 from policy_node.folders import incomplete, read_config, staging_path, swap_in
 from policy_node.interrupt import interruptible
 from policy_node.methods import METHODS
@@ -209,9 +210,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--jobs {args.jobs}: expected at least 1")
     if args.timesteps is not None and args.timesteps < 1:
         ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
-    bad = [s for s in args.seeds if not 0 <= s <= 2**32 - 1]
+    bad = [s for s in args.seeds if not 0 <= s <= U32_MAX]
     if bad:
-        ap.error(f"--seeds {bad}: expected integers in [0, {2**32 - 1}]")
+        ap.error(f"--seeds {bad}: expected integers in [0, {U32_MAX}]")
     refused = output_folder_refusal(out, must_be_empty=False)
     if refused:
         ap.error(refused)

@@ -14,6 +14,7 @@ from planar_quad_common.param_rules import (
     one_of,
     zero_or_in,
 )
+from planar_quad_common.protocol import U32_MAX
 from suppressor_node.adapters import ADAPTERS, STAMP_POLICIES
 from suppressor_node.core import MODES, NOISE_KINDS
 
@@ -26,7 +27,6 @@ MIN_SAFE_PERIOD = 0.001
 #: Bounds of the node's parameters (docs/suppressor.md): what a robot's stack can need, and no
 #: value that stalls the node or takes its memory (an action_dim of 1e8 took 1.2 GB).
 MAX_SECONDS, MAX_ACTION_DIM, MAX_QOS_DEPTH, MAX_STEP_SKIP = 3600.0, 1024, 100_000, 10_000
-U32_MAX = 2**32 - 1
 #: What the watchdog sends while raw commands are missing (``timeout_action``).
 TIMEOUT_ACTIONS = ("safe", "hold", "ramp")
 
