@@ -65,7 +65,7 @@ def rosbags_raw(bags: list[Path]) -> tuple[int, float]:
 
 
 def analysis_time(bags: list[Path], jobs: int | None = None) -> float:
-    from analyzer_node.analysis import analyze
+    from analyzer_node.graph_bags.analysis import analyze
 
     t0 = time.perf_counter()
     analyze(bags, n_boot=200, jobs=jobs)
@@ -87,7 +87,7 @@ def paired(bags: list[Path], repeat: int, jobs: int | None) -> tuple[int, float,
 def peak_rss_mb(bags: list[Path]) -> tuple[float, float]:
     """Peak resident memory of a fresh process analysing ``bags``, and of its largest worker."""
     code = (
-        "import sys, resource; from analyzer_node.analysis import analyze; analyze(sys.argv[1:], "
+        "import sys, resource; from analyzer_node.graph_bags.analysis import analyze; analyze(sys.argv[1:], "
         "n_boot=200); "
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
         "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
@@ -116,7 +116,7 @@ def main() -> None:
         analysis_time(bags[:1])
         size = sum(f.stat().st_size for b in bags for f in b.glob("*.mcap")) / 1e6
         print(f"{len(bags)} bags, {size:.0f} MB of MCAP, medians of {args.repeat} alternating runs")
-        from analyzer_node.parallel import effective_jobs
+        from analyzer_node.graph_bags.parallel import effective_jobs
 
         for jobs in (None, 1):
             n, t_raw, t_an = paired(bags, args.repeat, jobs)

@@ -5,7 +5,7 @@ The bag is written here with rosbags (rosbag2, MCAP storage): a ``std_msgs/Float
 state topic (6 values) and a ``geometry_msgs/Twist`` command topic at 50 Hz from a stable
 non-normal linear plant, episodes of ``--steps`` steps separated by 2 s pauses (the analysis's
 default ``gap:1.0`` episodes). Per size: rosbags' ``AnyReader`` reading and deserializing every
-message, then the analysis as a child process (``analyzer_node.report``, the ``analyze``
+message, then the analysis as a child process (``analyzer_node.analyze_cli``, the ``analyze``
 command), alternated ``--repeat`` times, medians; peak RSS (the child's ru_maxrss).
 
     source ros2_ws/env.sh && python bench/foreign_bag.py [--messages 1000000] [--scales 1 10]
@@ -92,7 +92,7 @@ def rosbags_read(path: Path) -> tuple[int, float]:
 CHILD = """
 import resource, sys, time
 t0 = time.perf_counter()
-from analyzer_node.report import main
+from analyzer_node.analyze_cli import main
 rc = main(sys.argv[1:])
 print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, rc)
 """

@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from analyzer_node.bag import read_messages
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.launcher import Graph, domain_lease
+from planar_quad_eval.graph.launcher import Graph, domain_lease
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 
 HERE = Path(__file__).resolve().parent
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}

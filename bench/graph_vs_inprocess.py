@@ -27,8 +27,11 @@ from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-from planar_quad_eval import ci3, runs  # noqa: E402
-from planar_quad_eval.backends import LocalBackend  # noqa: E402
+from planar_quad_eval.graph import tasks as runs  # noqa: E402
+from planar_quad_eval.graph.backends import LocalBackend  # noqa: E402
+from planar_quad_eval.graph.contracts import RunRow  # noqa: E402
+from planar_quad_eval.graph.execute import execute  # noqa: E402
+from planar_quad_eval.protocols.ci3 import plan as ci3  # noqa: E402
 
 
 def _plan(quick: bool, jobs: int) -> ci3.CI3Plan:
@@ -49,30 +52,26 @@ def _plan(quick: bool, jobs: int) -> ci3.CI3Plan:
 def in_process(plan: ci3.CI3Plan) -> tuple[float, dict[str, list]]:
     """Every run's rollouts by the fleet reference runner; (seconds, rollouts per run name)."""
     t0 = time.perf_counter()
-    out = {ci3.run_name(run): runs.reference_rollouts(plan.spec(run)) for run in plan.runs()}
+    out = {plan.name(run): runs.reference_rollouts(plan.spec(run)) for run in plan.runs()}
     return time.perf_counter() - t0, out
 
 
-def through_graph(plan: ci3.CI3Plan, out: Path) -> tuple[float, float, list[dict]]:
+def through_graph(plan: ci3.CI3Plan, out: Path) -> tuple[float, float, list[RunRow]]:
     """(seconds from the workers' start to the last bag, seconds of the first run, rows)."""
     t0 = time.perf_counter()
     first: list[float] = []
     backend = LocalBackend(plan.jobs, out / "workers")
     try:
-        rows = ci3.execute(
-            plan,
-            out,
-            lambda row: first.append(time.perf_counter() - t0),
-            check_reference=False,
-            backend=backend,
+        rows = execute(
+            plan, out, backend, lambda row: first.append(time.perf_counter() - t0), check_reference=False
         )
     finally:
         backend.close()
     return time.perf_counter() - t0, first[0], rows
 
 
-def largest_difference(rows: list[dict], ref: dict[str, list]) -> float:
-    return max(runs.largest_difference(row["bag"], ref[row["name"]]) for row in rows)
+def largest_difference(rows: list[RunRow], ref: dict[str, list]) -> float:
+    return max(runs.largest_difference(row.bag, ref[row.name]) for row in rows)
 
 
 def _cold(quick: bool, jobs: int) -> float:

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from planar_quad_common.protocol import HANDSHAKE_EPISODE
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

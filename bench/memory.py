@@ -14,7 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 
 SUPPRESSOR = {"mode": "injection", "beta": 0.85, "noise_kind": "white", "noise_std": 0.1}
 

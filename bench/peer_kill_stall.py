@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from planar_quad_eval.launcher import Graph, domain_lease
+from planar_quad_eval.graph.launcher import Graph, domain_lease
 
 HERE = Path(__file__).resolve()
 

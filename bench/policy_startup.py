@@ -1,6 +1,6 @@
 """Benchmark: start-up of a policy per file format (TorchScript, ONNX, stable-baselines3 .zip).
 
-One network in the three formats (``policy_node.train.three_formats``). For each format, a new
+One network in the three formats (``policy_training.train.three_formats``). For each format, a new
 Python process imports the policy node's module, loads the policy through the node's loader
 (``policy_from_params``) and answers one state; the figure is that process's wall time (Python's
 own start included), median of ``--repeats`` runs alternated between the formats, against the
@@ -38,7 +38,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    from policy_node.train import three_formats
+    from policy_training.train import three_formats
 
     with tempfile.TemporaryDirectory() as tmp:
         files = three_formats(Path(tmp))

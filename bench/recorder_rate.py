@@ -24,7 +24,7 @@ from std_msgs.msg import Bool
 from analyzer_node.bag import read_messages
 from planar_quad_common.node import make_executor
 from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS
-from planar_quad_eval.launcher import Graph, domain_lease
+from planar_quad_eval.graph.launcher import Graph, domain_lease
 from planar_quad_msgs.msg import RotorCommand
 
 

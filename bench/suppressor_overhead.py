@@ -24,7 +24,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from planar_quad_common.qos import STREAM_QOS
-from planar_quad_eval.launcher import Graph, domain_lease
+from planar_quad_eval.graph.launcher import Graph, domain_lease
 from planar_quad_msgs.msg import RotorCommand
 from suppressor_node.core import NoiseConfig, Suppressor, SuppressorConfig
 

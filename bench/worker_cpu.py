@@ -24,8 +24,9 @@ from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-from planar_quad_eval import ci3, runs  # noqa: E402
-from planar_quad_eval import graph_worker as gw  # noqa: E402
+from planar_quad_eval.graph import tasks as runs  # noqa: E402
+from planar_quad_eval.graph import worker as gw  # noqa: E402
+from planar_quad_eval.protocols.ci3 import plan as ci3  # noqa: E402
 
 _TICK = os.sysconf("SC_CLK_TCK")
 

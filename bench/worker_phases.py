@@ -19,8 +19,8 @@ from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-from planar_quad_eval import ci3  # noqa: E402
-from planar_quad_eval import graph_worker as gw  # noqa: E402
+from planar_quad_eval.graph import worker as gw  # noqa: E402
+from planar_quad_eval.protocols.ci3 import plan as ci3  # noqa: E402
 
 _LINE = re.compile(r"\[(\d+\.\d+)\]\s*\[([^\]]+)\]:\s*(.*)")
 

@@ -75,6 +75,20 @@ if [[ $MODE == wheels ]]; then
     export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 fi
 say "colcon build of msgs/ and src/ into $PQ_INSTALL (ROS 2 $PQ_DISTRO)"
+# A Python package's build copies its modules; one moved or removed in the source would stay
+# importable from the last build. Where a package's list of modules changed, its build and
+# install folders are made afresh.
+for pkg_dir in "$ROOT"/src/*/; do
+    pkg=$(basename "$pkg_dir")
+    [[ -f "$pkg_dir/setup.cfg" ]] || continue
+    modules=$(cd "$pkg_dir" && find . -name '*.py' -not -path '*/__pycache__/*' | LC_ALL=C sort | sha256sum | cut -c1-16)
+    stamp_file="$PQ_BUILD/$pkg/.planar_quad_modules"
+    if [[ -d "$PQ_BUILD/$pkg" && "$(cat "$stamp_file" 2>/dev/null)" != "$modules" ]]; then
+        rm -rf "${PQ_BUILD:?}/$pkg" "${PQ_INSTALL:?}/$pkg"
+    fi
+    mkdir -p "$PQ_BUILD/$pkg"
+    echo "$modules" > "$stamp_file"
+done
 cd "$WS"
 quiet colcon colcon --log-base "$WS/log/colcon-$PQ_DISTRO" build \
     --base-paths "$ROOT/msgs" "$ROOT/src" \

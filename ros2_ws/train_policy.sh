@@ -10,5 +10,5 @@ WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck disable=SC1091
 source "$WS/env.sh"
 OUT="${1:-runs/train-$(date +%Y%m%d-%H%M%S)}"
-ros2 run policy_node train --out "$OUT" --timesteps "${2:-600000}" --seed "${3:-0}" --scenario "${4:-nominal_hover}"
-ros2 run policy_node evaluate --policy torchscript --policy-file "$OUT/policy.pt" --out "$OUT"
+ros2 run policy_training train --out "$OUT" --timesteps "${2:-600000}" --seed "${3:-0}" --scenario "${4:-nominal_hover}"
+ros2 run policy_training evaluate --policy torchscript --policy-file "$OUT/policy.pt" --out "$OUT"

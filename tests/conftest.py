@@ -7,7 +7,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from planar_quad_eval.launcher import Graph, domain_lease
+from planar_quad_eval.graph.launcher import Graph, domain_lease
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # also for anything started in-process
 # rcl's log files of the test process and of the nodes it starts outside a Graph (whose own go
@@ -68,8 +68,8 @@ def quiet(box: list, seconds: float):
 
 
 def export_three(out, seed: int = 3) -> dict:
-    """One network in the three policy formats (policy_node.train.three_formats)."""
-    from policy_node.train import three_formats
+    """One network in the three policy formats (policy_training.train.three_formats)."""
+    from policy_training.train import three_formats
 
     return three_formats(out, seed)
 
@@ -353,7 +353,7 @@ def run_refused(graph, package: str, executable: str, *ros_args: str):
     """Start a node with bad ``--ros-args`` and return the finished process (it must refuse)."""
     import subprocess
 
-    from planar_quad_eval.launcher import ros2_executable
+    from planar_quad_eval.graph.launcher import ros2_executable
 
     return subprocess.run(
         [ros2_executable(), "run", package, executable, "--ros-args", *ros_args],

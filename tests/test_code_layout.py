@@ -24,7 +24,16 @@ ALLOWED = {
     # the command memory of ppo_filtered is the suppressor's smoother; training runs its wrapper
     "policy_node": {"planar_quad_common", "quad_sim", "suppressor_node"},
     "analyzer_node": {"planar_quad_common", "quad_sim", "policy_node"},
-    "planar_quad_eval": {"planar_quad_common", "quad_sim", "suppressor_node", "policy_node", "analyzer_node"},
+    # training stands above what it trains for (the node's policies, the suppressor's wrapper)
+    "policy_training": {"planar_quad_common", "quad_sim", "suppressor_node", "policy_node"},
+    "planar_quad_eval": {
+        "planar_quad_common",
+        "quad_sim",
+        "suppressor_node",
+        "policy_node",
+        "analyzer_node",
+        "policy_training",
+    },
 }
 #: package.xml key of every third-party module the code imports (rosdep names; ``-pip``: pip only).
 DEPEND_KEY = {
@@ -175,3 +184,97 @@ def test_ruff_is_clean(args):
 def test_mypy_is_clean_on_the_shared_package_and_the_pure_cores():
     out = subprocess.run([_tool("mypy")], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
+
+
+#: The rooms every protocol folder of ``planar_quad_eval.protocols`` has.
+PROTOCOL_ROOMS = {"plan", "summary", "report", "cli"}
+#: At most this many floors in ``planar_quad_eval`` (a module stands above all it imports).
+MAX_FLOORS = 6
+
+
+def _eval_imports() -> dict[str, set[str]]:
+    """Each ``planar_quad_eval`` module and the package's modules it imports (function-level
+    imports included; ``from pkg import module`` counts as importing that module)."""
+    full = _package_modules("planar_quad_eval")
+    out = {}
+    for m, tree in full.items():
+        deps = set()
+        for name, names in _imports(tree):
+            deps |= {d for d in (name, *(f"{name}.{n}" for n in names)) if d in full and d != m}
+        out[m] = deps
+    return out
+
+
+def test_planar_quad_eval_has_two_wings_and_every_protocol_the_same_rooms():
+    base = ROOT / "src/planar_quad_eval/planar_quad_eval"
+    protocols = sorted(p.name for p in (base / "protocols").iterdir() if (p / "__init__.py").exists())
+    assert protocols == ["ci3", "h2h", "sweep", "synthetic"]
+    for p in protocols:
+        rooms = {f.stem for f in (base / "protocols" / p).glob("*.py")}
+        assert PROTOCOL_ROOMS <= rooms, f"protocols/{p} lacks {PROTOCOL_ROOMS - rooms}"
+    loose = {f.stem for f in base.glob("*.py")}
+    assert loose == {"__init__", "paper", "report_diff", "suite"}, loose
+
+
+def test_the_graph_wing_never_imports_a_protocol_and_no_protocol_the_suite():
+    up = []
+    for m, deps in _eval_imports().items():
+        if m.startswith("planar_quad_eval.graph"):
+            up += [
+                f"{m} -> {d}"
+                for d in deps
+                if d.startswith(("planar_quad_eval.protocols", "planar_quad_eval.suite"))
+            ]
+        if m.startswith("planar_quad_eval.protocols"):
+            up += [f"{m} -> {d}" for d in deps if d == "planar_quad_eval.suite"]
+    assert not up, up
+
+
+def test_planar_quad_eval_stands_on_at_most_six_floors():
+    graph = _eval_imports()
+    floors: dict[str, int] = {}
+
+    def floor(m: str) -> int:
+        if m not in floors:
+            floors[m] = 0  # a cycle would recurse; test_no_import_cycle_between_modules names it
+            floors[m] = 1 + max((floor(d) for d in graph[m]), default=0)
+        return floors[m]
+
+    top = max(graph, key=floor)
+    assert floor(top) <= MAX_FLOORS, f"{top} stands on floor {floor(top)}"
+
+
+def test_the_head_to_head_followed_from_its_cli_enters_neither_the_sweep_nor_ci3():
+    graph = _eval_imports()
+    seen, todo = set(), ["planar_quad_eval.protocols.h2h.cli"]
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += sorted(graph[m])
+    foreign = sorted(
+        m
+        for m in seen
+        if m.startswith(("planar_quad_eval.protocols.sweep", "planar_quad_eval.protocols.ci3"))
+    )
+    assert not foreign, foreign
+
+
+#: Dependencies a package runs without importing them by name: message packages a node loads by
+#: type name (the recorder's ``/clock``).
+RUNTIME_ONLY = {"rosgraph_msgs"}
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_declares_only_what_the_package_runs(pkg):
+    """The package a robot runs declares only what it runs (training's needs are training's)."""
+    std = set(sys.stdlib_module_names)
+    needed = set()
+    for tree in _package_modules(pkg).values():
+        for name, _ in _imports(tree):
+            top = name.split(".")[0]
+            if top not in std and top != pkg:
+                needed.add(DEPEND_KEY.get(top, top))
+    text = (ROOT / "src" / pkg / "package.xml").read_text()
+    extra = sorted(set(re.findall(r"<exec_depend>([^<]+)</", text)) - needed - RUNTIME_ONLY)
+    assert not extra, f"{pkg}/package.xml declares {extra}, which its code never imports"

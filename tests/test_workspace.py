@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from conftest import end_session, session_process
 
-from analyzer_node.records import load_run
-from planar_quad_eval.launcher import ros2_executable
+from analyzer_node.graph_bags.records import load_run
+from planar_quad_eval.graph.launcher import ros2_executable
 
 ROOT = Path(__file__).resolve().parents[1]
 WS = ROOT / "ros2_ws"
@@ -40,7 +40,7 @@ def test_lockstep_demo_script_with_yaml_parameters(tmp_path):
     while it runs, that domain's lease is held, so domain_lease cannot take it."""
     import fcntl
 
-    from planar_quad_eval.launcher import SAFE_DOMAINS, shell_lease_candidates
+    from planar_quad_eval.graph.launcher import SAFE_DOMAINS, shell_lease_candidates
 
     bag = tmp_path / "demo_bag"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")

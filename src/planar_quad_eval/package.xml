@@ -3,13 +3,15 @@
 <package format="3">
   <name>planar_quad_eval</name>
   <version>0.1.0</version>
-  <description>Evaluation of the planar-quadrotor graph: process launcher, graph runner, the paper's synthetic protocols and CI-3, run_suite, and the paper's numbers.</description>
+  <description>Evaluation of the planar-quadrotor graph: the graph wing (process launcher, graph runs, graph workers, local and Ray backends) and the protocols (CI-1/CI-2, CI-3, the filter sweep, the head-to-head), run_suite, and the paper's numbers.</description>
   <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>analyzer_node</exec_depend>
   <exec_depend>policy_node</exec_depend>
+  <!-- the head-to-head reads the training methods (policy_training.method_table, no torch) -->
+  <exec_depend>policy_training</exec_depend>
   <exec_depend>quad_sim</exec_depend>
   <exec_depend>suppressor_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -3,7 +3,7 @@
 <package format="3">
   <name>policy_node</name>
   <version>0.1.0</version>
-  <description>Policy node: serves the raw controller (LQR baseline; trained PyTorch policies) on the planar-quadrotor graph.</description>
+  <description>Policy node: serves the raw controller (the LQR baseline, trained PyTorch policies as TorchScript, ONNX or SB3 zip) on the planar-quadrotor graph; training is policy_training's.</description>
   <maintainer email="dev@planar-quad.invalid">planar_quad developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -20,12 +20,7 @@
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-onnxruntime-pip</exec_depend>
   <exec_depend>python3-stable-baselines3-pip</exec_depend>
-  <!-- training only: sac_pink's exploration noise -->
-  <exec_depend>python3-pink-noise-rl-pip</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-
-  <!-- Training only (policy_node train; the test suite retrains a short policy). -->
-  <test_depend>python3-gymnasium-pip</test_depend>
+  <!-- Training (its methods, Gymnasium env, pink noise, figures) is policy_training's. -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

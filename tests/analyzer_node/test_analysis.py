@@ -11,10 +11,11 @@ from rclpy.serialization import serialize_message
 from synthetic import typestore, write_run
 
 from analyzer_node import metrics
-from analyzer_node.analysis import analyze, bootstrap_ci
 from analyzer_node.bag import recover_bag
-from analyzer_node.episodes import iter_episodes
-from analyzer_node.records import load_run
+from analyzer_node.graph_bags.analysis import analyze
+from analyzer_node.graph_bags.episodes import iter_episodes
+from analyzer_node.graph_bags.records import load_run
+from analyzer_node.statistics import bootstrap_ci
 from planar_quad_common.cdr import decode_command, decode_state
 from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
 
@@ -100,7 +101,7 @@ def test_fast_decoder_matches_rosbags_for_any_frame_id_length():
 
 def _analyze_cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "analyzer_node.report", *map(str, args)],
+        [sys.executable, "-m", "analyzer_node.analyze_cli", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -156,7 +157,7 @@ def test_garbage_and_missing_bags_are_reported_not_raised(tmp_path):
 
 
 def test_two_level_bootstrap_resamples_training_seeds_then_rollouts():
-    from analyzer_node.analysis import two_level_bootstrap
+    from analyzer_node.statistics import two_level_bootstrap
 
     rng = np.random.default_rng(2)
     groups = [(rng.normal(m, 1.0, 400),) for m in (0.0, 1.0, 2.0)]

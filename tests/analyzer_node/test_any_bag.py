@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
-from analyzer_node.anybag import TopicSpec
 from analyzer_node.bag.errors import BagError
-from analyzer_node.generic import GenericSpec, analyze_bag
-from analyzer_node.structure import peak_gain
+from analyzer_node.foreign.analysis import GenericSpec, analyze_bag
+from analyzer_node.foreign.read import TopicSpec
+from analyzer_node.loop.structure import peak_gain
 
 SEP = "=" * 80
 VECTOR3 = "float64 x\nfloat64 y\nfloat64 z\n"
@@ -238,7 +238,7 @@ def test_a_wrong_topic_or_field_says_what_the_bag_has(bags):
 
 
 def test_the_analyze_command_writes_the_generic_report(bags, tmp_path):
-    from analyzer_node.report import main
+    from analyzer_node.analyze_cli import main
 
     _, paths = bags
     rc = main(

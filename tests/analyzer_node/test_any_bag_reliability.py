@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_any_bag import plant, write_mcap
 
-from analyzer_node.report import main as analyze
+from analyzer_node.analyze_cli import main as analyze
 
 
 def _analyze(tmp_path, bags, *extra, state="/joint_states:position"):

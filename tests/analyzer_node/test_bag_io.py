@@ -8,7 +8,7 @@ from ament_index_python.packages import get_package_share_directory
 from rclpy.serialization import serialize_message
 
 from analyzer_node.bag import BagError, BagWriter, load_msgdefs, read_config, read_messages, read_metadata
-from analyzer_node.records import load_run
+from analyzer_node.graph_bags.records import load_run
 from planar_quad_msgs.msg import EpisodeInfo, PlanarQuadState, RotorCommand
 
 MSG_DIR = Path(get_package_share_directory("planar_quad_msgs")) / "msg"

@@ -63,7 +63,7 @@ def test_one_bag_with_a_bad_configuration_does_not_sink_the_analysis(tmp_path):
     _bag(tmp_path / "good")
     _bag(tmp_path / "that", config="[1]")
     out = _cli(
-        "analyzer_node.report",
+        "analyzer_node.analyze_cli",
         tmp_path / "good",
         tmp_path / "that",
         "--out",
@@ -95,12 +95,12 @@ def test_a_bag_without_episodes_is_an_error_not_a_report_of_nothing(tmp_path):
         if rec.topic == "/quad/cmd":
             cmd_only.write("/quad/cmd", rec.log_time, rec.data)
     cmd_only.close()
-    out = _cli("analyzer_node.report", tmp_path / "replayed", "--out", tmp_path / "r", "--no-figures")
+    out = _cli("analyzer_node.analyze_cli", tmp_path / "replayed", "--out", tmp_path / "r", "--no-figures")
     assert out.returncode == 1 and "no complete episode in 1 bag(s)" in out.stderr, out.stderr
 
 
 def _replay(graph, *args, **kw):
-    from planar_quad_eval.launcher import ros2_executable
+    from planar_quad_eval.graph.launcher import ros2_executable
 
     return subprocess.Popen(
         [ros2_executable(), "run", "analyzer_node", "replay", *map(str, args)],
@@ -152,7 +152,7 @@ def test_ctrl_c_between_a_publish_and_its_count_waits_for_the_count():
     after 0 messages" while the subscriber had 1."""
     import os
 
-    from analyzer_node.replay import DeferredInterrupts
+    from analyzer_node.nodes.replay import DeferredInterrupts
 
     interrupts, sent = DeferredInterrupts(), 0
     try:
@@ -173,7 +173,7 @@ def test_two_bags_of_the_same_labels_and_seed_keep_every_episode(tmp_path):
     """Two bags with the same labels and seed overwrote each other's episodes (58 reported, not 116)."""
     _bag(tmp_path / "a", episodes=4)
     shutil.copytree(tmp_path / "a", tmp_path / "b")
-    from analyzer_node.analysis import analyze
+    from analyzer_node.graph_bags.analysis import analyze
 
     rep = analyze([tmp_path / "a", tmp_path / "b"], n_boot=20)
     (group,) = rep.groups
@@ -184,7 +184,7 @@ def test_two_bags_of_the_same_labels_and_seed_keep_every_episode(tmp_path):
 @pytest.mark.parametrize("generic", [False, True])
 def test_analyze_refuses_an_unwritable_output_before_the_analysis(tmp_path, capsys, monkeypatch, generic):
     """Issue 32 item 14: the output folder was made after the whole analysis (a traceback then)."""
-    from analyzer_node import report
+    from analyzer_node import analyze_cli as report
 
     _bag(tmp_path / "good")
     monkeypatch.setattr(report, "build_report", lambda *a, **k: pytest.fail("the analysis started"))

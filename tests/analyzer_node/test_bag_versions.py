@@ -9,11 +9,11 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from analyzer_node.anybag import AnyBag
 from analyzer_node.bag import BagWriter
 from analyzer_node.bag.errors import BagError
 from analyzer_node.bag.metadata import read_config
 from analyzer_node.bag.writer import METADATA_VERSIONS, WRITABLE_VERSIONS, default_metadata_version
+from analyzer_node.foreign.read import AnyBag
 from planar_quad_common.qos import STREAM_QOS
 
 

@@ -5,9 +5,9 @@ import pytest
 from rclpy.serialization import serialize_message
 from synthetic import typestore, write_fleet_run, write_run
 
-from analyzer_node.analysis import analyze
-from analyzer_node.episodes import iter_episodes
-from planar_quad_common.cdr import split_fleet_command, split_fleet_state
+from analyzer_node.graph_bags.analysis import analyze
+from analyzer_node.graph_bags.episodes import iter_episodes
+from planar_quad_common.fleet_cdr import split_fleet_command, split_fleet_state
 from planar_quad_msgs.msg import FleetCommand, FleetState
 
 
@@ -144,7 +144,7 @@ def test_episode_info_decoder_matches_rosbags_field_by_field():
 
 
 def test_shared_bootstrap_equals_one_call_per_metric():
-    from analyzer_node.analysis import bootstrap_ci, bootstrap_cis
+    from analyzer_node.statistics import bootstrap_ci, bootstrap_cis
 
     rng = np.random.default_rng(5)
     rows = {
@@ -159,7 +159,7 @@ def test_shared_bootstrap_equals_one_call_per_metric():
 
 def test_a_late_record_of_a_finished_episode_does_not_report_it_twice(tmp_path):
 
-    from analyzer_node.episodes import BagScan
+    from analyzer_node.graph_bags.episodes import BagScan
     from planar_quad_msgs.msg import EpisodeInfo
 
     states, u_app, u_pi = _arrays(4, 5)

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from test_any_bag import SPEC, A, plant, write_mcap
 
-import analyzer_node.generic as generic
-from analyzer_node.generic import Episodes, GenericSpec, analyze_bag
-from analyzer_node.identify import Transitions, TransitionSet, fit_transitions, transitions
-from analyzer_node.structure import dlyap, kreiss_constant, kreiss_refined
+import analyzer_node.foreign.analysis as generic
+from analyzer_node.foreign.analysis import GenericSpec, analyze_bag
+from analyzer_node.foreign.episodes import Episodes
+from analyzer_node.loop.identify import Transitions, TransitionSet, fit_transitions, transitions
+from analyzer_node.loop.structure import dlyap, kreiss_constant, kreiss_refined
 
 
 def whole_stream(ts, xs, tc, uc, rule, starts=()):

@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 
-from analyzer_node.jsonio import to_jsonable, write_json
-from analyzer_node.results import Group, MetricStats
+from analyzer_node.graph_bags.results import Group, MetricStats
+from analyzer_node.reporting.jsonio import to_jsonable, write_json
 
 
 def _group() -> Group:

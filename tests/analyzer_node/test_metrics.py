@@ -107,7 +107,7 @@ def test_policy_spatial_smoothness_of_linear_and_constant_policies():
 
 
 def test_episode_return_is_the_training_reward_summed():
-    from policy_node.gym_env import PlanarQuadHoverEnv
+    from policy_training.gym_env import PlanarQuadHoverEnv
 
     env = PlanarQuadHoverEnv(horizon=25, seed=3)
     x0, _ = env.reset()

@@ -13,9 +13,9 @@ import pytest
 from conftest import exited
 from synthetic import write_fleet_run, write_run
 
-from analyzer_node import parallel
-from analyzer_node.analysis import analyze
 from analyzer_node.bag.mcap_scan import scan_raw
+from analyzer_node.graph_bags import parallel
+from analyzer_node.graph_bags.analysis import analyze
 
 
 def _bags(root, n=6):
@@ -39,9 +39,9 @@ def _bags(root, n=6):
 
 _COMPARE = """
 import json, sys
-from analyzer_node import parallel
-from analyzer_node.analysis import analyze
-from analyzer_node.jsonio import to_jsonable
+from analyzer_node.graph_bags import parallel
+from analyzer_node.graph_bags.analysis import analyze
+from analyzer_node.reporting.jsonio import to_jsonable
 bags = sys.argv[1:]
 assert parallel.effective_jobs(2, len(bags)) == 2, "a fresh process with two cores forks"
 print(json.dumps([to_jsonable(analyze(bags, n_boot=300, jobs=j)) for j in (1, 2)]))
@@ -107,7 +107,7 @@ import os, signal, sys, time
 from pathlib import Path
 # Ctrl-C as in a terminal: a shell that ran this session in the background left SIGINT ignored
 signal.signal(signal.SIGINT, signal.default_int_handler)
-import analyzer_node.analysis as A
+import analyzer_node.graph_bags.analysis as A
 real, ready = A._scan_bag, Path(sys.argv[1])
 def slow(bag):  # each worker says it runs, then reads for at least half a second
     with open(ready, "a") as f:
@@ -115,7 +115,7 @@ def slow(bag):  # each worker says it runs, then reads for at least half a secon
     time.sleep(0.5)
     return real(bag)
 A._scan_bag = slow
-from analyzer_node.report import main
+from analyzer_node.analyze_cli import main
 sys.exit(main(sys.argv[2:]))
 """
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from analyzer_node.structure import (
+from analyzer_node.loop.structure import (
     eigvec_condition,
     filtered_noise_system,
     kreiss_constant,

@@ -9,8 +9,9 @@ import time
 import pytest
 from conftest import Probe
 
-from analyzer_node.episodes import iter_episodes
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from analyzer_node.graph_bags.episodes import iter_episodes
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 from planar_quad_msgs.msg import PlanarQuadState, SuppressorStatus
 
 pytestmark = pytest.mark.graph

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from analyzer_node.episodes import iter_episodes
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
+from analyzer_node.graph_bags.episodes import iter_episodes
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 from policy_node.policies import load_policy
 from quad_sim.reference import rollout_fleet
 from quad_sim.scenarios import get_scenario

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import yaml
 
-from analyzer_node.episodes import iter_episodes
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.graph_worker import GraphWorker
-from planar_quad_eval.runs import reference_check
+from analyzer_node.graph_bags.episodes import iter_episodes
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
+from planar_quad_eval.graph.tasks import reference_check
+from planar_quad_eval.graph.worker import GraphWorker
 
 pytestmark = pytest.mark.graph
 

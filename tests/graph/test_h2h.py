@@ -2,19 +2,21 @@
 reference; the Gymnasium wrapper gives the suppressor node's output, stage by stage."""
 
 import json
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from analyzer_node.episodes import iter_episodes
+from analyzer_node.graph_bags.episodes import iter_episodes
 from analyzer_node.metrics import caps_smoothness, tracking_cost
-from planar_quad_eval.backends import LocalBackend
-from planar_quad_eval.graph_run import GraphRunSpec
-from planar_quad_eval.h2h import H2HPlan
-from planar_quad_eval.h2h_cli import run_h2h
-from planar_quad_eval.runs import RunTask
-from policy_node.methods import METHODS
+from planar_quad_eval.graph.backends import LocalBackend
+from planar_quad_eval.graph.contracts import RunTask
+from planar_quad_eval.graph.spec import GraphRunSpec
+from planar_quad_eval.protocols.h2h.cli import run_h2h
+from planar_quad_eval.protocols.h2h.plan import H2HPlan
+from policy_training.method_table import METHODS
 from suppressor_node.gym_wrapper import SuppressorWrapper
 
 pytestmark = pytest.mark.graph
@@ -85,6 +87,17 @@ STAGES = {
 }
 
 
+@dataclass(frozen=True)
+class StageRun:
+    """A run of one filter stage: its name and the suppressor's parameters."""
+
+    stage: str
+    sup: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
 def test_the_gym_wrapper_gives_the_suppressor_nodes_output_stage_by_stage(tmp_path):
     tasks = []
     for name, chain in STAGES.items():
@@ -99,7 +112,7 @@ def test_the_gym_wrapper_gives_the_suppressor_nodes_output_stage_by_stage(tmp_pa
             suppressor=sup,
             condition="filtered",
         )
-        tasks.append(RunTask({"stage": name, "sup": sup}, spec, name, str(tmp_path), check_reference=False))
+        tasks.append(RunTask(StageRun(name, sup), spec, name, str(tmp_path), check_reference=False))
     backend = LocalBackend(2, tmp_path / "workers")
     try:
         rows = backend.run_all(tasks)
@@ -107,10 +120,10 @@ def test_the_gym_wrapper_gives_the_suppressor_nodes_output_stage_by_stage(tmp_pa
         backend.close()
     assert len(rows) == len(STAGES)
     for row in rows:
-        assert row["ok"], row
-        params = {k: v for k, v in row["sup"].items() if k != "watchdog_timeout"}
+        assert row.ok, row
+        params = {k: v for k, v in row.run.sup.items() if k != "watchdog_timeout"}
         wrapper = SuppressorWrapper(_Echo(), **params)
-        episodes = sorted(iter_episodes(row["bag"]), key=lambda e: e.episode)
+        episodes = sorted(iter_episodes(row.bag), key=lambda e: e.episode)
         assert [e.episode for e in episodes] == [0, 1, 2]
         hits = 0
         for ep in episodes:  # the node's u_app for the recorded u_pi, episode by episode
@@ -119,9 +132,9 @@ def test_the_gym_wrapper_gives_the_suppressor_nodes_output_stage_by_stage(tmp_pa
             for u in ep.u_pi:
                 got.append(wrapper.step(u)[0])
                 raw.append(wrapper.last.u_raw)
-            assert np.array_equal(np.stack(got), ep.u_app), row["stage"]
+            assert np.array_equal(np.stack(got), ep.u_app), row.run.stage
             hits += int(np.sum(np.stack(got) != np.stack(raw)))  # where the stage changed u_pi + eta
-        assert hits > 0, f"{row['stage']}: the stage never acted, the comparison shows nothing"
+        assert hits > 0, f"{row.run.stage}: the stage never acted, the comparison shows nothing"
 
 
 class _Echo(gym.Env):

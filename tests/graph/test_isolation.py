@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from netwatch import RtpsCounter, external_interfaces
 
-from planar_quad_eval.graph_run import GraphRunSpec, compare_with_reference, run_graph
+from planar_quad_eval.graph.run import compare_with_reference, run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 from quad_sim.controllers import lqr_policy
 from quad_sim.reference import run_reference
 from quad_sim.scenarios import get_scenario

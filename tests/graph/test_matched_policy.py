@@ -3,8 +3,11 @@ in-process reference, and the summary's structure is that policy's loop."""
 
 import numpy as np
 import pytest
+from executing import execute_locally
 
-from planar_quad_eval import ci3, ci3_summary
+from planar_quad_eval.protocols.ci3 import summary as ci3_summary
+from planar_quad_eval.protocols.ci3.cli import nominal_twin
+from planar_quad_eval.protocols.ci3.plan import CI3Plan
 
 pytestmark = pytest.mark.graph
 
@@ -20,12 +23,12 @@ def test_heavy_payload_runs_its_own_policy_through_the_graph_equal_to_the_refere
         betas=["retention"],
         jobs=2,
     )
-    nominal = ci3.CI3Plan(**kw)
-    matched = ci3.CI3Plan(**kw, policy_set="matched")
-    rows = ci3.execute(matched, tmp_path / "m")
-    assert len(rows) == 4 and all(r["ok"] for r in rows)
-    assert all(r["max_abs_diff_vs_reference"] == 0 for r in rows)
-    assert all(r["name"].endswith("_matched") and "reused_from" not in r for r in rows)
+    nominal = CI3Plan(**kw)
+    matched = CI3Plan(**kw, policy_set="matched")
+    rows = execute_locally(matched, tmp_path / "m")
+    assert len(rows) == 4 and all(r.ok for r in rows)
+    assert all(r.max_abs_diff_vs_reference == 0 for r in rows)
+    assert all(r.name.endswith("_matched") and r.reused_from is None for r in rows)
     c3 = ci3_summary.summarise(matched, rows, n_boot=50)
     s = c3["structure"]["HP"]
     assert s["policy_file"].endswith("heavy_payload_ppo/policy.pt")
@@ -39,8 +42,10 @@ def test_heavy_payload_runs_its_own_policy_through_the_graph_equal_to_the_refere
 def test_plants_whose_matched_policy_is_the_nominal_one_reuse_the_nominal_run(tmp_path):
     kw = dict(scenarios=["payload_mismatch"], noise_levels=[0.2], seeds=[0], rollouts=2, horizon=10)
     kw |= dict(modes=["injection"], betas=["stated"], jobs=2)
-    nominal_rows = ci3.execute(ci3.CI3Plan(**kw), tmp_path / "n")
-    rows = ci3.execute(ci3.CI3Plan(**kw, policy_set="matched"), tmp_path / "m", nominal_rows=nominal_rows)
-    assert [r["reused_from"] for r in rows] == [r["name"] for r in nominal_rows]
-    assert [r["bag"] for r in rows] == [r["bag"] for r in nominal_rows]
+    nominal_rows = execute_locally(CI3Plan(**kw), tmp_path / "n")
+    rows = execute_locally(
+        CI3Plan(**kw, policy_set="matched"), tmp_path / "m", reuse=nominal_twin(nominal_rows)
+    )
+    assert [r.reused_from for r in rows] == [r.name for r in nominal_rows]
+    assert [r.bag for r in rows] == [r.bag for r in nominal_rows]
     assert not (tmp_path / "m").exists()  # nothing ran again

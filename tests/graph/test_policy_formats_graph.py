@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from conftest import export_three
 
-from analyzer_node.episodes import iter_episodes
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.runs import beyond_stop_kills, reference_check
+from analyzer_node.graph_bags.episodes import iter_episodes
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
+from planar_quad_eval.graph.tasks import beyond_stop_kills, reference_check
 
 pytestmark = pytest.mark.graph
 

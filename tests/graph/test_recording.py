@@ -11,8 +11,9 @@ import pytest
 
 from analyzer_node.bag import read_messages, read_metadata, recover_bag
 from planar_quad_common import protocol
-from planar_quad_eval.graph_run import GraphRunSpec, run_graph
-from planar_quad_eval.launcher import ros2_executable
+from planar_quad_eval.graph.launcher import ros2_executable
+from planar_quad_eval.graph.run import run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 from planar_quad_msgs.msg import RotorCommand
 
 pytestmark = pytest.mark.graph
@@ -250,7 +251,7 @@ def test_the_recorder_is_ready_only_once_every_awaited_topic_delivered_a_message
 def test_a_bag_for_humble_has_its_metadata_version_and_reads_back_the_same(tmp_path):
     """metadata_version:=5, Humble's: the QoS one string of numeric policies (Humble's yaml-cpp
     stopped at the version-9 list with "bad conversion"); rosbags and the analysis read it."""
-    from analyzer_node.records import load_run
+    from analyzer_node.graph_bags.records import load_run
 
     spec = GraphRunSpec(
         "nominal_hover", seed=1, n_episodes=2, horizon=10, recorder_params={"metadata_version": 5}
@@ -265,7 +266,7 @@ def test_a_bag_for_humble_has_its_metadata_version_and_reads_back_the_same(tmp_p
 
 
 def test_the_bag_carries_the_publishers_offered_qos_for_ros2_bag_play(tmp_path):
-    from analyzer_node.anybag import AnyBag
+    from analyzer_node.foreign.read import AnyBag
 
     spec = GraphRunSpec(
         "nominal_hover", seed=1, n_episodes=2, horizon=20, suppressor=SUPPRESSOR, condition="filtered"

@@ -13,8 +13,8 @@ from rosbags.typesys import Stores, get_typestore
 from analyzer_node import metrics
 from planar_quad_eval import report_diff
 from planar_quad_eval import suite as run_suite
-from planar_quad_eval.launcher import ros2_executable
-from planar_quad_eval.synthetic_family import FAMILIES
+from planar_quad_eval.graph.launcher import ros2_executable
+from planar_quad_eval.protocols.synthetic.family import FAMILIES
 
 pytestmark = pytest.mark.graph
 
@@ -149,8 +149,10 @@ def test_the_quick_suite_on_a_local_ray_cluster_gives_the_local_backends_report(
     fixture's run). Retries may differ between the two; nothing else may."""
     import ray
 
-    from planar_quad_eval import ci3
-    from planar_quad_eval.backends import RayBackend
+    from planar_quad_eval.graph.backends import RayBackend
+    from planar_quad_eval.graph.execute import execute
+    from planar_quad_eval.protocols.ci3.cli import QUICK
+    from planar_quad_eval.protocols.ci3.plan import CI3Plan
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -160,19 +162,17 @@ def test_the_quick_suite_on_a_local_ray_cluster_gives_the_local_backends_report(
         # actor: its graph's start-up is most of this part)
         backend = RayBackend(1, ship_bags=True)
         try:
-            small = ci3.CI3Plan(
-                **{**run_suite.QUICK_PLAN, "scenarios": ["nominal_hover"], "noise_levels": [0.2]}
-            )
+            small = CI3Plan(**{**QUICK, "scenarios": ["nominal_hover"], "noise_levels": [0.2]})
             small.modes, small.betas = ["injection"], ["stated"]
-            shipped = ci3.execute(small, tmp_path / "shipped", backend=backend)
+            shipped = execute(small, tmp_path / "shipped", backend)
         finally:
             backend.close()
     finally:
         ray.shutdown()
-    assert len(shipped) == 2 and all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in shipped)
+    assert len(shipped) == 2 and all(r.ok and r.max_abs_diff_vs_reference == 0 for r in shipped)
     for r in shipped:
-        assert Path(r["bag"]).parent == tmp_path / "shipped" / r["name"]
-        assert (Path(r["bag"]) / "metadata.yaml").exists() and (Path(r["bag"]).parent / "logs").is_dir()
+        assert Path(r.bag).parent == tmp_path / "shipped" / r.name
+        assert (Path(r.bag) / "metadata.yaml").exists() and (Path(r.bag).parent / "logs").is_dir()
     local, on_ray = suite[1], json.loads((out / "report.json").read_text())
     assert on_ray["backend"] == "ray" and local["backend"] == "local"
     assert all(r["ok"] and r["max_abs_diff_vs_reference"] == 0 for r in on_ray["ci3"]["runs"])

@@ -3,10 +3,14 @@ digit, every run equals the reference, and the report carries every figure it pr
 
 import numpy as np
 import pytest
+from executing import execute_locally
 
-from planar_quad_eval import ci3, ci3_summary
-from planar_quad_eval.sweep import SweepPlan, smoother_cutoff_hz
-from planar_quad_eval.sweep_cli import run_sweep
+from planar_quad_eval.graph.backends import LocalBackend
+from planar_quad_eval.protocols.ci3 import summary as ci3_summary
+from planar_quad_eval.protocols.ci3.plan import CI3Plan
+from planar_quad_eval.protocols.sweep.cli import run_sweep
+from planar_quad_eval.protocols.sweep.plan import SweepPlan
+from suppressor_node.filters import smoother_cutoff_hz
 
 pytestmark = pytest.mark.graph
 
@@ -16,16 +20,20 @@ def test_the_sweeps_ci3_points_equal_ci3_and_the_report_is_complete(tmp_path):
     plan = SweepPlan(
         **kw, noise_kinds=["white"], betas=[0.15, 0.85], family_betas=[0.15], families=["critical"]
     )
-    rep, status = run_sweep(plan, tmp_path / "sweep", quick=True)
+    backend = LocalBackend(2, tmp_path / "workers")
+    try:
+        rep, status = run_sweep(plan, tmp_path / "sweep", quick=True, backend=backend)
+    finally:
+        backend.close()
     assert status == 0 and all(r["max_abs_diff_vs_reference"] == 0 for r in rep["runs"])
-    c3plan = ci3.CI3Plan(**kw, noise_levels=[0.2], modes=["injection"], betas=["stated", "retention"])
-    c3 = ci3_summary.summarise(c3plan, ci3.execute(c3plan, tmp_path / "ci3"), n_boot=50)
-    # the same specs (built by CI3Plan.spec) through separate graph runs: the same numbers
+    c3plan = CI3Plan(**kw, noise_levels=[0.2], modes=["injection"], betas=["stated", "retention"])
+    c3 = ci3_summary.summarise(c3plan, execute_locally(c3plan, tmp_path / "ci3"), n_boot=50)
+    # the same specs (CI-3's and the sweep's) through separate graph runs: the same numbers
     for r in c3plan.runs():
         twin = next(
             s
             for s in plan.runs()
-            if s["noise_level"] == 0.2 and s["beta"] == r["beta"] and s["condition"]["chain"] is None
+            if s.noise_level == 0.2 and s.filter.condition.beta == r.beta and not s.filter.condition.chain
         )
         assert plan.spec(twin) == c3plan.spec(r)
     key = lambda g: (g.scenario, g.noise_level, g.condition, round(g.beta, 12), g.seed)  # noqa: E731

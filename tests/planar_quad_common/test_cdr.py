@@ -160,7 +160,7 @@ def test_fleet_encoders_give_what_rclpy_reads_and_split_back(frame_id, n):
     assert list(msg.seed) == seeds.tolist() and list(msg.episode) == episodes.tolist()
     assert list(msg.active) == active.tolist() and np.array_equal(np.asarray(msg.state), x.ravel())
     assert len(raw) == len(serialize_message(msg)) and fleet_cdr.fleet_state_terminal(raw) == bool(n % 2)
-    batch, step, ro_back, x_back = cdr.split_fleet_state(raw)
+    batch, step, ro_back, x_back = fleet_cdr.split_fleet_state(raw)
     assert (batch, step, ro_back) == (5, 9, ro) and np.array_equal(x_back, x)
     cmd = fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), 5, 9, ro, u)
     m = deserialize_message(cmd, FleetCommand)
@@ -172,4 +172,4 @@ def test_fleet_encoders_give_what_rclpy_reads_and_split_back(frame_id, n):
         episodes.tolist(),
     )
     assert np.array_equal(np.asarray(m.u), u.ravel()) and len(cmd) == len(serialize_message(m))
-    assert cdr.split_fleet_command(cmd)[2] == ro
+    assert fleet_cdr.split_fleet_command(cmd)[2] == ro

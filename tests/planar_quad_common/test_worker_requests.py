@@ -7,7 +7,7 @@ import os
 import pytest
 from conftest import end_session, session_process
 
-from planar_quad_eval.launcher import domain_lease, ros2_executable
+from planar_quad_eval.graph.launcher import domain_lease, ros2_executable
 
 pytestmark = pytest.mark.graph
 

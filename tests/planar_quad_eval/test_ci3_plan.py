@@ -3,17 +3,17 @@
 import pytest
 
 from planar_quad_eval import paper
-from planar_quad_eval.ci3 import CI3Plan, run_name
+from planar_quad_eval.protocols.ci3.plan import CI3Plan
 from policy_node.policies import MATCHED_POLICIES, POLICY_SETS, load_policy, policy_file_for
 from quad_sim.scenarios import SCENARIOS, get_scenario
 
 
 def test_each_reading_is_one_beta_at_every_noise_level():
     plan = CI3Plan()
-    filtered = [r for r in plan.runs() if r["beta_tag"] != "white"]
-    assert {r["beta_tag"] for r in filtered} == {"stated", "retention"}
+    filtered = [r for r in plan.runs() if r.beta_tag != "white"]
+    assert {r.beta_tag for r in filtered} == {"stated", "retention"}
     for r in filtered:  # the paper's 0.85 read as stated, and as the weight it retains
-        assert r["beta"] == {"stated": 0.85, "retention": 0.15}[r["beta_tag"]]
+        assert r.beta == {"stated": 0.85, "retention": 0.15}[r.beta_tag]
     assert paper.BETA_READINGS == {"stated": 0.85, "retention": 0.15}
     assert len(plan.runs()) == 4 * 4 * (1 + 2 * 2)
     with pytest.raises(ValueError, match="beta reading 'implied' unknown; expected one of stated, retention"):
@@ -22,12 +22,12 @@ def test_each_reading_is_one_beta_at_every_noise_level():
 
 def test_the_matched_set_runs_again_only_the_plants_with_their_own_policy():
     plan = CI3Plan(policy_set="matched")
-    again = {r["scenario"] for r in plan.runs() if not r["same_as_nominal"]}
+    again = {r.scenario for r in plan.runs() if not r.same_as_nominal}
     assert again == {"heavy_payload", "agile_pitch"}
     assert plan.policy_file("payload_mismatch") == str(policy_file_for("nominal", "payload_mismatch"))
-    spec = plan.spec(next(r for r in plan.runs() if r["scenario"] == "heavy_payload"))
+    spec = plan.spec(next(r for r in plan.runs() if r.scenario == "heavy_payload"))
     assert spec.policy_params["policy_file"].endswith("heavy_payload_ppo/policy.pt")
-    assert run_name(plan.runs()[0]).endswith("_matched")
+    assert plan.name(plan.runs()[0]).endswith("_matched")
     assert CI3Plan().spec(CI3Plan().runs()[0]).policy_params == {"policy": "torchscript"}  # as before
 
 
@@ -57,7 +57,7 @@ def test_a_matched_policy_was_trained_on_its_plant():
 
 
 def test_only_a_handshake_never_answered_is_a_start_up_failure_worth_a_retry():
-    from planar_quad_eval.runs import killed_after_the_run, start_up_failure
+    from planar_quad_eval.graph.tasks import killed_after_the_run, start_up_failure
 
     log = (
         "[INFO] [1.0] [quad_sim]: scenario=heavy_payload\n"
@@ -90,8 +90,9 @@ def _tiny_plan(**changes):
 def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_path, monkeypatch):
     """The launcher reports the kill as a problem "... on stop"; the bag, equal to the reference,
     stands (seen: a policy hung in rclpy's event handler at exit, its stack in the log)."""
-    from planar_quad_eval import runs
-    from planar_quad_eval.graph_run import GraphRunResult
+    from planar_quad_eval.graph import tasks as runs
+    from planar_quad_eval.graph.contracts import RunTask
+    from planar_quad_eval.graph.spec import GraphRunResult
 
     bag = tmp_path / "r" / "bag"
     bag.mkdir(parents=True)
@@ -101,24 +102,25 @@ def test_a_run_whose_node_was_killed_on_stop_keeps_its_data_as_a_warning(tmp_pat
     res.problems = ["policy was killed by SIGKILL on stop"]
     monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
     plan = _tiny_plan()
-    tasks = [runs.RunTask(r, plan.spec(r), "r", str(tmp_path)) for r in plan.runs()]
+    tasks = [RunTask(r, plan.spec(r), "r", str(tmp_path)) for r in plan.runs()]
 
     def runner(spec, out, timeout):
         return res
 
     rows = [runs.run_row(t, runner) for t in tasks]
-    assert rows and all(r["ok"] for r in rows)
+    assert rows and all(r.ok for r in rows)
     assert all(
-        r["warnings"] == ["policy did not stop within 5 s of SIGINT after the run and was SIGKILLed"]
+        r.warnings == ["policy did not stop within 5 s of SIGINT after the run and was SIGKILLed"]
         for r in rows
     )
     res.problems.append("episode 0 is incomplete")  # anything else still fails the run
-    assert not any(runs.run_row(t, runner)["ok"] for t in tasks)
+    assert not any(runs.run_row(t, runner).ok for t in tasks)
 
 
 def test_a_failed_run_is_run_again_with_the_same_spec_and_the_row_says_so(tmp_path, monkeypatch):
-    from planar_quad_eval import runs
-    from planar_quad_eval.graph_run import GraphRunResult
+    from planar_quad_eval.graph import tasks as runs
+    from planar_quad_eval.graph.contracts import RunTask
+    from planar_quad_eval.graph.spec import GraphRunResult
 
     monkeypatch.setattr(runs, "reference_check", lambda spec, bag: 0.0)
     plan = _tiny_plan(noise_levels=[0.1], seeds=[3], rollouts=2)
@@ -136,15 +138,15 @@ def test_a_failed_run_is_run_again_with_the_same_spec_and_the_row_says_so(tmp_pa
         res.problems = ["policy was killed by SIGKILL at t = 0.1 s mid-run (not restarted)"] if events else []
         return res
 
-    row = runs.run_row(runs.RunTask(run, plan.spec(run), "r", str(tmp_path)), runner)
+    row = runs.run_row(RunTask(run, plan.spec(run), "r", str(tmp_path)), runner)
     assert len(seen) == 2 and seen[0] == seen[1] and seen[0].seeds == [3]  # the same seeds again
-    assert row["ok"] and row["attempts"] == 2
-    assert row["retried_because"] == ["policy was killed by SIGKILL at t = 0.1 s mid-run (not restarted)"]
+    assert row.ok and row.attempts == 2
+    assert row.retried_because == ["policy was killed by SIGKILL at t = 0.1 s mid-run (not restarted)"]
     seen.clear()
 
     def always_failing(spec, out, timeout):
         seen.clear()  # every attempt is a first one: it fails
         return runner(spec, out, timeout)
 
-    row = runs.run_row(runs.RunTask(run, plan.spec(run), "s", str(tmp_path)), always_failing)
-    assert not row["ok"] and row["attempts"] == 1 + runs.RUN_RETRIES
+    row = runs.run_row(RunTask(run, plan.spec(run), "s", str(tmp_path)), always_failing)
+    assert not row.ok and row.attempts == 1 + runs.RUN_RETRIES

@@ -5,10 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from planar_quad_eval import h2h_cli
-from planar_quad_eval.h2h import CONDITIONS, QUICK, H2HPlan, conditions, h2h_run_name
-from planar_quad_eval.sweep import smoother_cutoff_hz
-from policy_node.methods import METHODS
+from planar_quad_eval.protocols.h2h import cli as h2h_cli
+from planar_quad_eval.protocols.h2h.plan import CONDITIONS, QUICK, H2HPlan, conditions, conditions_json
+from policy_node.folders import trained_root
+from policy_training.method_table import METHODS
+from suppressor_node.filters import smoother_cutoff_hz
 
 
 def _root(tmp_path, methods=("ppo", "ppo_filtered"), seeds=(0,)):
@@ -34,11 +35,12 @@ def test_the_full_protocol_is_every_method_seed_condition_plant_and_noise_level(
     assert plan.noise_levels == [0.0, 0.1, 0.2]
     assert list(CONDITIONS) == ["none", "smoother_0.85", "smoother_0.5", "smoother_0.3", "smoother_0.15",
                                 "butterworth"]  # fmt: skip
-    assert len({h2h_run_name(r) for r in plan.runs()}) == 1512
+    assert len({plan.name(r) for r in plan.runs()}) == 1512
 
 
 def test_the_lowpass_sits_at_the_bandwidth_of_beta_0_3():
-    bw = conditions()["butterworth"]
+    bw = conditions_json()["butterworth"]
+    assert conditions()["butterworth"].cutoff_hz(0.02) == bw["cutoff_hz"]
     assert bw["chain"] == [
         {"type": "lowpass", "cutoff_hz": pytest.approx(2.869, abs=1e-3), "kind": "butterworth"}
     ]
@@ -52,7 +54,7 @@ def test_every_condition_and_method_sees_the_same_rollouts_and_noise(tmp_path):
     assert {
         (s.suppressor["noise_std"], s.suppressor["noise_kind"], s.suppressor["mode"]) for _, s in specs
     } == {(0.1, "white", "command")}
-    by = {(r["method"], r["condition"]): s for r, s in specs}
+    by = {(r.method, r.condition): s for r, s in specs}
     assert (
         by[("ppo", "none")].suppressor["beta"] == 1.0 and "filter_chain" not in by[("ppo", "none")].suppressor
     )
@@ -73,12 +75,11 @@ def test_unknown_methods_conditions_and_missing_policies_are_named(tmp_path, cap
     plan = H2HPlan(**QUICK, policy_root=str(root))
     assert plan.missing_policies() == ["ppo_filtered_s0"]
     with pytest.raises(FileNotFoundError, match="train_methods --methods ppo_filtered --seeds 0"):
-        plan.spec(next(r for r in plan.runs() if r["method"] == "ppo_filtered"))
+        plan.spec(next(r for r in plan.runs() if r.method == "ppo_filtered"))
     code = h2h_cli.main(["--quick", "--out", str(tmp_path / "out"), "--policy-root", str(root)])
     assert code == 2 and "trained policies missing: ppo_filtered_s0" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        h2h_cli.main(["--quick", "--out", str(tmp_path / "o2"), "--methods", "td3"])
-    assert "method(s) ['td3'] unknown" in capsys.readouterr().err
+    assert h2h_cli.main(["--quick", "--out", str(tmp_path / "o2"), "--methods", "td3"]) == 2
+    assert "h2h: error: method(s) ['td3'] unknown" in capsys.readouterr().err
 
 
 def test_run_suite_only_h2h_runs_the_quick_plan_into_its_report(tmp_path, monkeypatch):
@@ -129,10 +130,8 @@ def test_an_unreachable_ray_cluster_is_an_error_and_ctrl_c_one_line(tmp_path, ca
 def _copy_shipped(root, names=("ppo_s0", "ppo_filtered_s0")):
     import shutil
 
-    from planar_quad_eval.h2h import policy_root
-
     for n in names:
-        shutil.copytree(policy_root() / n, root / n)
+        shutil.copytree(trained_root() / n, root / n)
     return root
 
 
@@ -196,8 +195,5 @@ def test_h2h_output_folders_and_addresses_are_checked_before_the_work(tmp_path, 
         expected = "cannot be made or written"
     assert h2h_cli.main(["--quick", "--out", str(target)]) == 2
     assert expected in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        h2h_cli.main(["--quick", "--out", str(tmp_path / "o"), "--address", "127.0.0.1:6379"])
-    assert (
-        exc.value.code == 2 and "--address '127.0.0.1:6379' is for --backend ray" in capsys.readouterr().err
-    )
+    assert h2h_cli.main(["--quick", "--out", str(tmp_path / "o"), "--address", "127.0.0.1:6379"]) == 2
+    assert "h2h: error: --address '127.0.0.1:6379' is for --backend ray" in capsys.readouterr().err

@@ -2,7 +2,7 @@
 
 import pytest
 
-from planar_quad_eval.launcher import SAFE_DOMAINS, NoFreeDomain, domain_lease
+from planar_quad_eval.graph.launcher import SAFE_DOMAINS, NoFreeDomain, domain_lease
 
 
 def test_only_safe_domain_ids_are_leased():
@@ -27,8 +27,8 @@ def test_a_sigkilled_node_leaves_no_shared_memory_segment_behind(tmp_path):
     import signal
     import time
 
-    from planar_quad_eval.launcher import Graph
-    from planar_quad_eval.shm import stale_segments
+    from planar_quad_eval.graph.launcher import Graph
+    from planar_quad_eval.graph.shm import stale_segments
 
     t0 = time.time()
     with domain_lease() as domain, Graph(domain, tmp_path) as graph:
@@ -47,7 +47,7 @@ def test_a_sigkilled_node_leaves_no_shared_memory_segment_behind(tmp_path):
 
 def test_graph_processes_write_rcls_logs_beside_their_own(tmp_path, monkeypatch):
     """Every node process wrote an rcl log under ~/.ros/log (900 files after the tests)."""
-    from planar_quad_eval.launcher import Graph
+    from planar_quad_eval.graph.launcher import Graph
 
     monkeypatch.delenv("ROS_LOG_DIR", raising=False)
     assert Graph(5, tmp_path / "logs").env()["ROS_LOG_DIR"] == str((tmp_path / "logs" / "rcl").resolve())

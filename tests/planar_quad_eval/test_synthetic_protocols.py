@@ -5,11 +5,9 @@ import numpy as np
 import pytest
 
 from planar_quad_eval import paper
-from planar_quad_eval.synthetic_compare import ci1_reproduction, ci2_reproduction
-from planar_quad_eval.synthetic_family import FAMILIES, SHEAR3D, TABLE2, get_family
-from planar_quad_eval.synthetic_protocols import (
+from planar_quad_eval.protocols.synthetic.family import FAMILIES, SHEAR3D, TABLE2, get_family
+from planar_quad_eval.protocols.synthetic.plan import (
     beta_filter,
-    beta_for_variance_ratio,
     expected_ensemble_covariance,
     filtered_input_variance,
     run_ci1,
@@ -18,7 +16,8 @@ from planar_quad_eval.synthetic_protocols import (
     simulate,
     stationary_trace,
 )
-from suppressor_node.core import BetaSmoother, stationary_variance_ratio
+from planar_quad_eval.protocols.synthetic.summary import ci1_reproduction, ci2_reproduction
+from suppressor_node.core import BetaSmoother, beta_for_variance_ratio, stationary_variance_ratio
 
 
 @pytest.mark.parametrize("key", list(FAMILIES))
@@ -157,7 +156,7 @@ def test_a_family_is_described_in_full_so_anyone_can_recompute_it():
 def test_synthetic_command_writes_both_protocols(tmp_path):
     import json
 
-    from planar_quad_eval.synthetic_cli import main
+    from planar_quad_eval.protocols.synthetic.cli import main
 
     assert main(["--out", str(tmp_path), "--quick"]) == 0
     ci1 = json.loads((tmp_path / "ci1.json").read_text())

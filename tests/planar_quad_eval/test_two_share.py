@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from planar_quad_eval import paper
-from planar_quad_eval.two_share import fit, measured_shares, noise_independent_share, reduction_model
+from planar_quad_eval.protocols.ci3.two_share import (
+    fit,
+    measured_shares,
+    noise_independent_share,
+    reduction_model,
+)
 
 
 def test_the_papers_action_variance_reductions_fit_one_ratio_within_005_points():

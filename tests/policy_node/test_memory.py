@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from policy_node.gym_env import ObservedCommand, PlanarQuadHoverEnv
 from policy_node.memory import CommandMemoryPolicy
 from policy_node.policies import policy_from_params
+from policy_training.gym_env import ObservedCommand, PlanarQuadHoverEnv
 from quad_sim.controllers import policy_batch
 from quad_sim.scenarios import get_scenario
 from suppressor_node.gym_wrapper import SuppressorWrapper
@@ -122,8 +122,8 @@ def test_the_deployed_loop_of_a_memory_policy_is_the_chain_loop_plus_its_memory(
     torch.jit.script(lin).save(str(tmp_path / "lin.pt"))
     pol = CommandMemoryPolicy(tmp_path / "lin.pt", 0.3)
     for f in (StateSpace.identity(2), Smoother("s", 0.5).state_space(2)):
-        a, g = deployed_closed_loop(sc, pol, (f.a, f.b, f.c, f.d))
-        b, _ = chain_command_closed_loop(closed_loop(sc, lqr), (f.a, f.b, f.c, f.d))
+        a, g = deployed_closed_loop(sc, pol, f)
+        b, _ = chain_command_closed_loop(closed_loop(sc, lqr), f)
         want = np.sort_complex(np.concatenate([np.linalg.eigvals(b), [0.7, 0.7]]))
         assert np.allclose(np.sort_complex(np.linalg.eigvals(a)), want, atol=1e-9)
         assert a.shape == (8 + f.a.shape[0],) * 2 and g.shape == (a.shape[0], 2)

@@ -5,8 +5,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from planar_quad_eval.graph_run import GraphRunSpec, compare_with_reference, run_graph
-from planar_quad_eval.launcher import ros2_executable
+from planar_quad_eval.graph.launcher import ros2_executable
+from planar_quad_eval.graph.run import compare_with_reference, run_graph
+from planar_quad_eval.graph.spec import GraphRunSpec
 from policy_node.policies import shipped_policy_path
 from policy_node.torch_policy import TorchPolicy
 from quad_sim.reference import run_reference

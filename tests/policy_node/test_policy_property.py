@@ -10,7 +10,7 @@ import torch
 from in_process import Captured, in_process
 
 from planar_quad_common import cdr
-from planar_quad_eval.launcher import domain_lease
+from planar_quad_eval.graph.launcher import domain_lease
 from policy_node.node import PolicyNode
 from policy_node.policies import policy_from_params
 from policy_node.policy_files import STATE_FIELDS

@@ -95,7 +95,7 @@ def test_bad_policy_files_are_refused_with_what_was_expected(tmp_path):
 
 def test_training_is_seeded_and_reproducible(tmp_path):
     pytest.importorskip("stable_baselines3", reason="development extra ros2_ws/requirements-train.txt")
-    from policy_node.train import train
+    from policy_training.train import train
 
     a = train(tmp_path / "a", timesteps=4096, seed=1, quiet=True)
     train(tmp_path / "b", timesteps=4096, seed=1, quiet=True)

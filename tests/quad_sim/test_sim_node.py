@@ -33,7 +33,7 @@ def test_missing_commands_abort_each_episode_and_the_run_ends(graph, tmp_path):
     )
     assert sim.wait(30) == 0, sim.log()  # (the run ends by itself: each abort is the timeout's event)
     assert rec.wait(15) == 0, rec.log()
-    from analyzer_node.records import load_run
+    from analyzer_node.graph_bags.records import load_run
 
     run = load_run(tmp_path / "bag")
     assert sorted(run.episodes) == [0, 1, 2]
@@ -145,7 +145,7 @@ def _realtime_run(graph, tmp_path, factor, horizon, may_diverge=False):
     assert sim.wait(60) == 0, sim.log()
     wall = time.monotonic() - t0
     assert rec.wait(15) == 0, rec.log()
-    from analyzer_node.records import load_run
+    from analyzer_node.graph_bags.records import load_run
 
     run = load_run(tmp_path / "bag")
     for e in (0, 1):

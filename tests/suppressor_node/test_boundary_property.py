@@ -10,7 +10,7 @@ import pytest
 from in_process import Captured, in_process
 from std_msgs.msg import Float64MultiArray
 
-from planar_quad_eval.launcher import domain_lease
+from planar_quad_eval.graph.launcher import domain_lease
 from suppressor_node.gym_wrapper import SuppressorWrapper
 from suppressor_node.node import SuppressorNode
 

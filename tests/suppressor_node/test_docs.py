@@ -44,7 +44,7 @@ def test_every_numeric_parameter_of_every_node_has_a_finite_documented_range():
         "suppressor_node.node",
         "quad_sim.sim_node",
         "policy_node.node",
-        "analyzer_node.recorder_node",
+        "analyzer_node.nodes.recorder",
     ):
         for p in importlib.import_module(module).PARAMS:
             if isinstance(p.default, (bool, str, list, Parameter.Type, Unset)):

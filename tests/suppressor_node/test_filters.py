@@ -140,7 +140,7 @@ def test_a_bad_chain_is_refused_naming_the_stage_and_the_value(text, message):
 
 
 def test_the_smoother_as_a_chain_gives_the_papers_augmented_loops_in_both_modes():
-    from analyzer_node.structure import (
+    from analyzer_node.loop.structure import (
         chain_injection_system,
         command_mode_noise_input,
         filtered_noise_system,
@@ -151,8 +151,7 @@ def test_the_smoother_as_a_chain_gives_the_papers_augmented_loops_in_both_modes(
 
     sc = get_scenario("nominal_hover")
     loop = closed_loop(sc, lqr_policy(sc))
-    ss = parse_chain("[{type: smoother, beta: 0.3}]", 2, DT).state_space()
-    f = (ss.a, ss.b, ss.c, ss.d)
+    f = parse_chain("[{type: smoother, beta: 0.3}]", 2, DT).state_space()
     a1, g1 = chain_injection_system(loop.a_cl, loop.b, f)
     a2, g2 = filtered_noise_system(loop.a_cl, loop.b, 0.3)
     assert np.allclose(a1, a2) and np.allclose(g1, g2)
@@ -165,7 +164,7 @@ def test_the_smoother_as_a_chain_gives_the_papers_augmented_loops_in_both_modes(
 def test_the_chains_lyapunov_prediction_lies_inside_the_monte_carlo_ci_in_injection_mode():
     """The suppressor's own chain and noise (injection mode, u_pi = 0) driving the linearised
     nominal-hover loop: the ensemble covariance at T = 400 against dlyap of the augmented loop."""
-    from analyzer_node.structure import chain_injection_system, lyapunov_covariance
+    from analyzer_node.loop.structure import chain_injection_system, lyapunov_covariance
     from policy_node.linearise import closed_loop
     from quad_sim.controllers import lqr_policy
     from quad_sim.scenarios import get_scenario
@@ -181,7 +180,7 @@ def test_the_chains_lyapunov_prediction_lies_inside_the_monte_carlo_ci_in_inject
         u = fleet(np.zeros((rollouts, 2)), k)
         x = x @ loop.a_cl.T + u @ loop.b.T
     ss = fleet.smoother.state_space()
-    a_aug, g_aug = chain_injection_system(loop.a_cl, loop.b, (ss.a, ss.b, ss.c, ss.d))
+    a_aug, g_aug = chain_injection_system(loop.a_cl, loop.b, ss)
     pred = float(np.trace(lyapunov_covariance(a_aug, g_aug, 0.01 * np.eye(2))[:6, :6]))
     rng = np.random.default_rng(0)
     boots = [np.trace(np.cov(x[rng.integers(0, rollouts, rollouts)].T)) for _ in range(400)]

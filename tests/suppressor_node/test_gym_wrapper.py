@@ -87,7 +87,7 @@ def test_bad_parameters_and_spaces_are_refused_by_name():
 
 
 def test_it_wraps_a_gymnasium_env_and_the_ppo_filtered_observation_reads_it():
-    from policy_node.gym_env import ObservedCommand, PlanarQuadHoverEnv
+    from policy_training.gym_env import ObservedCommand, PlanarQuadHoverEnv
 
     env = ObservedCommand(SuppressorWrapper(PlanarQuadHoverEnv(horizon=10, seed=3), beta=0.3))
     obs, _ = env.reset()

@@ -192,61 +192,6 @@ def decode_command(raw: bytes) -> tuple[int, int, np.ndarray]:
     return e, k, np.array(u)
 
 
-def _after_le_header(raw: bytes) -> int:
-    """Offset after the header of a little-endian message (the fleet decoders read "<" arrays)."""
-    if raw[0] != 0 or raw[1] != 1:
-        raise ValueError(
-            f"unsupported CDR encapsulation {bytes(raw[:2]).hex()}; expected little-endian CDR (0001)"
-        )
-    return _after_header(raw)
-
-
-def _align(off: int, n: int) -> int:
-    return off + (-(off - 4) % n)
-
-
-def _rollouts(raw: bytes, off: int) -> tuple[int, int]:
-    """``(n, end)`` of the seed and episode sequences at ``off`` (aligned): both of ``n`` u32."""
-    n = _U32.unpack_from(raw, off)[0]
-    mid = off + 4 + 4 * n
-    if len(raw) < mid + 4 or _U32.unpack_from(raw, mid)[0] != n:
-        raise ValueError(f"a fleet message with {n} seeds and another number of episodes (or cut short)")
-    return n, mid + 4 + 4 * n
-
-
-def _f64_seq(raw: bytes, off: int, size: int, what: str) -> np.ndarray:
-    """The float64 sequence at ``off``, which must hold ``size`` values."""
-    off = _align(off, 4)
-    count = _U32.unpack_from(raw, off)[0]
-    if count != size:
-        raise ValueError(f"{what}: {count} values; expected {size}")
-    return np.frombuffer(raw, dtype="<f8", count=count, offset=_align(off + 4, 8))
-
-
-def split_fleet_state(raw: bytes) -> tuple[int, int, bytes, np.ndarray]:
-    """``(batch, step, rollouts, state[n, 6])`` of a FleetState, the seed and episode arrays left
-    as their serialized bytes ``rollouts`` (two messages' are equal exactly when both arrays are):
-    a reader comparing each message's rollout list with its batch's needs no arrays for it."""
-    off = _after_le_header(raw)
-    batch, step, _ = _STATE_TAIL.unpack_from(raw, off)
-    start = _align(off + 9, 4)
-    n, end = _rollouts(raw, start)
-    if len(raw) < end + 4 or _U32.unpack_from(raw, end)[0] != n:
-        raise ValueError(f"FleetState with {n} seeds and another number of active flags")
-    state = _f64_seq(raw, end + 4 + n, 6 * n, f"FleetState with {n} seeds")
-    return batch, step, bytes(raw[start:end]), state.reshape(-1, 6)
-
-
-def split_fleet_command(raw: bytes) -> tuple[int, int, bytes, np.ndarray]:
-    """``(batch, step, rollouts, u[n, 2])`` of a FleetCommand, rollouts as in
-    :func:`split_fleet_state` (the same bytes for the same seeds and episodes)."""
-    off = _after_le_header(raw)
-    batch, step = _II.unpack_from(raw, off)
-    n, end = _rollouts(raw, off + 8)
-    u = _f64_seq(raw, end, 2 * n, f"FleetCommand with {n} seeds")
-    return batch, step, bytes(raw[off + 8 : end]), u.reshape(-1, 2)
-
-
 _F64 = struct.Struct("<d")
 _4U = struct.Struct("<4I")
 _2D = struct.Struct("<2d")

@@ -1,6 +1,8 @@
 """planar_quad_eval: the evaluation built on the graph, no rclpy.
 
-``launcher`` (node processes in their own ROS domain), ``graph_run`` (one supervised graph run
-into a bag), ``synthetic_protocols`` (CI-1, CI-2), ``ci3`` (CI-3 through the graph), ``suite``
-(``run_suite``) and ``paper`` (every number the paper reports).
+Two wings: ``graph`` (how one graph run executes: the launcher, a run's spec, the run, the graph
+workers, the backends, the executor) and ``protocols`` (one folder per protocol, each with the
+same rooms: ``plan``, ``summary``, ``report``, ``cli``). Above both, ``suite`` (``run_suite``,
+iterating the protocols); beside them ``paper`` (every number the paper reports) and
+``report_diff``.
 """

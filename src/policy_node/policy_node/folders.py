@@ -1,7 +1,8 @@
 """Trained-policy folders, complete or absent, no rclpy: a training writes into a staging folder
 beside its target and the result replaces the target whole at the end (a policy.pt of one
 training never sits beside the evaluation of another); a folder is complete when every file a
-trained policy has is there and its config parses.
+trained policy has is there and its config parses. :class:`TrainedPolicy` is the one place a
+policy's folder, config and node parameters follow from its method, seed and root.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import json
 import os
 import shutil
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,58 @@ CONFIG_KEYS = ("timesteps", "wall_s")
 #: The files of a trained policy (``train``) and of an evaluated one (``train_methods``).
 TRAINED_FILES = ("policy.pt", "config.json", "learning_curve.csv")
 EVALUATED_FILES = (*TRAINED_FILES, "eval.json")
+
+
+def policy_dir_name(method: str, seed: int) -> str:
+    """The folder name of one trained policy: ``<method>_s<seed>``."""
+    return f"{method}_s{seed}"
+
+
+def trained_root() -> Path:
+    """Where the shipped trained policies are: the installed share directory, else the source
+    tree (what a retrain replaces and the head-to-head reads by default)."""
+    from policy_node.policies import shipped_policy_path
+
+    return shipped_policy_path().parents[1]
+
+
+@dataclass(frozen=True)
+class TrainedPolicy:
+    """One trained policy: its training method and seed, and the folder of such folders."""
+
+    method: str
+    seed: int
+    root: Path
+
+    @property
+    def name(self) -> str:
+        return policy_dir_name(self.method, self.seed)
+
+    @property
+    def folder(self) -> Path:
+        return Path(self.root) / self.name
+
+    @property
+    def present(self) -> bool:
+        return (self.folder / "policy.pt").is_file()
+
+    def config(self) -> dict[str, Any]:
+        """Its config.json (:func:`read_config`)."""
+        return read_config(self.folder)
+
+    def node_params(self) -> dict[str, Any]:
+        """The policy node's parameters: its TorchScript file and what its config.json asks the
+        node for (``obs_command_beta`` of a ``ppo_filtered`` policy); FileNotFoundError naming
+        what is missing and the command that trains it."""
+        absent = [f for f in ("policy.pt", "config.json") if not (self.folder / f).is_file()]
+        if absent:
+            what = "" if len(absent) == 2 else ": no " + absent[0]
+            raise FileNotFoundError(
+                f"policy {self.name} is missing ({self.folder}{what}): train it with "
+                f"`ros2 run policy_training train_methods --methods {self.method} --seeds {self.seed}`"
+            )
+        extra = self.config().get("policy_params", {})
+        return {"policy": "torchscript", "policy_file": str(self.folder / "policy.pt"), **extra}
 
 
 def read_config(folder: Path) -> dict[str, Any]:

@@ -15,6 +15,7 @@ import numpy as np
 from quad_sim.controllers import Policy
 from quad_sim.model import ACTION_DIM, STATE_DIM, jacobians_rk4
 from quad_sim.scenarios import Scenario
+from suppressor_node.filters import StateSpace
 
 
 def policy_jacobian(policy: Policy, x: np.ndarray) -> np.ndarray:
@@ -66,14 +67,12 @@ def command_mode_closed_loop(loop: ClosedLoop, beta: float) -> np.ndarray:
     return np.vstack([top, bottom])
 
 
-def chain_command_closed_loop(
-    loop: ClosedLoop, f: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
+def chain_command_closed_loop(loop: ClosedLoop, f: StateSpace) -> tuple[np.ndarray, np.ndarray]:
     """``command`` mode with any linear filter ``f = (A_f, B_f, C_f, D_f)`` on ``r = J x + eta``
     (``u = C_f z + D_f r``, ``z+ = A_f z + B_f r``), state ``[x; z]``: the loop
     ``[[A + B D_f J, B C_f], [B_f J, A_f]]`` and its noise input ``[B D_f; B_f]``. The paper's
     smoother as ``f`` gives :func:`command_mode_closed_loop`."""
-    af, bf, cf, df = (np.atleast_2d(np.asarray(v, dtype=float)) for v in f)
+    af, bf, cf, df = _blocks(f)
     a, b, j = loop.a, loop.b, loop.policy_jac
     if af.shape[0] == 0:
         return a + b @ df @ j, b @ df
@@ -94,10 +93,14 @@ def memory_fixed_point(policy, x_op: np.ndarray, iterations: int = 500) -> np.nd
     return y_next
 
 
-def deployed_closed_loop(
-    scenario: Scenario, policy: Policy, f: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The loop of plant, policy and a linear deployment filter ``f`` in ``command`` mode, and
+def _blocks(f: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (f.a, f.b, f.c, f.d))
+    return a, b, c, d
+
+
+def deployed_closed_loop(scenario: Scenario, policy: Policy, f: StateSpace) -> tuple[np.ndarray, np.ndarray]:
+    """The loop of plant, policy and a linear deployment filter ``f`` in ``command`` mode (e.g.
+    a :class:`~suppressor_node.conditions.DeploymentCondition`'s ``state_space``), and
     its noise input (noise added to the policy command before the filter), for any policy: a
     policy with a command memory (``ppo_filtered``) adds its memory ``y`` to the state,
     ``[x; y; z]``, ``u = J_x x + J_y y``, ``y+ = (1 - b) y + b u``, linearised at ``x_op`` and
@@ -109,7 +112,7 @@ def deployed_closed_loop(
     x_op = np.asarray(scenario.x_op, dtype=float)
     a, b = jacobians_rk4(x_op, np.asarray(scenario.u_op, dtype=float), scenario.plant, scenario.dt)
     jx, jy = policy.jacobians(x_op, memory_fixed_point(policy, x_op))
-    af, bf, cf, df = (np.atleast_2d(np.asarray(v, dtype=float)) for v in f)
+    af, bf, cf, df = _blocks(f)
     nf, m, bm = af.shape[0], ACTION_DIM, policy.beta
     eye = np.eye(m)
     rows = [

@@ -162,7 +162,7 @@ class PolicyNode(ManagedNode):
         try:
             if fleet_cdr.fleet_state_terminal(raw):
                 return
-            batch, step, rollouts, xs = cdr.split_fleet_state(raw)
+            batch, step, rollouts, xs = fleet_cdr.split_fleet_state(raw)
         except (ValueError, IndexError, struct.error) as exc:
             self.get_logger().error(f"fleet state not answered: {exc}")
             return

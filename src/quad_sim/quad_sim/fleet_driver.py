@@ -80,7 +80,7 @@ class FleetDriver(Driver):
 
     def _on_cmd(self, raw: bytes) -> None:
         try:
-            batch, step, _, u = cdr.split_fleet_command(raw)
+            batch, step, _, u = fleet_cdr.split_fleet_command(raw)
         except (ValueError, IndexError, struct.error) as exc:
             self.node.refuse_message("fleet command", exc)
             return

@@ -282,7 +282,7 @@ class FleetChannel(Channel):
     def _on_raw(self, raw: bytes) -> None:
         self.node.watchdog.raw_arrived()
         try:
-            batch, step, rollouts, view = cdr.split_fleet_command(raw)
+            batch, step, rollouts, view = fleet_cdr.split_fleet_command(raw)
         except (ValueError, IndexError, struct.error) as exc:
             self.rejected += 1
             self.node.get_logger().warning(f"refused fleet command: {exc}")

@@ -34,6 +34,18 @@ def stationary_variance_ratio(beta: float) -> float:
     return beta / (2.0 - beta)
 
 
+def beta_for_variance_ratio(ratio: float) -> float:
+    """The smoother's beta whose white-noise variance ratio beta / (2 - beta) equals ``ratio`` (a
+    labelled diagnostic: what a reported reduction would imply if it were the filter's alone).
+
+    >>> round(beta_for_variance_ratio(0.15 / 1.85), 12)
+    0.15
+    """
+    if not 0 < ratio <= 1:
+        raise ValueError(f"variance ratio {ratio!r} must lie in (0, 1]")
+    return 2 * ratio / (1 + ratio)
+
+
 def check_beta(beta: float) -> float:
     """``beta`` as a float, or ValueError naming it: the smoother needs ``0 < beta <= 1``."""
     b = float(beta)

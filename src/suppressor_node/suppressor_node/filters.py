@@ -151,11 +151,35 @@ class Smoother(Stage):
         return self.state.copy()
 
     def state_space(self, dim: int) -> StateSpace:
+        """``(1 - beta) I, beta I, (1 - beta) I, beta I``; at beta 1 the identity, with no state
+        (``y = x``: a state that never matters would only add modes at 0 to a loop)."""
+        if self.beta == 1.0:
+            return StateSpace.identity(dim)
         b, i = self.beta, np.eye(dim)
         return StateSpace((1 - b) * i, b * i, (1 - b) * i, b * i)
 
+    def cutoff_hz(self, dt: float) -> float:
+        """The -3 dB frequency at step ``dt`` (:func:`smoother_cutoff_hz`)."""
+        return smoother_cutoff_hz(self.beta, dt)
+
     def describe(self) -> dict[str, Any]:
         return {"type": self.kind, "beta": self.beta}
+
+
+def smoother_cutoff_hz(beta: float, dt: float) -> float:
+    """The -3 dB frequency of ``y = (1 - beta) y_prev + beta x`` at step ``dt``: ``cos w = 1 -
+    beta^2 / (2 (1 - beta))``; ValueError when the smoother never falls to -3 dB (beta > 2/3:
+    its gain at Nyquist is ``beta / (2 - beta)``).
+
+    >>> round(smoother_cutoff_hz(0.3, 0.02), 4)
+    2.8689
+    """
+    c = 1.0 - beta**2 / (2.0 * (1.0 - beta)) if beta < 1 else -np.inf
+    if c < -1.0:
+        raise ValueError(
+            f"beta={beta}: the smoother never falls to -3 dB (least gain {beta / (2 - beta):.3f})"
+        )
+    return float(np.arccos(c) / (2.0 * np.pi * dt))
 
 
 class LowPass(Stage):

@@ -2,10 +2,16 @@
 (:class:`suppressor_node.core.Suppressor`: noise injection, the beta-smoother or any filter
 chain, both modes), between an agent and any env with a ``Box`` action space, without ROS.
 
-    from suppressor_node.gym_wrapper import SuppressorWrapper
-    env = SuppressorWrapper(gym.make("Pendulum-v1"), beta=0.3)                 # the smoother
-    env = SuppressorWrapper(env0, filter_chain="[{type: lowpass, cutoff_hz: 2.86}]", step_period=0.05)
-    env = SuppressorWrapper(env0, beta=0.3, noise_kind="white", noise_std=0.1, seed=0)
+>>> import gymnasium as gym
+>>> from suppressor_node.gym_wrapper import SuppressorWrapper
+>>> env = SuppressorWrapper(gym.make("Pendulum-v1"), beta=0.3)  # the smoother
+>>> chain = "[{type: lowpass, cutoff_hz: 2.86}]"  # Pendulum steps 0.05 s: its Nyquist is 10 Hz
+>>> env = SuppressorWrapper(gym.make("Pendulum-v1"), filter_chain=chain, step_period=0.05)
+>>> env = SuppressorWrapper(gym.make("Pendulum-v1"), beta=0.3, noise_kind="white", noise_std=0.1, seed=0)
+>>> obs, info = env.reset(seed=0)
+>>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+>>> env.last.u_app.shape
+(1,)
 
 It takes the suppressor node's parameters (``docs/suppressor.md``), so a setting tried here is
 the one the node runs. Each ``reset`` starts the next episode: a fresh filter state and that

@@ -1,0 +1,1 @@
+"""The head-to-head against training-time smoothing: ``plan``, ``summary``, ``report``, ``cli``."""

@@ -1,0 +1,1 @@
+"""The filter sweep through the node graph: ``plan``, ``summary``, ``report``, ``cli``."""

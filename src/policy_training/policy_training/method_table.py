@@ -1,0 +1,78 @@
+"""The training methods of the head-to-head as data: each one's settings on top of its family's
+recipe, the default budgets, CAPS's probe scale. No torch: the method names, their settings and
+the hyperparameters a config.json records can be read anywhere (``h2h``'s plan lists them).
+
+>>> list(METHODS)[:3]
+['ppo', 'ppo_caps', 'ppo_gradcaps']
+>>> method_hyperparams("sac")["algorithm"], method_hyperparams("ppo_filtered")["env_filter_beta"]
+('SAC', 0.3)
+"""
+
+from __future__ import annotations
+
+#: The shipped PPO recipe (nominal_hover_ppo; the head-to-head's ``ppo``).
+HYPERPARAMS = {
+    "algorithm": "PPO",
+    "n_envs": 8,
+    "n_steps": 256,
+    "batch_size": 512,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "net_arch": [64, 64],
+    "activation": "tanh",
+    "log_std_init": -1.0,
+    "train_horizon": 200,
+}
+#: The training methods of the head-to-head (docs/headtohead.md): each one's changes to the
+#: PPO recipe (:data:`HYPERPARAMS`), or the SAC recipe :data:`SAC_HYPERPARAMS`. The same
+#: env, reward, MLP 64-64 (tanh), seeds, evaluation and export for all; every value lands in
+#: the policy's config.json.
+SAC_HYPERPARAMS = {
+    "algorithm": "SAC",
+    "n_envs": 4,
+    "learning_rate": 3e-4,
+    "buffer_size": 200_000,
+    "batch_size": 256,
+    "tau": 0.005,
+    "gamma": 0.99,
+    "train_freq": 1,
+    "gradient_steps": 2,
+    "learning_starts": 2000,
+    "ent_coef": "auto",
+    "net_arch": [64, 64],
+    "activation": "tanh",
+    "train_horizon": 200,
+}
+#: Per-state-dimension sigma of CAPS's spatial term [x, z, theta, vx, vz, omega]: a
+#: measurement-noise scale (5 cm, 0.05 rad, 0.1 m/s, 0.2 rad/s), as the method asks.
+CAPS_SIGMA = [0.05, 0.05, 0.05, 0.1, 0.1, 0.2]
+METHODS: dict[str, dict] = {
+    "ppo": {},
+    # PPO settings of a public re-implementation (Pendulum): lambda_T 0.01, lambda_S 0.05
+    "ppo_caps": {"smoothing": {"kind": "caps", "lambda_t": 0.01, "lambda_s": 0.05, "sigma": CAPS_SIGMA}},
+    # Grad-CAPS's PPO weight on Pendulum, the task class of the CAPS setting above
+    "ppo_gradcaps": {"smoothing": {"kind": "gradcaps", "weight": 0.01}},
+    # the RL Zoo's PPO gSDE settings
+    "ppo_gsde": {"use_sde": True, "sde_sample_freq": 4, "log_std_init": -2.0, "ortho_init": False},
+    # the suppressor's smoother (command mode, beta 0.3) inside the env, its output observed
+    "ppo_filtered": {"env_filter_beta": 0.3},
+    "sac": {"algorithm": "SAC"},
+    # pink (beta 1) exploration noise, one stream per env, sequence length = the episode length
+    "sac_pink": {"algorithm": "SAC", "exploration": "pink", "pink_seq_len": 200},
+}
+#: Environment steps per family when --timesteps is not given: on-policy PPO as the shipped
+#: policy, off-policy SAC about a tenth (it updates on every step; minutes on 2 cores).
+DEFAULT_TIMESTEPS = {"PPO": 600_000, "SAC": 60_000}
+
+
+def method_hyperparams(method: str) -> dict:
+    """The full hyperparameters of a training method (the family's recipe plus its changes)."""
+    if method not in METHODS:
+        raise ValueError(f"training method {method!r} unknown; expected one of {', '.join(METHODS)}")
+    changes = dict(METHODS[method])
+    base = SAC_HYPERPARAMS if changes.get("algorithm") == "SAC" else HYPERPARAMS
+    return {**base, **changes, "method": method}

@@ -1,0 +1,97 @@
+"""Training-time smoothing terms (CAPS, Grad-CAPS) and per-env pink exploration noise: the pure
+pieces of the smoothing trainers in :mod:`policy_training.train`, tested on toy cases.
+
+Formulas: ``../shared/SMOOTHING_METHODS.md`` (Mysore et al. 2021; Lee et al. 2024; Eberhard et
+al. 2023). ``pi`` is always the deterministic mean action of the actor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+#: Grad-CAPS's displacement floor: ``tanh(1 / (a_{t+1} - a_{t-1} + eps)^2)`` (its public form).
+GRADCAPS_EPS = 1e-4
+
+
+def next_state_pairs(
+    obs: np.ndarray, episode_starts: np.ndarray, last_obs: np.ndarray, last_episode_starts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(s_t, s_{t+1})`` of one PPO rollout, in time order per env, never across a reset.
+
+    ``obs`` ``(T, E, d)`` and ``episode_starts`` ``(T, E)`` as SB3's rollout buffer holds them
+    before it is shuffled (``episode_starts[t]``: ``obs[t]`` is the first state of an episode);
+    ``last_obs``/``last_episode_starts`` the state after the rollout. A pair whose second state
+    starts an episode (a termination or a truncation was reset in between) is dropped."""
+    nxt = np.concatenate([obs[1:], last_obs[None]], axis=0)
+    nxt_start = np.concatenate([episode_starts[1:], last_episode_starts[None]], axis=0).astype(bool)
+    keep = ~nxt_start
+    return obs[keep], nxt[keep]
+
+
+def state_triplets(
+    obs: np.ndarray, episode_starts: np.ndarray, last_obs: np.ndarray, last_episode_starts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s_{t-1}, s_t, s_{t+1})`` of one rollout, all three in one episode (Grad-CAPS)."""
+    full = np.concatenate([obs, last_obs[None]], axis=0)
+    starts = np.concatenate([episode_starts, last_episode_starts[None]], axis=0).astype(bool)
+    keep = ~starts[1:-1] & ~starts[2:]  # s_t continues s_{t-1}; s_{t+1} continues s_t
+    return full[:-2][keep], full[1:-1][keep], full[2:][keep]
+
+
+def half_squared(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """CAPS's distance ``D``: half the squared error, summed over the action axes, averaged."""
+    return 0.5 * ((a - b) ** 2).sum(dim=-1).mean()
+
+
+def caps_terms(
+    pi: Callable[[torch.Tensor], torch.Tensor],
+    s: torch.Tensor,
+    s_next: torch.Tensor,
+    sigma: torch.Tensor,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """CAPS's temporal ``D(pi(s_t), pi(s_{t+1}))`` and spatial ``D(pi(s), pi(s~))`` with
+    ``s~ = s + sigma * N(0, 1)``, ``sigma`` one value per state dimension."""
+    a = pi(s)
+    s_tilde = s + sigma * torch.randn(s.shape, generator=generator, dtype=s.dtype)
+    return half_squared(a, pi(s_next)), half_squared(a, pi(s_tilde))
+
+
+def gradcaps_term(
+    pi: Callable[[torch.Tensor], torch.Tensor], s_prev: torch.Tensor, s: torch.Tensor, s_next: torch.Tensor
+) -> torch.Tensor:
+    """Grad-CAPS: ``0.5 (2 pi(s_t) - pi(s_{t+1}) - pi(s_{t-1}))^2`` weighted per axis by
+    ``stopgrad(tanh(1 / (a_{t+1} - a_{t-1} + eps)^2))`` (the displacement normalisation: a large
+    move between the neighbours is not penalised), summed over axes, averaged."""
+    a_prev, a, a_next = pi(s_prev), pi(s), pi(s_next)
+    d2 = 2.0 * a - a_next - a_prev
+    weight = torch.tanh(1.0 / (a_next - a_prev + GRADCAPS_EPS) ** 2).detach()
+    return (0.5 * d2**2 * weight).sum(dim=-1).mean()
+
+
+class PinkStreams:
+    """One pink-noise (1/f, beta 1) process per env, each with its own generator, restarted at
+    its env's episode start: the exploration noise of ``sac_pink`` (``pink.ColoredNoiseProcess``,
+    sequence length = the episode length). Drawn only by rollouts, never by a training step."""
+
+    def __init__(self, n_envs: int, action_dim: int, seq_len: int, seed: int) -> None:
+        import pink
+
+        seeds = np.random.SeedSequence(seed).spawn(n_envs)
+        self.processes = [
+            pink.ColoredNoiseProcess(beta=1.0, size=(action_dim, seq_len), rng=np.random.default_rng(s))
+            for s in seeds
+        ]
+
+    def sample(self) -> np.ndarray:
+        """The next noise vector of every env, ``(n_envs, action_dim)``."""
+        return np.stack([p.sample() for p in self.processes])
+
+    def restart(self, done: np.ndarray) -> None:
+        """A new sequence for every env whose episode just ended."""
+        for p, d in zip(self.processes, done, strict=True):
+            if d:
+                p.reset()

@@ -1,0 +1,307 @@
+"""Train a hover policy with stable-baselines3 on the project's Gymnasium env (PPO, the shipped
+recipe, or a training method of the head-to-head), export the actor to TorchScript, and write
+its config and learning curve (``evaluate`` writes its evaluation).
+
+    ros2 run policy_training train --out DIR [--method ppo] [--timesteps N] [--seed 0]
+                                   [--scenario nominal_hover] [--replace]
+
+``--method`` picks a training-time smoothing method of the head-to-head (:data:`METHODS`).
+
+The policy is written whole or not at all: into a staging folder beside DIR, moved to DIR at
+the end (an existing DIR is refused, or replaced whole with ``--replace``); Ctrl-C or SIGTERM
+removes the staging folder and exits 130 (143) with one line. Seeded and single-threaded, so a
+rerun on the same machine gives the same weights. Needs
+the development extra (ros2_ws/requirements-train.txt); the runtime needs torch only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from planar_quad_common.protocol import U32_MAX
+from policy_node.folders import staged
+from policy_training.interrupt import interruptible
+from policy_training.method_table import DEFAULT_TIMESTEPS, HYPERPARAMS, METHODS, method_hyperparams
+from policy_training.models import build_model, make_env
+
+#: The largest training seed (numpy's, which SB3 seeds: a uint32).
+MAX_SEED = U32_MAX
+
+
+class Actor(nn.Module):
+    """The deterministic part of an SB3 ActorCriticPolicy: state -> mean action."""
+
+    def __init__(self, policy_net: nn.Module, action_net: nn.Module) -> None:
+        super().__init__()
+        self.policy_net = policy_net
+        self.action_net = action_net
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.action_net(self.policy_net(x))
+
+
+def export_actor(model, path: Path) -> None:
+    """TorchScript file of the actor's deterministic action (float32 weights): PPO's mean,
+    SAC's ``tanh`` of its mean."""
+    import copy
+
+    from stable_baselines3 import SAC
+
+    if isinstance(model, SAC):
+        from policy_training.trainers import SACActor
+
+        sac = SACActor(copy.deepcopy(model.actor.latent_pi), copy.deepcopy(model.actor.mu)).float().eval()
+        torch.jit.script(sac).save(str(path))
+        return
+    actor = (
+        Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net))
+        .float()
+        .eval()
+    )
+    torch.jit.script(actor).save(str(path))
+
+
+def export_onnx(torchscript: Path, path: Path) -> None:
+    """An ONNX model of a TorchScript actor, in float64 (batch dimension free): what onnxruntime
+    runs for ``policy:=onnx`` (needs the ``onnx`` package of the development extra)."""
+    module = torch.jit.load(str(torchscript), map_location="cpu").double().eval()
+    torch.onnx.export(
+        module,
+        (torch.zeros(1, 6, dtype=torch.float64),),
+        str(path),
+        dynamo=False,
+        input_names=["state"],
+        output_names=["action"],
+        dynamic_axes={"state": {0: "n"}, "action": {0: "n"}},
+    )
+
+
+def three_formats(out: Path, seed: int = 3) -> dict[str, Path]:
+    """One PPO network (the project's env and MLP, untrained, seeded) saved by SB3 (.zip), its
+    actor exported to TorchScript (.pt) and to ONNX (.onnx): the same policy in every format the
+    policy node runs (tests, bench/policy_startup.py)."""
+    from stable_baselines3 import PPO
+
+    from policy_training.gym_env import PlanarQuadHoverEnv
+
+    out.mkdir(parents=True, exist_ok=True)
+    model = PPO(
+        "MlpPolicy",
+        PlanarQuadHoverEnv(horizon=20),
+        seed=seed,
+        device="cpu",
+        policy_kwargs={"net_arch": HYPERPARAMS["net_arch"], "log_std_init": HYPERPARAMS["log_std_init"]},
+    )
+    files = {"sb3": out / "policy.zip", "torchscript": out / "policy.pt", "onnx": out / "policy.onnx"}
+    model.save(files["sb3"])
+    export_actor(model, files["torchscript"])
+    export_onnx(files["torchscript"], files["onnx"])
+    return files
+
+
+def train(
+    out: Path,
+    timesteps: int | None,
+    seed: int,
+    scenario: str = "nominal_hover",
+    quiet: bool = False,
+    method: str = "ppo",
+) -> dict:
+    """Train, export and document one policy of ``method`` into ``out``; returns the config
+    written (``timesteps`` None: the family's :data:`DEFAULT_TIMESTEPS`)."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from policy_training.gym_env import TRAIN_SEED_BASE
+    from quad_sim.scenarios import get_scenario
+
+    scenario = get_scenario(scenario).key
+    hp = method_hyperparams(method)
+    timesteps = int(timesteps or DEFAULT_TIMESTEPS[hp["algorithm"]])
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    set_random_seed(seed)
+    log_dir = out / "monitor"
+    log_dir.mkdir(exist_ok=True)
+
+    def make(i: int):
+        env = make_env(scenario, hp["train_horizon"], TRAIN_SEED_BASE + 100 * seed + i, hp)
+        return Monitor(env, str(log_dir / f"env{i}"))
+
+    venv = DummyVecEnv([lambda i=i: make(i) for i in range(hp["n_envs"])])
+    model = build_model(hp, venv, seed)
+    t0 = time.monotonic()
+    model.learn(total_timesteps=timesteps, progress_bar=not quiet)
+    wall = time.monotonic() - t0
+    export_actor(model, out / "policy.pt")
+    config = _config(scenario, method, seed, timesteps, hp, wall, model)
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+    _learning_curve(
+        log_dir,
+        out / "learning_curve.png",
+        out / "learning_curve.csv",
+        get_scenario(scenario).title.lower(),
+        method,
+    )
+    return config
+
+
+def _config(scenario: str, method: str, seed: int, timesteps: int, hp: dict, wall: float, model) -> dict:
+    """The config.json of a trained policy: everything that made it, and how to run it."""
+    import stable_baselines3
+
+    from policy_training.gym_env import TRAIN_SEED_BASE
+
+    config = {
+        "scenario": scenario,
+        "method": method,
+        "seed": seed,
+        "timesteps": timesteps,
+        "train_seed_base": TRAIN_SEED_BASE,
+        "hyperparameters": hp,
+        "wall_s": round(wall, 1),
+        "versions": {
+            "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+        "reward": "1 - dt * (x' diag(10,10,1,1,1,0.1) x + u'u); "
+        "terminated outside |x|,|z|<=3 m, |theta|<=1.2 rad",
+        "observation": "state [x, z, theta, vx, vz, omega], unscaled",
+        "action": "mean of the Gaussian, unclipped",
+    }
+    if method == "ppo":  # the shipped policy's config, key for key
+        del config["method"], config["hyperparameters"]["method"]
+    if hp["algorithm"] == "SAC":
+        config["action"] = "tanh of the Gaussian's mean (SAC's deterministic action)"
+    if hp.get("env_filter_beta"):
+        config["observation"] += (
+            f", then the previous applied command y_(t-1) of the smoother at beta {hp['env_filter_beta']} "
+            "(0 at an episode start); run with the policy node's obs_command_beta"
+        )
+        config["policy_params"] = {"obs_command_beta": hp["env_filter_beta"]}
+    if getattr(model, "term_log", None):
+        log = model.term_log
+        config["smoothing_terms"] = {
+            "updates": len(log),
+            "mean_over_training": {k: float(np.mean([e[k] for e in log])) for k in log[0]},
+            "last_update": log[-1],
+            "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update",
+        }
+    return config
+
+
+def _learning_curve(
+    log_dir: Path, png: Path, csv: Path, title: str = "nominal hover", method: str = "ppo"
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = []
+    for f in sorted(log_dir.glob("*.monitor.csv")):
+        for line in f.read_text().splitlines()[2:]:
+            r, length, t = line.split(",")[:3]
+            rows.append((float(t), float(r), int(length)))
+    rows.sort()
+    data = np.array(rows, dtype=float).reshape(-1, 3)  # a very short training may end none
+    steps = np.cumsum(data[:, 2])
+    np.savetxt(
+        csv,
+        np.column_stack([steps, data[:, 1], data[:, 2]]),
+        delimiter=",",
+        header="timesteps,episode_return,episode_length",
+        comments="",
+    )
+    k = max(1, len(data) // 50)
+    smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid") if len(data) else data[:, 1]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
+    ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return (max 200)")
+    ax.set_title(f"{'PPO' if method == 'ppo' else method} on {title}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="train", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--method",
+        default="ppo",
+        help=f"training method, one of {', '.join(METHODS)} (default ppo, the shipped recipe)",
+    )
+    ap.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="environment steps (default: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_TIMESTEPS.items())
+        + ")",
+    )
+    ap.add_argument("--seed", type=int, default=0, help=f"training seed in [0, {MAX_SEED}] (default 0)")
+    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument(
+        "--scenario",
+        default="nominal_hover",
+        help="plant to train on (key or abbreviation, e.g. HP); the policy is matched to it",
+    )
+    ap.add_argument(
+        "--replace", action="store_true", help="replace an existing --out folder whole at the end"
+    )
+    args = ap.parse_args(argv)
+    from planar_quad_common.outputs import output_folder_refusal
+    from quad_sim.scenarios import get_scenario
+
+    try:
+        get_scenario(args.scenario)
+        method_hyperparams(args.method)
+    except ValueError as e:
+        ap.error(str(e))
+    if args.timesteps is not None and args.timesteps < 1:
+        ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
+    if not 0 <= args.seed <= MAX_SEED:
+        ap.error(f"--seed {args.seed}: expected an integer in [0, {MAX_SEED}] (numpy's seed range)")
+    if args.out.is_dir() and any(args.out.iterdir()) and not args.replace:
+        ap.error(f"output folder {str(args.out)!r} exists and is not empty (--replace replaces it whole)")
+    refused = output_folder_refusal(args.out.parent, must_be_empty=False) or (
+        f"output folder {str(args.out)!r} is a file, not a folder" if args.out.is_file() else None
+    )
+    if refused:
+        ap.error(refused)
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        print(
+            "train: error: stable-baselines3 is missing; install ros2_ws/requirements-train.txt",
+            file=sys.stderr,
+        )
+        return 2
+    with interruptible("train") as stopped:
+        with staged(args.out) as tmp:
+            cfg = train(tmp, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method)
+        print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
+        return 0
+    print(f"train: interrupted ({stopped.signal}); nothing written to {args.out}", file=sys.stderr)
+    return stopped.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

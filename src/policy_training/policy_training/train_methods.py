@@ -1,0 +1,237 @@
+"""Train the head-to-head's policies: every method x training seed on the nominal-hover plant,
+each into ``OUT/<method>_s<seed>/`` (TorchScript, config, learning curve, evaluation), several at
+a time (each training single-threaded and seeded, so a rerun gives the same weights).
+
+    ros2 run policy_training train_methods [--out DIR] [--methods ...] [--seeds 0 1 2] [--jobs 2]
+                                       [--timesteps N] [--skip-existing]
+
+Each policy is trained and evaluated in a staging folder beside its own and replaces it whole
+when both are done, so a folder is always one complete policy or absent (``--skip-existing``
+keeps the complete ones and redoes the rest). Ctrl-C or SIGTERM stops every training and
+evaluation it started, removes their staging folders and exits 130 (143) with one line.
+Prints one JSON line per policy (its wall time) and writes ``OUT/training_times.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from planar_quad_common.protocol import U32_MAX
+from policy_node.folders import incomplete, policy_dir_name, read_config, staging_path, swap_in, trained_root
+from policy_training.interrupt import interruptible
+from policy_training.method_table import METHODS
+
+#: Seconds a stopped child gets to clean up after SIGINT before it is killed.
+STOP_GRACE = 10.0
+
+
+@dataclass
+class _Job:
+    """One policy's training, then its evaluation, in its staging folder."""
+
+    out: Path
+    method: str
+    seed: int
+    timesteps: int | None = None
+    t0: float = field(default_factory=time.monotonic)
+    proc: subprocess.Popen | None = None
+    log: IO[str] | None = None
+    stage: str = "train"
+    row: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def folder(self) -> Path:
+        return self.out / policy_dir_name(self.method, self.seed)
+
+    @property
+    def staging(self) -> Path:
+        return staging_path(self.folder)
+
+    def start(self) -> None:
+        """The child of the current stage (a training starts from an empty staging folder)."""
+        if self.log is not None:
+            self.log.close()
+        if self.stage == "train":
+            self.t0 = time.monotonic()  # the policy's wall time: from its training's start
+            shutil.rmtree(self.staging, ignore_errors=True)
+            cmd = ["-m", "policy_training.train", "--out", str(self.staging), "--method", self.method]
+            cmd += ["--seed", str(self.seed), "--quiet"]
+            cmd += ["--timesteps", str(self.timesteps)] if self.timesteps else []
+        else:
+            cmd = [
+                "-m",
+                "policy_training.evaluate",
+                "--policy-dir",
+                str(self.staging),
+                "--out",
+                str(self.staging),
+            ]
+        self.log = tempfile.TemporaryFile("w+")
+        # its own session: a Ctrl-C in the terminal reaches this process, which stops the children
+        self.proc = subprocess.Popen(
+            [sys.executable, *cmd],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+
+    def _tail(self, n: int) -> list[str]:
+        assert self.log is not None
+        self.log.seek(0)
+        return [line for line in self.log.read().strip().splitlines() if line.strip()][-n:]
+
+    def advance(self) -> bool:
+        """Poll the running child; True when the job is done (its row filled)."""
+        assert self.proc is not None
+        rc = self.proc.poll()
+        if rc is None:
+            return False
+        tail = self._tail(3)
+        if self.stage == "train":
+            self.row = {"policy": self.folder.name, "method": self.method, "seed": self.seed, "exit_code": rc}
+            if rc:
+                self.row["error"] = tail
+                return self._finish()
+            self.stage = "evaluate"
+            self.start()
+            return False
+        self.row["eval_exit_code"] = rc
+        if rc:
+            self.row["error"] = tail[-1:] or ["evaluate failed"]
+            return self._finish()
+        config = read_config(self.staging)
+        self.row["train_wall_s"], self.row["timesteps"] = config["wall_s"], config["timesteps"]
+        swap_in(self.staging, self.folder)
+        return self._finish()
+
+    def _finish(self) -> bool:
+        shutil.rmtree(self.staging, ignore_errors=True)  # a failed one leaves nothing
+        if self.log is not None:
+            self.log.close()
+        self.row["wall_s"] = round(time.monotonic() - self.t0, 1)
+        return True
+
+    def stop(self) -> None:
+        """SIGINT to the child's group (it removes its own staging), SIGKILL after the grace."""
+        if self.proc is not None and self.proc.poll() is None:
+            with_group = os.getpgid(self.proc.pid)
+            os.killpg(with_group, signal.SIGINT)
+            try:
+                self.proc.wait(STOP_GRACE)
+            except subprocess.TimeoutExpired:
+                os.killpg(with_group, signal.SIGKILL)
+                self.proc.wait()
+        # the training's own staging folder (train stages too), had it no time to remove it
+        for leftover in [self.staging, *self.staging.parent.glob(f".{self.staging.name}.partial-*")]:
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _run(
+    out: Path,
+    todo: list[tuple[str, int]],
+    jobs: int,
+    rows: list[dict[str, Any]],
+    timesteps: int | None = None,
+) -> None:
+    """Every (method, seed) of ``todo``, ``jobs`` at a time, each one's row appended to ``rows``
+    as it ends; stops them all when interrupted."""
+    pending = [_Job(out, m, s, timesteps) for m, s in todo]
+    running: list[_Job] = []
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                job = pending.pop(0)
+                job.start()
+                running.append(job)
+            time.sleep(0.2)
+            for job in [j for j in running if j.advance()]:
+                running.remove(job)
+                print(json.dumps(job.row), flush=True)
+                rows.append(job.row)
+    except BaseException:
+        for job in running:
+            job.stop()
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    from planar_quad_common.outputs import output_folder_refusal
+
+    ap = argparse.ArgumentParser(prog="train_methods", description=" ".join(__doc__.split("\n\n")[0].split()))
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the folder of <method>_s<seed>/ policies (default: the one the head-to-head runs, "
+        f"{trained_root()}; a rebuild installs src/policy_node/policies there again)",
+    )
+    ap.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds (default 0 1 2)")
+    ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (default 2, one per core)")
+    ap.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="environment steps of each training (default: the method's)",
+    )
+    ap.add_argument(
+        "--skip-existing",
+        action="store_true",
+        help="keep the complete policy folders, redo the incomplete ones",
+    )
+    args = ap.parse_args(argv)
+    out = args.out or trained_root()
+    if args.jobs < 1:
+        ap.error(f"--jobs {args.jobs}: expected at least 1")
+    if args.timesteps is not None and args.timesteps < 1:
+        ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
+    bad = [s for s in args.seeds if not 0 <= s <= U32_MAX]
+    if bad:
+        ap.error(f"--seeds {bad}: expected integers in [0, {U32_MAX}]")
+    refused = output_folder_refusal(out, must_be_empty=False)
+    if refused:
+        ap.error(refused)
+    todo = [
+        (m, s)
+        for m in args.methods
+        for s in args.seeds
+        if not (args.skip_existing and incomplete(out / policy_dir_name(m, s)) is None)
+    ]
+    # the off-policy trainings are the long ones: start them first
+    todo.sort(key=lambda ms: METHODS[ms[0]].get("algorithm") != "SAC")
+    rows: list[dict[str, Any]] = []
+    with interruptible("train_methods") as stopped:
+        _run(out, todo, args.jobs, rows, args.timesteps)
+    _write_times(out, rows)
+    if stopped.signal:
+        print(
+            f"train_methods: interrupted ({stopped.signal}); every training it started was stopped, the "
+            f"{len(rows)} policies completed before are kept in {out}",
+            file=sys.stderr,
+        )
+        return stopped.exit_code
+    return 0 if all(r["exit_code"] == 0 and r.get("eval_exit_code", 0) == 0 for r in rows) else 1
+
+
+def _write_times(out: Path, rows: list[dict[str, Any]]) -> None:
+    """OUT/training_times.json: the rows of this run over those of earlier runs, by policy."""
+    times = out / "training_times.json"
+    old = json.loads(times.read_text()) if times.is_file() else []
+    keep = {r["policy"]: r for r in old} | {r["policy"]: r for r in rows}
+    times.write_text(json.dumps(sorted(keep.values(), key=lambda r: r["policy"]), indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
