@@ -3,7 +3,7 @@ in-process reference, and the summary's structure is that policy's loop."""
 
 import numpy as np
 import pytest
-from executing import execute_locally
+from local_runs import execute_locally
 
 from planar_quad_eval.protocols.ci3 import summary as ci3_summary
 from planar_quad_eval.protocols.ci3.cli import nominal_twin

@@ -3,7 +3,7 @@ digit, every run equals the reference, and the report carries every figure it pr
 
 import numpy as np
 import pytest
-from executing import execute_locally
+from local_runs import execute_locally
 
 from planar_quad_eval.graph.backends import LocalBackend
 from planar_quad_eval.protocols.ci3 import summary as ci3_summary
