@@ -155,8 +155,8 @@ def _declared(pkg: str) -> set[str]:
     return set(re.findall(r"<(?:exec_|build_|test_)?depend>([^<]+)</", text))
 
 
-@pytest.mark.parametrize("pkg", PACKAGES)
-def test_package_xml_declares_every_package_the_code_imports(pkg):
+def _needed(pkg: str) -> set[str]:
+    """The package.xml keys of every package ``pkg``'s code imports (the standard library aside)."""
     std = set(sys.stdlib_module_names)
     needed = set()
     for tree in _package_modules(pkg).values():
@@ -164,7 +164,12 @@ def test_package_xml_declares_every_package_the_code_imports(pkg):
             top = name.split(".")[0]
             if top not in std and top != pkg:
                 needed.add(DEPEND_KEY.get(top, top))
-    missing = sorted(needed - _declared(pkg))
+    return needed
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_declares_every_package_the_code_imports(pkg):
+    missing = sorted(_needed(pkg) - _declared(pkg))
     assert not missing, f"{pkg}/package.xml lacks {missing}"
 
 
@@ -268,13 +273,6 @@ RUNTIME_ONLY = {"rosgraph_msgs"}
 @pytest.mark.parametrize("pkg", PACKAGES)
 def test_package_xml_declares_only_what_the_package_runs(pkg):
     """The package a robot runs declares only what it runs (training's needs are training's)."""
-    std = set(sys.stdlib_module_names)
-    needed = set()
-    for tree in _package_modules(pkg).values():
-        for name, _ in _imports(tree):
-            top = name.split(".")[0]
-            if top not in std and top != pkg:
-                needed.add(DEPEND_KEY.get(top, top))
     text = (ROOT / "src" / pkg / "package.xml").read_text()
-    extra = sorted(set(re.findall(r"<exec_depend>([^<]+)</", text)) - needed - RUNTIME_ONLY)
+    extra = sorted(set(re.findall(r"<exec_depend>([^<]+)</", text)) - _needed(pkg) - RUNTIME_ONLY)
     assert not extra, f"{pkg}/package.xml declares {extra}, which its code never imports"

@@ -68,15 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     wanted = [p for p in PROTOCOLS if p.wanted(args.only)]
     out = args.out or Path("runs") / datetime.now().strftime("suite-%Y%m%d-%H%M%S")
-    bad = common.argument_refusal(args)
-    if bad:
-        return common.error("run_suite", bad)
-    problems = [f"{'/'.join(p.keys)}: {why}" for p in wanted for why in p.problems(args)]
-    if problems:  # e.g. a trained policy of the head-to-head, found before any protocol starts
-        return common.error("run_suite", *problems)
-    refused = common.refusal_of(args, out)
-    if refused is not None:
-        return common.error("run_suite", refused)
+    # every protocol's own checks (e.g. a trained policy of the head-to-head) before any starts
+    refused = common.refusals(
+        args, lambda a: [f"{'/'.join(p.keys)}: {why}" for p in wanted for why in p.problems(a)], out
+    )
+    if refused:
+        return common.error("run_suite", *refused)
     return common.guarded("run_suite", out, lambda: _run(args, out, wanted))
 
 

@@ -3,11 +3,10 @@
 address rule), one rule for Ctrl-C and an unreachable cluster, and the record a protocol hands
 ``run_suite``. No rclpy.
 
->>> ap = argparse.ArgumentParser(prog="sweep")
->>> add_arguments(ap, quick_help="a small version")  # the shared set
->>> args = ap.parse_args(["--out", "runs/x", "--address", "HOST:6379", "--seeds", "0", "7"])
->>> argument_refusal(args)  # refusal_of(args) checks the output folder too (exit 2 when refused)
-"--address 'HOST:6379' is for --backend ray"
+>>> args = parse("sweep", "the sweep", "a small version", ["--out", "runs/x", "--address", "HOST:6379",
+...              "--seeds", "0", "7"])  # the shared set (and each protocol's own options)
+>>> refusals(args)  # --jobs/--address, the protocol's own checks, then the output folder
+["--address 'HOST:6379' is for --backend ray"]
 >>> seeds_of(args), args.prog
 ({'seeds': [0, 7]}, 'sweep')
 >>> guarded("sweep", args.out, lambda: 0)  # body's status; 130 on Ctrl-C, 2 when unreachable
@@ -92,10 +91,40 @@ def argument_refusal(args: argparse.Namespace) -> str | None:
     return None
 
 
-def refusal_of(args: argparse.Namespace, out: Path | None = None) -> str | None:
-    """Why the shared arguments cannot run: :func:`argument_refusal`, then the output folder
-    (``out``, default ``args.out``; made here when missing, refused when it holds anything)."""
-    return argument_refusal(args) or output_folder_refusal(out if out is not None else args.out)
+def parse(
+    prog: str,
+    doc: str,
+    quick_help: str,
+    argv: list[str] | None,
+    *own: Callable[[argparse.ArgumentParser], None],
+    graph: bool = True,
+) -> argparse.Namespace:
+    """A protocol's command line: the shared arguments (:func:`add_arguments`), then each of
+    ``own``'s (the protocol's options), parsed from ``argv``; ``doc``'s first line describes it."""
+    ap = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
+    add_arguments(ap, quick_help, graph=graph)
+    for add in own:
+        add(ap)
+    return ap.parse_args(argv)
+
+
+def refusals(
+    args: argparse.Namespace,
+    problems: Callable[[argparse.Namespace], list[str]] | None = None,
+    out: Path | None = None,
+) -> list[str]:
+    """Why the command line cannot run, in the order every protocol checks: ``--jobs`` and
+    ``--address`` (:func:`argument_refusal`), the protocol's own ``problems`` (e.g. a trained
+    policy it needs), then the output folder (``out``, default ``args.out``; made here when
+    missing, refused when it holds anything). Empty: it can run."""
+    bad = argument_refusal(args)
+    if bad:
+        return [bad]
+    found = problems(args) if problems is not None else []
+    if found:
+        return found
+    folder = output_folder_refusal(out if out is not None else args.out)
+    return [folder] if folder else []
 
 
 def error(prog: str, *problems: str) -> int:

@@ -156,13 +156,10 @@ PROTOCOL = common.SuiteProtocol(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="ci3", description=__doc__.splitlines()[0])
-    common.add_arguments(ap, QUICK_HELP)
-    add_arguments(ap)
-    args = ap.parse_args(argv)
-    refused = common.refusal_of(args)
+    args = common.parse("ci3", __doc__, QUICK_HELP, argv, add_arguments)
+    refused = common.refusals(args)
     if refused:
-        return common.error("ci3", refused)
+        return common.error("ci3", *refused)
 
     def body(backend: Backend) -> int:
         result = run(args, args.out, backend)

@@ -113,14 +113,8 @@ PROTOCOL = common.SuiteProtocol(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="h2h", description=__doc__.splitlines()[0])
-    common.add_arguments(ap, QUICK_HELP)
-    add_arguments(ap)
-    args = ap.parse_args(argv)
-    bad = common.argument_refusal(args)
-    refused = [bad] if bad else problems(args)  # every policy loaded before the first run
-    if not refused and (folder := common.refusal_of(args)):
-        refused = [folder]
+    args = common.parse("h2h", __doc__, QUICK_HELP, argv, add_arguments)
+    refused = common.refusals(args, problems)
     if refused:
         return common.error("h2h", *refused)
 

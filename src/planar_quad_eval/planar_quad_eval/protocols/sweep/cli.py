@@ -76,13 +76,10 @@ PROTOCOL = common.SuiteProtocol(keys=("sweep",), graph=True, run=run, markdown=s
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
-    common.add_arguments(ap, QUICK_HELP)
-    add_arguments(ap)
-    args = ap.parse_args(argv)
-    refused = common.refusal_of(args)
+    args = common.parse("sweep", __doc__, QUICK_HELP, argv, add_arguments)
+    refused = common.refusals(args)
     if refused:
-        return common.error("sweep", refused)
+        return common.error("sweep", *refused)
 
     def body(backend: Backend) -> int:
         rep, status = run_sweep(plan_of(args), args.out, args.quick, backend)

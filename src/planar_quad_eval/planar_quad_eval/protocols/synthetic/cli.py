@@ -70,13 +70,10 @@ PROTOCOL = common.SuiteProtocol(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="synthetic", description=__doc__.splitlines()[0])
-    common.add_arguments(ap, QUICK_HELP, graph=False)
-    add_arguments(ap)
-    args = ap.parse_args(argv)
-    refused = common.refusal_of(args)
+    args = common.parse("synthetic", __doc__, QUICK_HELP, argv, add_arguments, graph=False)
+    refused = common.refusals(args)
     if refused:
-        return common.error("synthetic", refused)
+        return common.error("synthetic", *refused)
     syn = run_synthetic(args.quick, args.seed)
     write_json(args.out / "ci1.json", {"family_specs": syn["families"], **syn["ci1"]})
     write_json(args.out / "ci2.json", {"family_specs": syn["families"], **syn["ci2"]})
