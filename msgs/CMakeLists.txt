@@ -33,6 +33,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SuppressorStatus.msg"
   "msg/FleetState.msg"
   "msg/FleetCommand.msg"
+  "msg/Observation.msg"
+  "msg/ActionCommand.msg"
+  "msg/FleetObservation.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -20,15 +20,17 @@ MAX_FUNCTION_LINES = 80
 ALLOWED = {
     "planar_quad_common": set(),
     "quad_sim": {"planar_quad_common"},
+    "gym_sim": {"planar_quad_common"},
     "suppressor_node": {"planar_quad_common"},
     # the command memory of ppo_filtered is the suppressor's smoother; training runs its wrapper
-    "policy_node": {"planar_quad_common", "quad_sim", "suppressor_node"},
+    "policy_node": {"planar_quad_common", "quad_sim", "gym_sim", "suppressor_node"},
     "analyzer_node": {"planar_quad_common", "quad_sim", "policy_node"},
     # training stands above what it trains for (the node's policies, the suppressor's wrapper)
-    "policy_training": {"planar_quad_common", "quad_sim", "suppressor_node", "policy_node"},
+    "policy_training": {"planar_quad_common", "quad_sim", "gym_sim", "suppressor_node", "policy_node"},
     "planar_quad_eval": {
         "planar_quad_common",
         "quad_sim",
+        "gym_sim",
         "suppressor_node",
         "policy_node",
         "analyzer_node",

@@ -10,7 +10,7 @@ uint8 STATUS_ABORTED=2
 # stamp = simulation time of the episode's first state.
 std_msgs/Header header
 # Scenario key from the scenario table (nominal_hover, heavy_payload,
-# agile_pitch, payload_mismatch).
+# agile_pitch, payload_mismatch); a Gymnasium plant's env id.
 string scenario
 # Run seed; initial conditions and noise streams derive from (seed, episode).
 uint32 seed
@@ -40,9 +40,11 @@ uint32 steps_completed
 # Realtime mode: control ticks at which the command answering the pending state
 # had not arrived, so the previous applied command was held (always 0 in lockstep).
 uint32 late_commands
-# Why the episode was aborted; empty otherwise.
+# Why the episode was aborted; empty otherwise. A Gymnasium plant's completed episodes say
+# how they ended: terminated, truncated (the env's time limit) or horizon.
 string reason
-# Initial state x_0, order as PlanarQuadState.state.
+# Initial state x_0, order as PlanarQuadState.state (zeros for a Gymnasium plant, whose
+# initial observation is its step-0 Observation).
 float64[6] initial_state
 # Realtime mode: wall-clock control periods of this episode's ticks [s], as the simulator
 # took them: 99th percentile of |period - nominal period| and the longest period (0 in lockstep).

@@ -12,6 +12,7 @@
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <exec_depend>gym_sim</exec_depend>
   <!-- the command memory of ppo_filtered policies is the suppressor's smoother -->
   <exec_depend>suppressor_node</exec_depend>
   <exec_depend>rclpy</exec_depend>

@@ -11,6 +11,7 @@
        installs them pinned from ros2_ws/requirements.txt. -->
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <exec_depend>gym_sim</exec_depend>
   <exec_depend>suppressor_node</exec_depend>
   <exec_depend>policy_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

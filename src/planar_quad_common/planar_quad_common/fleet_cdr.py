@@ -119,11 +119,23 @@ def split_fleet_state(raw: bytes) -> tuple[int, int, bytes, np.ndarray]:
     return batch, step, bytes(raw[start:end]), state.reshape(-1, 6)
 
 
-def split_fleet_command(raw: bytes) -> tuple[int, int, bytes, np.ndarray]:
-    """``(batch, step, rollouts, u[n, 2])`` of a FleetCommand, rollouts as in
-    :func:`split_fleet_state` (the same bytes for the same seeds and episodes)."""
+def split_fleet_command(raw: bytes, dim: int = 2) -> tuple[int, int, bytes, np.ndarray]:
+    """``(batch, step, rollouts, u[n, dim])`` of a FleetCommand (``dim`` values per slot: 2 for the
+    quadrotor, a Gymnasium plant's action dimension), rollouts as in :func:`split_fleet_state`
+    (the same bytes for the same seeds and episodes)."""
     off = _after_le_header(raw)
     batch, step = _II.unpack_from(raw, off)
     n, end = _rollouts(raw, off + 8)
-    u = _read_f64_seq(raw, end, 2 * n, f"FleetCommand with {n} seeds")
-    return batch, step, bytes(raw[off + 8 : end]), u.reshape(-1, 2)
+    u = _read_f64_seq(raw, end, dim * n, f"FleetCommand with {n} seeds")
+    return batch, step, bytes(raw[off + 8 : end]), u.reshape(-1, dim)
+
+
+def split_fleet_command_any(raw: bytes) -> tuple[int, int, bytes, np.ndarray]:
+    """:func:`split_fleet_command` for a reader that does not know the values per slot (a
+    bag's analysis): ``u[n, d]`` with ``d`` from the sequence's own count."""
+    off = _after_le_header(raw)
+    n, end = _rollouts(raw, off + 8)
+    count = _U32.unpack_from(raw, _align(end, 4))[0]
+    if n == 0 or count % n:
+        raise ValueError(f"FleetCommand with {n} seeds and {count} values (not a multiple)")
+    return split_fleet_command(raw, count // n)

@@ -38,6 +38,15 @@ FLEET_STATE: Final = "quad/fleet/state"
 FLEET_COMMAND: Final = "quad/fleet/cmd"
 FLEET_RAW_COMMAND: Final = "quad/fleet/cmd_raw"
 CLOCK: Final = "/clock"
+# A Gymnasium plant's topics (gym_sim, and the policy node and suppressor on its message types).
+GYM_OBS: Final = "gym/obs"
+GYM_COMMAND: Final = "gym/cmd"
+GYM_RAW_COMMAND: Final = "gym/cmd_raw"
+GYM_SUPPRESSOR_STATUS: Final = "gym/suppressor/status"
+GYM_EPISODE: Final = "gym/episode"
+GYM_FLEET_OBS: Final = "gym/fleet/obs"
+GYM_FLEET_COMMAND: Final = "gym/fleet/cmd"
+GYM_FLEET_RAW_COMMAND: Final = "gym/fleet/cmd_raw"
 RECORDER_READY: Final = "recorder/ready"
 
 
@@ -57,4 +66,16 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     bag_topic(FLEET_STATE): "planar_quad_msgs/msg/FleetState",
     bag_topic(FLEET_RAW_COMMAND): "planar_quad_msgs/msg/FleetCommand",
     bag_topic(FLEET_COMMAND): "planar_quad_msgs/msg/FleetCommand",
+}
+#: A Gymnasium plant's graph topics and their types, as a bag at the root namespace names them.
+GYM_GRAPH_TOPICS: Final[dict[str, str]] = {
+    bag_topic(GYM_OBS): "planar_quad_msgs/msg/Observation",
+    bag_topic(GYM_RAW_COMMAND): "planar_quad_msgs/msg/ActionCommand",
+    bag_topic(GYM_COMMAND): "planar_quad_msgs/msg/ActionCommand",
+    bag_topic(GYM_SUPPRESSOR_STATUS): "planar_quad_msgs/msg/SuppressorStatus",
+    bag_topic(GYM_EPISODE): "planar_quad_msgs/msg/EpisodeInfo",
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    bag_topic(GYM_FLEET_OBS): "planar_quad_msgs/msg/FleetObservation",
+    bag_topic(GYM_FLEET_RAW_COMMAND): "planar_quad_msgs/msg/FleetCommand",
+    bag_topic(GYM_FLEET_COMMAND): "planar_quad_msgs/msg/FleetCommand",
 }

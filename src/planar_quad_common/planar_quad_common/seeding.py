@@ -11,6 +11,10 @@ import numpy as np
 
 STREAM_INITIAL_STATE = 0
 STREAM_NOISE = 1
+#: A Gymnasium plant's sensor noise on the observation it publishes (gym_sim).
+STREAM_SENSOR_NOISE = 2
+#: The seed a Gymnasium plant passes to ``env.reset`` for one episode (gym_sim).
+STREAM_ENV_RESET = 3
 
 
 def episode_rng(seed: int, episode: int, stream: int) -> np.random.Generator:
@@ -21,3 +25,9 @@ def episode_rng(seed: int, episode: int, stream: int) -> np.random.Generator:
     return np.random.Generator(
         np.random.PCG64(np.random.SeedSequence([int(stream), int(seed), int(episode)]))
     )
+
+
+def reset_seed(seed: int, episode: int) -> int:
+    """The ``env.reset(seed=...)`` of episode ``episode`` of run ``seed`` on a Gymnasium plant:
+    a uint32 drawn from its own stream, so every (seed, episode) starts from its own state."""
+    return int(episode_rng(seed, episode, STREAM_ENV_RESET).integers(0, 2**32, dtype=np.uint64))

@@ -21,6 +21,8 @@ CONFIG_KEYS = ("timesteps", "wall_s")
 #: The files of a trained policy (``train``) and of an evaluated one (``train_methods``).
 TRAINED_FILES = ("policy.pt", "config.json", "learning_curve.csv")
 EVALUATED_FILES = (*TRAINED_FILES, "eval.json")
+#: The files of a policy trained on a Gymnasium task (``train --env``): SB3's zip beside the actor.
+TASK_FILES = ("policy.zip", *TRAINED_FILES)
 
 
 def policy_dir_name(method: str, seed: int) -> str:
@@ -34,6 +36,11 @@ def trained_root() -> Path:
     from policy_node.policies import shipped_policy_path
 
     return shipped_policy_path().parents[1]
+
+
+def field_root() -> Path:
+    """Where the shipped policies of Gymnasium tasks are: ``<trained root>/field/<env_id>/``."""
+    return trained_root() / "field"
 
 
 @dataclass(frozen=True)

@@ -13,18 +13,27 @@ import struct
 import numpy as np
 from rclpy.parameter import Parameter
 
-from planar_quad_common import cdr, fleet_cdr, protocol
+from planar_quad_common import cdr, fleet_cdr, gym_cdr, protocol
 from planar_quad_common.node import CHAIN_ACK_TIMEOUT, ManagedNode, run_node
 from planar_quad_common.params import (
     SCHED_SLICE,
     ParamSpec,
     declare_params,
     float_list_check,
+    number_in,
     one_of,
     zero_or_in,
 )
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS
-from planar_quad_msgs.msg import FleetCommand, FleetState, PlanarQuadState, RotorCommand
+from planar_quad_msgs.msg import (
+    ActionCommand,
+    FleetCommand,
+    FleetObservation,
+    FleetState,
+    Observation,
+    PlanarQuadState,
+    RotorCommand,
+)
 from policy_node.errors import error_reason
 from policy_node.policies import POLICY_KINDS, policy_from_params, policy_label
 from policy_node.policy_files import STATE_FIELDS
@@ -120,8 +129,50 @@ PARAMS = [
         "fleet",
         False,
         "Fleet mode: answer FleetState on quad/fleet/state with one batched evaluation, "
-        "publishing FleetCommand on quad/fleet/cmd_raw (instead of quad/state -> quad/cmd_raw).",
+        "publishing FleetCommand on quad/fleet/cmd_raw (instead of quad/state -> quad/cmd_raw); "
+        "with env_id FleetObservation on gym/fleet/obs -> gym/fleet/cmd_raw.",
         None,
+        True,
+    ),
+    ParamSpec(
+        "env_id",
+        "",
+        "A Gymnasium plant (gym_sim): its env id; the node then answers Observation on gym/obs with "
+        "ActionCommand on gym/cmd_raw, running policy_file (torchscript, onnx or sb3) of the env's "
+        "observation and action sizes. Empty: the quadrotor.",
+        None,
+        True,
+    ),
+    ParamSpec(
+        "env_kwargs", "", "With env_id: gymnasium.make keyword arguments as JSON ('' for none).", None, True
+    ),
+    ParamSpec(
+        "obs_norm_file",
+        "",
+        "With env_id: an SB3 VecNormalize.save file (vec_normalize.pkl) whose observation statistics "
+        "normalise the observation before the network (read without running its code).",
+        None,
+        True,
+    ),
+    *(
+        ParamSpec(name, Parameter.Type.DOUBLE_ARRAY, text, float_list_check, True)
+        for name, text in (
+            ("obs_mean", "With env_id: VecNormalize's observation mean (one per observation value)."),
+            ("obs_var", "With env_id: VecNormalize's observation variance (with obs_mean)."),
+        )
+    ),
+    ParamSpec(
+        "obs_clip",
+        10.0,
+        "With obs_mean/obs_var: VecNormalize's clip_obs (> 0).",
+        number_in(0.0, 1e9, lo_open=True),
+        True,
+    ),
+    ParamSpec(
+        "obs_epsilon",
+        1e-8,
+        "With obs_mean/obs_var: VecNormalize's epsilon (>= 0).",
+        number_in(0.0, 1.0),
         True,
     ),
     SCHED_SLICE,
@@ -134,6 +185,11 @@ class PolicyNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__("policy")
         self.p = declare_params(self, PARAMS)
+        self.policy_errors = 0
+        self.error_burst = 0
+        if self.p["env_id"]:
+            self._start_gym()
+            return
         scenario = get_scenario(self.p["scenario"])
         # a file or a spec that does not fit is a ValueError (PolicyFileError): a start-up refusal
         self.policy = policy_from_params(self.p, scenario)
@@ -147,10 +203,63 @@ class PolicyNode(ManagedNode):
             self.sub = self.create_subscription(
                 PlanarQuadState, protocol.STATE, self._on_state, STREAM_QOS, raw=True
             )
-        self.policy_errors = 0
-        self.error_burst = 0
         self.get_logger().info(
             f"policy={policy_label(self.policy)} scenario={scenario.key} fleet={self.p['fleet']}"
+        )
+
+    def _start_gym(self) -> None:
+        """A Gymnasium plant's observations in, its commands out (policy_node.gym_node)."""
+        from policy_node.gym_node import gym_policy_from_params
+
+        self.policy = gym_policy_from_params(self.p)
+        if self.p["fleet"]:
+            self.pub = self.create_publisher(FleetCommand, protocol.GYM_FLEET_RAW_COMMAND, STREAM_WRITER_QOS)
+            self.sub = self.create_subscription(
+                FleetObservation, protocol.GYM_FLEET_OBS, self._on_fleet_obs, STREAM_QOS, raw=True
+            )
+        else:
+            self.pub = self.create_publisher(ActionCommand, protocol.GYM_RAW_COMMAND, STREAM_WRITER_QOS)
+            self.sub = self.create_subscription(
+                Observation, protocol.GYM_OBS, self._on_obs, STREAM_QOS, raw=True
+            )
+        d = self.policy.describe()
+        self.get_logger().info(
+            f"policy={d['format']} {d['file']} env={self.p['env_id']} obs {self.policy.obs_dim} act "
+            f"{self.policy.act_dim} normalised={d['obs_normalization'] is not None} fleet={self.p['fleet']}"
+        )
+
+    def _on_obs(self, raw: bytes) -> None:
+        try:
+            r = gym_cdr.decode_observation(raw)
+        except ValueError as exc:
+            self.refuse_message("observation", exc)
+            return
+        if r.terminal:
+            return
+        u = self._evaluate(self.policy, r.observation, f"episode {r.episode} step {r.step}")
+        if u is not None:
+            self.pub.publish(gym_cdr.encode_action(cdr.header_bytes(raw), r.episode, r.step, u))
+
+    def _on_fleet_obs(self, raw: bytes) -> None:
+        """One batched evaluation of the active slots (the ended ones answer 0: the plant ignores them)."""
+        try:
+            r = gym_cdr.split_fleet_observation(raw)
+        except ValueError as exc:
+            self.refuse_message("fleet observation", exc)
+            return
+        if r.terminal:
+            return
+        active = r.active
+        u = np.zeros((len(active), self.policy.act_dim))
+        if active.any():
+            got = self._evaluate(
+                self.policy.batch, r.observation[active], f"fleet batch {r.batch} step {r.step}"
+            )
+            if got is None:
+                return
+            u[active] = got
+        self.pub.publish(
+            fleet_cdr.encode_fleet_command(cdr.header_bytes(raw), r.batch, r.step, r.rollouts, u)
         )
 
     def on_stop(self, executor) -> None:

@@ -268,25 +268,28 @@ _NETS: dict[str, type[_Onnx] | type[_Torch] | type[_SB3]] = {
 }
 
 
+def load_net(path: Path, fmt: str, trusted: bool = False) -> _Net:
+    """The network of a policy file of format ``fmt``; PolicyFileError naming the file."""
+    where = f"policy_file {str(path)!r}"
+    if fmt not in _NETS:
+        raise PolicyFileError(f"{where}: format {fmt!r} unknown; expected one of {', '.join(POLICY_FORMATS)}")
+    check_format(path, fmt)
+    try:
+        return _SB3(path, trusted) if fmt == "sb3" else _NETS[fmt](path)
+    except PolicyFileError as exc:
+        raise PolicyFileError(f"{where} {exc}") from None
+    except Exception as exc:  # the runtimes raise their own types for bad files
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise PolicyFileError(f"{where} cannot be loaded as {_WHAT[fmt]}: {first}") from exc
+
+
 class FilePolicy:
     """A policy file of one of :data:`POLICY_FORMATS` behind a :class:`PolicyIO`: ``u = policy(x)``."""
 
     def __init__(self, path: str | Path, fmt: str, io: PolicyIO = PolicyIO(), trusted: bool = False) -> None:
         self.path, self.format, self.io = Path(path), fmt, io
-        where = f"policy_file {str(self.path)!r}"
-        if fmt not in _NETS:
-            raise PolicyFileError(
-                f"{where}: format {fmt!r} unknown; expected one of {', '.join(POLICY_FORMATS)}"
-            )
-        check_format(self.path, fmt)
-        try:
-            self.net: _Net = _SB3(self.path, trusted) if fmt == "sb3" else _NETS[fmt](self.path)
-        except PolicyFileError as exc:
-            raise PolicyFileError(f"{where} {exc}") from None
-        except Exception as exc:  # the runtimes raise their own types for bad files
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise PolicyFileError(f"{where} cannot be loaded as {_WHAT[fmt]}: {first}") from exc
-        self._check(where)
+        self.net = load_net(self.path, fmt, trusted)
+        self._check(f"policy_file {str(self.path)!r}")
 
     def _check(self, where: str) -> None:
         k = len(self.io.obs_fields)

@@ -76,3 +76,61 @@ def method_hyperparams(method: str) -> dict:
     changes = dict(METHODS[method])
     base = SAC_HYPERPARAMS if changes.get("algorithm") == "SAC" else HYPERPARAMS
     return {**base, **changes, "method": method}
+
+
+#: PPO as the field's benchmark runs it on Gymnasium tasks (ASAP's appendix: SB3's defaults,
+#: one env): ``train --env ENV_ID``; shared/SMOOTHING_BENCHMARKS.md.
+FIELD_PPO = {
+    "algorithm": "PPO",
+    "n_envs": 1,
+    "n_steps": 2048,
+    "batch_size": 64,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "net_arch": [64, 64],
+    "activation": "tanh",
+    "log_std_init": 0.0,
+}
+#: The field's tasks: the keyword arguments of ``gymnasium.make`` and the published budget.
+FIELD_TASKS: dict[str, dict] = {
+    "Pendulum-v1": {"env_kwargs": {}, "timesteps": 500_000},
+    "LunarLander-v3": {"env_kwargs": {"continuous": True}, "timesteps": 500_000},
+    "Reacher-v5": {"env_kwargs": {}, "timesteps": 500_000},
+    "Hopper-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
+    "Walker2d-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
+    "Ant-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
+}
+#: The training methods on a Gymnasium task (so far the field's PPO base; the regularisers at
+#: their per-task weights follow in the benchmark's method table).
+FIELD_METHODS: dict[str, dict] = {"ppo": {}}
+#: Environment steps on a task outside :data:`FIELD_TASKS` when --timesteps is not given.
+FIELD_DEFAULT_TIMESTEPS = 1_000_000
+
+
+def field_hyperparams(method: str, env_id: str) -> dict:
+    """The full hyperparameters of ``method`` on the Gymnasium task ``env_id``.
+
+    >>> field_hyperparams("ppo", "Hopper-v5")["n_steps"]
+    2048
+    """
+    if method not in FIELD_METHODS:
+        raise ValueError(
+            f"training method {method!r} has no Gymnasium-task recipe yet; expected one of "
+            f"{', '.join(FIELD_METHODS)}"
+        )
+    return {**FIELD_PPO, **FIELD_METHODS[method], "method": method, "env_id": env_id}
+
+
+def field_timesteps(env_id: str) -> int:
+    """The published budget of ``env_id`` (:data:`FIELD_DEFAULT_TIMESTEPS` for other tasks)."""
+    return int(FIELD_TASKS.get(env_id, {}).get("timesteps", FIELD_DEFAULT_TIMESTEPS))
+
+
+def field_env_kwargs(env_id: str) -> dict:
+    """The ``gymnasium.make`` keyword arguments the field uses for ``env_id`` (continuous
+    LunarLander); {} for other tasks."""
+    return dict(FIELD_TASKS.get(env_id, {}).get("env_kwargs", {}))

@@ -4,8 +4,10 @@ its config and learning curve (``evaluate`` writes its evaluation).
 
     ros2 run policy_training train --out DIR [--method ppo] [--timesteps N] [--seed 0]
                                    [--scenario nominal_hover] [--replace]
+    ros2 run policy_training train --env Hopper-v5 --out DIR [--seed 0] [--env-kwargs JSON]
 
-``--method`` picks a training-time smoothing method of the head-to-head (:data:`METHODS`).
+``--method`` picks a training-time smoothing method of the head-to-head (:data:`METHODS`);
+``--env`` trains on a Gymnasium task instead (:mod:`policy_training.train_task`).
 
 The policy is written whole or not at all: into a staging folder beside DIR, moved to DIR at
 the end (an existing DIR is refused, or replaced whole with ``--replace``); Ctrl-C or SIGTERM
@@ -27,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from gym_sim.envs import parse_env_kwargs
 from planar_quad_common.protocol import U32_MAX
 from policy_node.folders import staged
 from policy_training.interrupt import interruptible
@@ -204,7 +207,12 @@ def _config(scenario: str, method: str, seed: int, timesteps: int, hp: dict, wal
 
 
 def _learning_curve(
-    log_dir: Path, png: Path, csv: Path, title: str = "nominal hover", method: str = "ppo"
+    log_dir: Path,
+    png: Path,
+    csv: Path,
+    title: str = "nominal hover",
+    method: str = "ppo",
+    ylabel: str = "return (max 200)",
 ) -> None:
     import matplotlib
 
@@ -232,12 +240,23 @@ def _learning_curve(
     ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
     ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("return (max 200)")
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{'PPO' if method == 'ppo' else method} on {title}")
     ax.legend()
     fig.tight_layout()
     fig.savefig(png, dpi=120)
     plt.close(fig)
+
+
+def check_task(env_id: str, method: str, env_kwargs: str | None) -> None:
+    """ValueError naming the value unless ``method`` has a recipe for Gymnasium tasks and
+    ``env_id`` makes a plant with ``env_kwargs`` (JSON; None: the field's)."""
+    from gym_sim.envs import make_plant_env
+    from policy_training.method_table import field_env_kwargs, field_hyperparams
+
+    field_hyperparams(method, env_id)
+    kwargs = field_env_kwargs(env_id) if env_kwargs is None else parse_env_kwargs(env_kwargs)
+    make_plant_env(env_id, kwargs).close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -264,6 +283,18 @@ def main(argv: list[str] | None = None) -> int:
         help="plant to train on (key or abbreviation, e.g. HP); the policy is matched to it",
     )
     ap.add_argument(
+        "--env",
+        default=None,
+        help="a Gymnasium env id (e.g. Hopper-v5) to train on instead of the quadrotor: the field's "
+        "recipe and the task's published budget (policy_training.method_table.FIELD_TASKS)",
+    )
+    ap.add_argument(
+        "--env-kwargs",
+        default=None,
+        help="with --env: gymnasium.make keyword arguments as JSON (default: the field's, e.g. "
+        '{"continuous": true} for LunarLander-v3)',
+    )
+    ap.add_argument(
         "--replace", action="store_true", help="replace an existing --out folder whole at the end"
     )
     args = ap.parse_args(argv)
@@ -271,8 +302,11 @@ def main(argv: list[str] | None = None) -> int:
     from quad_sim.scenarios import get_scenario
 
     try:
-        get_scenario(args.scenario)
-        method_hyperparams(args.method)
+        if args.env is None:
+            get_scenario(args.scenario)
+            method_hyperparams(args.method)
+        else:
+            check_task(args.env, args.method, args.env_kwargs)
     except ValueError as e:
         ap.error(str(e))
     if args.timesteps is not None and args.timesteps < 1:
@@ -296,7 +330,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with interruptible("train") as stopped:
         with staged(args.out) as tmp:
-            cfg = train(tmp, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method)
+            if args.env is None:
+                cfg = train(
+                    tmp, args.timesteps, args.seed, args.scenario, quiet=args.quiet, method=args.method
+                )
+            else:
+                from policy_training.train_task import train_task
+
+                kwargs = None if args.env_kwargs is None else parse_env_kwargs(args.env_kwargs)
+                cfg = train_task(tmp, args.env, args.timesteps, args.seed, args.method, kwargs, args.quiet)
         print(json.dumps({"out": str(args.out), "wall_s": cfg["wall_s"]}))
         return 0
     print(f"train: interrupted ({stopped.signal}); nothing written to {args.out}", file=sys.stderr)

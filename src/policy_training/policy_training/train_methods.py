@@ -3,7 +3,10 @@ each into ``OUT/<method>_s<seed>/`` (TorchScript, config, learning curve, evalua
 a time (each training single-threaded and seeded, so a rerun gives the same weights).
 
     ros2 run policy_training train_methods [--out DIR] [--methods ...] [--seeds 0 1 2] [--jobs 2]
-                                       [--timesteps N] [--skip-existing]
+                                       [--timesteps N] [--skip-existing] [--env ENV_ID]
+
+With ``--env`` (a Gymnasium task) the policies are trained with the field's recipe into
+``OUT/<method>_s<seed>/`` (SB3 zip, TorchScript, config, curve) and not evaluated here.
 
 Each policy is trained and evaluated in a staging folder beside its own and replaces it whole
 when both are done, so a folder is always one complete policy or absent (``--skip-existing``
@@ -28,9 +31,19 @@ from pathlib import Path
 from typing import IO, Any
 
 from planar_quad_common.protocol import U32_MAX
-from policy_node.folders import incomplete, policy_dir_name, read_config, staging_path, swap_in, trained_root
+from policy_node.folders import (
+    EVALUATED_FILES,
+    TASK_FILES,
+    field_root,
+    incomplete,
+    policy_dir_name,
+    read_config,
+    staging_path,
+    swap_in,
+    trained_root,
+)
 from policy_training.interrupt import interruptible
-from policy_training.method_table import METHODS
+from policy_training.method_table import FIELD_METHODS, METHODS
 
 #: Seconds a stopped child gets to clean up after SIGINT before it is killed.
 STOP_GRACE = 10.0
@@ -44,6 +57,8 @@ class _Job:
     method: str
     seed: int
     timesteps: int | None = None
+    #: A Gymnasium task (``train --env``): trained only; its evaluation is the graph's (gym_eval).
+    env_id: str | None = None
     t0: float = field(default_factory=time.monotonic)
     proc: subprocess.Popen | None = None
     log: IO[str] | None = None
@@ -68,6 +83,7 @@ class _Job:
             cmd = ["-m", "policy_training.train", "--out", str(self.staging), "--method", self.method]
             cmd += ["--seed", str(self.seed), "--quiet"]
             cmd += ["--timesteps", str(self.timesteps)] if self.timesteps else []
+            cmd += ["--env", self.env_id] if self.env_id else []
         else:
             cmd = [
                 "-m",
@@ -104,6 +120,8 @@ class _Job:
             if rc:
                 self.row["error"] = tail
                 return self._finish()
+            if self.env_id:
+                return self._swap_in()
             self.stage = "evaluate"
             self.start()
             return False
@@ -111,6 +129,9 @@ class _Job:
         if rc:
             self.row["error"] = tail[-1:] or ["evaluate failed"]
             return self._finish()
+        return self._swap_in()
+
+    def _swap_in(self) -> bool:
         config = read_config(self.staging)
         self.row["train_wall_s"], self.row["timesteps"] = config["wall_s"], config["timesteps"]
         swap_in(self.staging, self.folder)
@@ -144,10 +165,11 @@ def _run(
     jobs: int,
     rows: list[dict[str, Any]],
     timesteps: int | None = None,
+    env_id: str | None = None,
 ) -> None:
     """Every (method, seed) of ``todo``, ``jobs`` at a time, each one's row appended to ``rows``
     as it ends; stops them all when interrupted."""
-    pending = [_Job(out, m, s, timesteps) for m, s in todo]
+    pending = [_Job(out, m, s, timesteps, env_id) for m, s in todo]
     running: list[_Job] = []
     try:
         while pending or running:
@@ -177,7 +199,15 @@ def main(argv: list[str] | None = None) -> int:
         help="the folder of <method>_s<seed>/ policies (default: the one the head-to-head runs, "
         f"{trained_root()}; a rebuild installs src/policy_node/policies there again)",
     )
-    ap.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    ap.add_argument(
+        "--methods", nargs="+", default=None, help="training methods (default: every one of the plant's)"
+    )
+    ap.add_argument(
+        "--env",
+        default=None,
+        help="a Gymnasium env id: train on that task (the field's recipe; trained only, no quadrotor "
+        "evaluation) into OUT/<method>_s<seed> (default OUT: the shipped field/<env> folder)",
+    )
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds (default 0 1 2)")
     ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (default 2, one per core)")
     ap.add_argument(
@@ -192,7 +222,20 @@ def main(argv: list[str] | None = None) -> int:
         help="keep the complete policy folders, redo the incomplete ones",
     )
     args = ap.parse_args(argv)
-    out = args.out or trained_root()
+    table = FIELD_METHODS if args.env else METHODS
+    methods = args.methods or list(table)
+    unknown = [m for m in methods if m not in table]
+    if unknown:
+        plant = f"Gymnasium task {args.env}" if args.env else "quadrotor"
+        ap.error(f"--methods {unknown}: no such training method for the {plant}; expected {', '.join(table)}")
+    if args.env:
+        from policy_training.train import check_task
+
+        try:
+            check_task(args.env, methods[0], None)
+        except ValueError as exc:
+            ap.error(str(exc))
+    out = args.out or (field_root() / args.env if args.env else trained_root())
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs}: expected at least 1")
     if args.timesteps is not None and args.timesteps < 1:
@@ -203,17 +246,18 @@ def main(argv: list[str] | None = None) -> int:
     refused = output_folder_refusal(out, must_be_empty=False)
     if refused:
         ap.error(refused)
+    files = TASK_FILES if args.env else EVALUATED_FILES
     todo = [
         (m, s)
-        for m in args.methods
+        for m in methods
         for s in args.seeds
-        if not (args.skip_existing and incomplete(out / policy_dir_name(m, s)) is None)
+        if not (args.skip_existing and incomplete(out / policy_dir_name(m, s), files) is None)
     ]
     # the off-policy trainings are the long ones: start them first
-    todo.sort(key=lambda ms: METHODS[ms[0]].get("algorithm") != "SAC")
+    todo.sort(key=lambda ms: table[ms[0]].get("algorithm") != "SAC")
     rows: list[dict[str, Any]] = []
     with interruptible("train_methods") as stopped:
-        _run(out, todo, args.jobs, rows, args.timesteps)
+        _run(out, todo, args.jobs, rows, args.timesteps, args.env)
     _write_times(out, rows)
     if stopped.signal:
         print(

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from planar_quad_common import protocol
+from planar_quad_common.rollouts import fleet_slots, sim_time  # noqa: F401  (this core's names too)
 from quad_sim.model import ACTION_DIM, rk4_step, rk4_step_single
 from quad_sim.scenarios import Scenario
 
@@ -69,6 +71,14 @@ class EpisodeSimulator:
         """True once ``horizon`` commands have been applied."""
         return self.step >= self.horizon
 
+    def outcome(self) -> tuple[int, str] | None:
+        """After a step: ``(STATUS_ABORTED, why)`` out of bounds, ``(STATUS_COMPLETED, "")`` at the
+        horizon, else None (the episode goes on)."""
+        bad = self.out_of_bounds()
+        if bad is not None:
+            return protocol.STATUS_ABORTED, bad
+        return (protocol.STATUS_COMPLETED, "") if self.done else None
+
     def out_of_bounds(self) -> str | None:
         """Reason the state is unusable (non-finite, or beyond ``state_limit``), or None."""
         vals = self.state.tolist()
@@ -80,12 +90,6 @@ class EpisodeSimulator:
                 f"{np.round(self.state, 4).tolist()}"
             )
         return None
-
-
-def sim_time(episode: int, step: int, horizon: int, dt: float) -> float:
-    """Simulation time [s] of state ``step`` of ``episode``: episodes follow each other, one
-    period apart, so every (episode, step) has its own stamp."""
-    return (episode * (horizon + 1) + step) * dt
 
 
 class FleetSimulator:
@@ -115,6 +119,7 @@ class FleetSimulator:
         self.slots = [(int(s), int(e)) for s, e in slots]
         self.step = 0
         self.states = np.stack([self.scenario.initial_state(s, e) for s, e in self.slots])
+        self.x0 = self.states.copy()
         self.active = np.ones(len(self.slots), dtype=bool)
         self.ended_at = np.full(len(self.slots), -1)
         self.reasons = {}
@@ -155,6 +160,22 @@ class FleetSimulator:
         self.ended_at[i] = self.step
         self.reasons[int(i)] = reason
 
+    def abort(self, i: int, reason: str) -> None:
+        """End slot ``i`` now (its command never came), aborted for ``reason``."""
+        self._end(i, reason)
+
+    def finish(self) -> None:
+        """The batch is done: the slots still active completed at the horizon (nothing to mark)."""
+
+    def outcome(self, i: int) -> tuple[int, str]:
+        """``(status, reason)`` of slot ``i``'s ended rollout."""
+        reason = self.reasons.get(int(i), "")
+        return (protocol.STATUS_ABORTED if reason else protocol.STATUS_COMPLETED), reason
+
+    def initial_state(self, i: int) -> np.ndarray:
+        """Slot ``i``'s x_0 (drawn at the batch's reset)."""
+        return self.x0[i].copy()
+
     def steps_completed(self, i: int) -> int:
         """Commands applied to slot ``i`` (the horizon unless it ended early)."""
         return int(self.ended_at[i]) if self.ended_at[i] >= 0 else self.step
@@ -163,11 +184,3 @@ class FleetSimulator:
     def done(self) -> bool:
         """True once ``horizon`` steps were taken or no slot is active."""
         return self.step >= self.horizon or not self.active.any()
-
-
-def fleet_slots(seeds: list[int], episodes: range, fleet_size: int) -> list[list[tuple[int, int]]]:
-    """The run's rollouts ``(seed, episode)``, seed-major, cut into batches of ``fleet_size``."""
-    if fleet_size < 1:
-        raise ValueError(f"fleet_size must be >= 1, got {fleet_size!r}")
-    slots = [(int(s), int(e)) for s in seeds for e in episodes]
-    return [slots[i : i + fleet_size] for i in range(0, len(slots), fleet_size)]

@@ -2,9 +2,10 @@
 
 Each adapter unpacks a message to ``(vector, counters)``, where counters are the message's
 ``(episode, step)`` when it carries them, and packs a vector back into a message of the same
-type (header and counters copied from the input). RotorCommand, the lockstep chain's type, is
-taken and sent as serialized CDR (``raw``, :mod:`planar_quad_common.cdr`): the same message on the
-wire without building message objects on the critical path.
+type (header and counters copied from the input). RotorCommand, the lockstep chain's type, and
+ActionCommand, a Gymnasium plant's, are taken and sent as serialized CDR (``raw``,
+:mod:`planar_quad_common.cdr`, :mod:`planar_quad_common.gym_cdr`): the same message on the wire
+without building message objects on the critical path.
 """
 
 from __future__ import annotations
@@ -16,8 +17,23 @@ import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
 from std_msgs.msg import Float64MultiArray
 
-from planar_quad_common import cdr
-from planar_quad_msgs.msg import RotorCommand
+from planar_quad_common import cdr, gym_cdr, protocol
+from planar_quad_msgs.msg import ActionCommand, RotorCommand
+
+#: The default topics of a message family: raw commands in, applied commands out, the status
+#: and the plant's episode records (remappable like any topic).
+QUAD_TOPICS = {
+    "raw": protocol.RAW_COMMAND,
+    "command": protocol.COMMAND,
+    "status": protocol.SUPPRESSOR_STATUS,
+    "episode": protocol.EPISODE,
+}
+GYM_TOPICS = {
+    "raw": protocol.GYM_RAW_COMMAND,
+    "command": protocol.GYM_COMMAND,
+    "status": protocol.GYM_SUPPRESSOR_STATUS,
+    "episode": protocol.GYM_EPISODE,
+}
 
 
 @dataclass(frozen=True)
@@ -27,15 +43,23 @@ class Adapter:
     fixed_dim: int | None  # None: any length (taken from the action_dim parameter)
     #: Messages are taken and sent serialized (subscribe with ``raw=True``, publish bytes).
     raw: bool = False
+    topics: tuple[tuple[str, str], ...] = tuple(QUAD_TOPICS.items())
 
     @property
     def counted(self) -> bool:
-        """True when messages carry (episode, step) counters (RotorCommand, taken raw)."""
-        return self.msg_type is RotorCommand
+        """True when messages carry (episode, step) counters (RotorCommand, ActionCommand, taken raw)."""
+        return self.msg_type in (RotorCommand, ActionCommand)
+
+    def topic(self, role: str) -> str:
+        """The default topic of ``role`` (raw, command, status, episode) for this message family."""
+        return dict(self.topics)[role]
 
     def unpack(self, msg: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
-        """``(vector, counters)``; a raw message that is not a decodable RotorCommand raises
-        ValueError saying why."""
+        """``(vector, counters)``; a raw message that is not a decodable RotorCommand (ActionCommand)
+        raises ValueError saying why."""
+        if self.msg_type is ActionCommand:
+            episode, step, u = gym_cdr.decode_action(msg)
+            return u.copy(), (episode, step)
         if self.raw:  # RotorCommand
             episode, step, u = cdr.decode_command_tuple(msg)
             return np.array(u), (episode, step)
@@ -50,6 +74,8 @@ class Adapter:
     ) -> Any:
         """A message of this type carrying ``vec``. TwistStamped copies the input's header
         (frame and stamp); ``stamp`` (a builtin_interfaces/Time) replaces the stamp."""
+        if self.msg_type is ActionCommand:
+            return gym_cdr.encode_action(self.header_bytes(template), *(counters or (0, 0)), vec)
         if self.raw:  # RotorCommand: counters always known
             return cdr.encode_command(
                 self.header_bytes(template), *(counters or (0, 0)), np.asarray(vec, dtype=float).tolist()
@@ -87,6 +113,10 @@ STAMP_POLICIES = ("input", "now")
 
 ADAPTERS = {
     "rotor_command": Adapter("rotor_command", RotorCommand, 2, raw=True),
+    # a Gymnasium plant's command (gym_sim), any length: gym/cmd_raw -> gym/cmd
+    "action_command": Adapter(
+        "action_command", ActionCommand, None, raw=True, topics=tuple(GYM_TOPICS.items())
+    ),
     "float64_multi_array": Adapter("float64_multi_array", Float64MultiArray, None),
     "twist": Adapter("twist", Twist, 6),
     "twist_stamped": Adapter("twist_stamped", TwistStamped, 6),

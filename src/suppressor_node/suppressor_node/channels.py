@@ -75,12 +75,14 @@ class VehicleChannel(Channel):
         self.dim = dim
         self.core = Suppressor(node.config())
         self.guard = CommandGuard(self.core, node.safe_command)
-        self.pub = node.create_publisher(adapter.msg_type, protocol.COMMAND, pub_qos)
-        self.pub_status = node.create_publisher(SuppressorStatus, protocol.SUPPRESSOR_STATUS, pub_qos)
+        self.pub = node.create_publisher(adapter.msg_type, adapter.topic("command"), pub_qos)
+        self.pub_status = node.create_publisher(SuppressorStatus, adapter.topic("status"), pub_qos)
         self.sub = node.create_subscription(
-            adapter.msg_type, protocol.RAW_COMMAND, self._on_raw, qos, raw=adapter.raw
+            adapter.msg_type, adapter.topic("raw"), self._on_raw, qos, raw=adapter.raw
         )
-        self.sub_info = node.create_subscription(EpisodeInfo, protocol.EPISODE, self._on_episode, LATCHED_QOS)
+        self.sub_info = node.create_subscription(
+            EpisodeInfo, adapter.topic("episode"), self._on_episode, LATCHED_QOS
+        )
         self.last_counters: tuple[int, int] | None = None
         self.last_template: Any = None
         self.started = -1  # the episode the plant last said it started
@@ -238,20 +240,30 @@ class VehicleChannel(Channel):
         )
 
 
-class FleetChannel(Channel):
-    """FleetCommand on ``quad/fleet/cmd_raw`` -> ``quad/fleet/cmd``; no status topic."""
+#: The fleet topics of each family: raw commands in, applied commands out, the episode records.
+FLEET_TOPICS = {
+    "quad": (protocol.FLEET_RAW_COMMAND, protocol.FLEET_COMMAND, protocol.EPISODE),
+    "gym": (protocol.GYM_FLEET_RAW_COMMAND, protocol.GYM_FLEET_COMMAND, protocol.GYM_EPISODE),
+}
 
-    def __init__(self, node: SuppressorHost, qos: QoSProfile, pub_qos: QoSProfile) -> None:
+
+class FleetChannel(Channel):
+    """FleetCommand on ``quad/fleet/cmd_raw`` -> ``quad/fleet/cmd`` (a Gymnasium plant's:
+    ``gym/fleet/...``, ``dim`` values per slot); no status topic."""
+
+    def __init__(
+        self, node: SuppressorHost, qos: QoSProfile, pub_qos: QoSProfile, dim: int = 2, family: str = "quad"
+    ) -> None:
         super().__init__(node)
+        self.dim = dim
         self.core = self.fleet = FleetSuppressor(node.config())
-        self.pub = node.create_publisher(FleetCommand, protocol.FLEET_COMMAND, pub_qos)
-        self.sub = node.create_subscription(
-            FleetCommand, protocol.FLEET_RAW_COMMAND, self._on_raw, qos, raw=True
-        )
+        raw_topic, cmd_topic, episode_topic = FLEET_TOPICS[family]
+        self.pub = node.create_publisher(FleetCommand, cmd_topic, pub_qos)
+        self.sub = node.create_subscription(FleetCommand, raw_topic, self._on_raw, qos, raw=True)
         # as bytes, of which only status, seed and episode are read: a batch starts and ends with
         # one record per rollout (288 per CI-3 run)
         self.sub_info = node.create_subscription(
-            EpisodeInfo, protocol.EPISODE, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH), raw=True
+            EpisodeInfo, episode_topic, self._on_episode, latched_qos(FLEET_EPISODE_DEPTH), raw=True
         )
         self.batch: int | None = None
         self.last_fleet: tuple[bytes, int, int, bytes, int] | None = None
@@ -282,7 +294,7 @@ class FleetChannel(Channel):
     def _on_raw(self, raw: bytes) -> None:
         self.node.watchdog.raw_arrived()
         try:
-            batch, step, rollouts, view = fleet_cdr.split_fleet_command(raw)
+            batch, step, rollouts, view = fleet_cdr.split_fleet_command(raw, self.dim)
         except (ValueError, IndexError, struct.error) as exc:
             self.rejected += 1
             self.node.get_logger().warning(f"refused fleet command: {exc}")

@@ -26,7 +26,7 @@ from suppressor_node.chain import parse_chain, ramp_toward
 from suppressor_node.channels import Channel, FleetChannel, SuppressorHost, VehicleChannel
 from suppressor_node.core import SuppressorConfig, beta_chain_clash, config_from_params
 from suppressor_node.filters import StageError
-from suppressor_node.params import FLEET, PARAMS
+from suppressor_node.params import FLEETS, PARAMS
 from suppressor_node.watchdog import Watchdog
 
 
@@ -57,11 +57,12 @@ class SuppressorNode(SuppressorHost):
         qos = stream_qos(self.p["qos_depth"], reliable=reliable)
         # Its writers keep WRITER_DEPTH samples or more to re-send what a stalled reader missed.
         pub_qos = stream_qos(max(self.p["qos_depth"], WRITER_DEPTH), reliable=reliable)
-        if self.p["message_type"] == FLEET:
-            self.dim = 2
+        if self.p["message_type"] in FLEETS:
+            family = FLEETS[self.p["message_type"]]
+            self.dim = 2 if family == "quad" else self.p["action_dim"]
             self._check_safe_command()
-            self.channel = FleetChannel(self, qos, pub_qos)
-            described = f"type={FLEET}"
+            self.channel = FleetChannel(self, qos, pub_qos, self.dim, family)
+            described = f"type={self.p['message_type']} dim={self.dim}"
             seeded = "noise seed per slot from the message"
         else:
             adapter = ADAPTERS[self.p["message_type"]]
@@ -76,10 +77,10 @@ class SuppressorNode(SuppressorHost):
             self.channel = VehicleChannel(self, adapter, self.dim, qos, pub_qos)
             described = f"type={adapter.name} dim={self.dim}"
             seeded = f"seed={self.p['seed']}"
-        if self.p["message_type"] == FLEET and self.p["timeout_action"] != "safe":
+        if self.p["message_type"] in FLEETS and self.p["timeout_action"] != "safe":
             raise ValueError(
-                f"parameter timeout_action={self.p['timeout_action']} refused: fleet_command sends "
-                "safe_command only (hold and ramp are per vehicle)"
+                f"parameter timeout_action={self.p['timeout_action']} refused: {self.p['message_type']} "
+                "sends safe_command only (hold and ramp are per vehicle)"
             )
         self.watchdog_timer = self.create_timer(self.p["safe_command_period"], self._watchdog)
         self._reported_rejections = 0

@@ -20,6 +20,10 @@ from suppressor_node.core import MODES, NOISE_KINDS
 
 #: message_type of fleet mode: FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd.
 FLEET = "fleet_command"
+#: message_type of a Gymnasium plant's fleet mode: FleetCommand of action_dim values per slot on
+#: gym/fleet/cmd_raw -> gym/fleet/cmd.
+GYM_FLEET = "gym_fleet_command"
+FLEETS = {FLEET: "quad", GYM_FLEET: "gym"}
 #: Largest noise_std: beyond it the noise is no perturbation, and its draws overflow the filter.
 MAX_NOISE_STD = 1e6
 #: Shortest safe_command_period (its timer also runs the watchdog check).
@@ -95,10 +99,12 @@ PARAMS = [
     ParamSpec(
         "message_type",
         "rotor_command",
-        "rotor_command, float64_multi_array, twist, twist_stamped, or fleet_command "
-        "(FleetCommand on quad/fleet/cmd_raw -> quad/fleet/cmd; each slot filtered with its own state and "
-        "its own noise stream (seed, episode) taken from the message; no status topic).",
-        one_of(*ADAPTERS, FLEET),
+        "rotor_command, action_command (a Gymnasium plant's, action_dim values: gym/cmd_raw -> gym/cmd), "
+        "float64_multi_array, twist, twist_stamped, fleet_command (FleetCommand on quad/fleet/cmd_raw -> "
+        "quad/fleet/cmd; each slot filtered with its own state and its own noise stream (seed, episode) "
+        "taken from the message; no status topic) or gym_fleet_command (the same on gym/fleet/..., "
+        "action_dim values per slot).",
+        one_of(*ADAPTERS, FLEET, GYM_FLEET),
         True,
     ),
     ParamSpec(

@@ -53,16 +53,20 @@ def _json_kind(value: object) -> str:
     return "a boolean" if isinstance(value, bool) else "a number"
 
 
+#: The topics a bare entry may name: the quadrotor's graph and a Gymnasium plant's.
+KNOWN_TOPICS = {**protocol.GRAPH_TOPICS, **protocol.GYM_GRAPH_TOPICS}
+
+
 def parse_topics(entries: list[str]) -> dict[str, str]:
     """``["/topic=pkg/msg/Type", ...]`` to ``{topic: type}``; a bare topic takes the graph's type."""
     out: dict[str, str] = {}
     for e in entries:
         name, _, ty = str(e).partition("=")
         name = name.strip()
-        ty = ty.strip() or protocol.GRAPH_TOPICS.get(name, "")
+        ty = ty.strip() or KNOWN_TOPICS.get(name, "")
         if not name or not ty or ty.count("/") != 2:
             raise ValueError(
-                f"topic entry {e!r}: expected '/topic=pkg/msg/Type' or one of {sorted(protocol.GRAPH_TOPICS)}"
+                f"topic entry {e!r}: expected '/topic=pkg/msg/Type' or one of {sorted(KNOWN_TOPICS)}"
             )
         out[name] = ty
     return out

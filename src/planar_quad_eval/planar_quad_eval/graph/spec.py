@@ -39,6 +39,10 @@ class GraphRunSpec:
     #: so the run carries on with the next episode (0: it is not; the simulator then aborts
     #: the remaining episodes on its command timeout).
     respawn: int = 0
+    #: A Gymnasium plant (gym_sim) instead of the quadrotor: its env id and ``gymnasium.make``
+    #: keyword arguments; ``horizon`` 0 is then the env's own time limit.
+    env_id: str = ""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
     #: Record ``/clock`` and the suppressor's status too (the analysis needs neither: stamps are
     #: in the states, u_pi and u_app are on the command topics). Off, the recorder takes 3
     #: messages per lockstep cycle instead of 5.
@@ -102,20 +106,33 @@ class GraphRunResult:
         return load_run(self.bag)
 
 
+#: A plant's chain topics, relative: (state, command, raw command) of the vehicle and the fleet
+#: form, the episode records, the suppressor's status.
+PLANT_TOPICS = {
+    "quad": (
+        (protocol.STATE, protocol.COMMAND, protocol.RAW_COMMAND),
+        (protocol.FLEET_STATE, protocol.FLEET_COMMAND, protocol.FLEET_RAW_COMMAND),
+        protocol.EPISODE,
+        protocol.SUPPRESSOR_STATUS,
+    ),
+    "gym": (
+        (protocol.GYM_OBS, protocol.GYM_COMMAND, protocol.GYM_RAW_COMMAND),
+        (protocol.GYM_FLEET_OBS, protocol.GYM_FLEET_COMMAND, protocol.GYM_FLEET_RAW_COMMAND),
+        protocol.GYM_EPISODE,
+        protocol.GYM_SUPPRESSOR_STATUS,
+    ),
+}
+
+
 def _chain_topics(spec: GraphRunSpec) -> tuple[tuple[str, str, str], list[str]]:
     """The chain's (state, command, raw command) topics, relative, and what the recorder records."""
     fleet = spec.fleet_size > 0
-    vehicle = (
-        (protocol.FLEET_STATE, protocol.FLEET_COMMAND, protocol.FLEET_RAW_COMMAND)
-        if fleet
-        else (protocol.STATE, protocol.COMMAND, protocol.RAW_COMMAND)
-    )
+    one, many, episode, status = PLANT_TOPICS["gym" if spec.env_id else "quad"]
+    vehicle = many if fleet else one
     state, cmd, cmd_raw = (bag_topic(t) for t in vehicle)
-    topics = [state, cmd, bag_topic(protocol.EPISODE)] + ([protocol.CLOCK] if spec.record_all else [])
+    topics = [state, cmd, bag_topic(episode)] + ([protocol.CLOCK] if spec.record_all else [])
     if spec.suppressor is not None:
-        topics += [cmd_raw] + (
-            [] if fleet or not spec.record_all else [bag_topic(protocol.SUPPRESSOR_STATUS)]
-        )
+        topics += [cmd_raw] + ([] if fleet or not spec.record_all else [bag_topic(status)])
     return vehicle, topics
 
 
@@ -157,31 +174,58 @@ def graph_nodes(spec: GraphRunSpec, bag: Path, domain: int) -> list[NodeSpec]:
             "policy",
             "policy_node",
             "policy",
-            {"scenario": spec.scenario, **({"fleet": True} if fleet else {}), **spec.policy_params},
+            {**_plant_of_policy(spec), **({"fleet": True} if fleet else {}), **spec.policy_params},
             None if spec.suppressor is not None else {vehicle[2]: vehicle[1]},
         ),
     ]
     if spec.suppressor is not None:
-        sup = {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
-        nodes.append(NodeSpec("suppressor", "suppressor_node", "suppressor", sup))
+        nodes.append(NodeSpec("suppressor", "suppressor_node", "suppressor", _suppressor_params(spec)))
     fleet_params = {"fleet_size": spec.fleet_size, "seeds": list(spec.seeds or [spec.seed])} if fleet else {}
     chain_topics = tuple(bag_topic(t) for t in vehicle)
+    plant = (
+        {"env_id": spec.env_id, "env_kwargs": json.dumps(spec.env_kwargs)}
+        if spec.env_id
+        else {"scenario": spec.scenario}
+    )
     sim_params = {
-        "scenario": spec.scenario,
+        **plant,
         "seed": spec.seed,
         "n_episodes": spec.n_episodes,
         "horizon": spec.horizon,
         "timing_mode": spec.timing_mode,
         "cmd_timeout": spec.cmd_timeout,
         "wait_for_subscribers": 2,
-        "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, chain_topics),
+        "wait_for_topics": _expected_subscriptions(topics, spec.suppressor is not None, chain_topics, spec),
         "wait_for_ready": [protocol.RECORDER_READY],
         **fleet_params,
         **spec.labels(),
         **spec.sim_params,
     }
-    nodes.append(NodeSpec("quad_sim", "quad_sim", "sim", sim_params))
+    # the plant's role keeps the name quad_sim (logs, exit codes, the workers' roles) whatever it runs
+    nodes.append(NodeSpec("quad_sim", "gym_sim" if spec.env_id else "quad_sim", "sim", sim_params))
     return nodes
+
+
+def _plant_of_policy(spec: GraphRunSpec) -> dict[str, Any]:
+    """What the policy node is told of the plant: the scenario, or the Gymnasium env."""
+    if spec.env_id:
+        return {"env_id": spec.env_id, "env_kwargs": json.dumps(spec.env_kwargs)}
+    return {"scenario": spec.scenario}
+
+
+def _suppressor_params(spec: GraphRunSpec) -> dict[str, Any]:
+    """The suppressor's parameters with the message type of the plant and the timing form."""
+    assert spec.suppressor is not None
+    fleet = spec.fleet_size > 0
+    if not spec.env_id:
+        return {**spec.suppressor, **({"message_type": "fleet_command"} if fleet else {})}
+    from gym_sim.envs import describe, make_plant_env
+
+    env = make_plant_env(spec.env_id, spec.env_kwargs)
+    dim = describe(env, spec.env_id).act_dim
+    env.close()
+    kind = "gym_fleet_command" if fleet else "action_command"
+    return {**spec.suppressor, "message_type": kind, "action_dim": dim}
 
 
 def _describe_exit(code: int | None) -> str:
@@ -221,6 +265,10 @@ def _bag_problems(bag: Path) -> list[str]:
     """What the bag of a run says went wrong: aborted or incomplete episodes, damage."""
     if not bag.joinpath("metadata.yaml").exists():
         return [f"no bag was written at {bag}"]
+    from analyzer_node.bag.metadata import read_config
+
+    if read_config(bag).get("spec", {}).get("env_id"):
+        return _gym_bag_problems(bag)
     from analyzer_node.graph_bags.episodes import BagScan, iter_episodes
 
     out = []
@@ -246,16 +294,32 @@ def _bag_problems(bag: Path) -> list[str]:
     return out
 
 
-def _expected_subscriptions(recorded: list[str], suppressed: bool, chain: tuple[str, str, str]) -> list[str]:
+def _gym_bag_problems(bag: Path) -> list[str]:
+    """:func:`_bag_problems` of a Gymnasium plant's bag."""
+    from analyzer_node.gym_bags import read_gym_bag
+
+    try:
+        episodes, scan = read_gym_bag(bag)
+    except Exception as exc:  # a damaged bag is a problem of its own, said as such
+        return [f"the bag could not be read: {exc}"]
+    aborted = [(e.seed, e.episode) for e in episodes if e.status != "completed"]
+    out = [f"{len(aborted)} episode(s) aborted or without an end record: {aborted[:10]}"] if aborted else []
+    return out + ([f"bag: {scan.error}"] if scan.error else [])
+
+
+def _expected_subscriptions(
+    recorded: list[str], suppressed: bool, chain: tuple[str, str, str], spec: GraphRunSpec
+) -> list[str]:
     """'topic=N' for the simulator's start-up check: the chain's own subscriber plus the recorder;
     ``chain`` is the (state, command, raw command) topics as recorded."""
     state, cmd, cmd_raw = chain
+    _, _, episode, status = PLANT_TOPICS["gym" if spec.env_id else "quad"]
     regular = {
         state: 1,
         cmd: 1,
         cmd_raw: 1 if suppressed else 0,
-        bag_topic(protocol.SUPPRESSOR_STATUS): 0,
-        bag_topic(protocol.EPISODE): 1 if suppressed else 0,
+        bag_topic(status): 0,
+        bag_topic(episode): 1 if suppressed else 0,
         protocol.CLOCK: 0,
     }
     return [f"{t}={regular.get(t, 0) + 1}" for t in recorded]

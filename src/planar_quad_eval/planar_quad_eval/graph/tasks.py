@@ -34,7 +34,11 @@ def reference_rollouts(spec: GraphRunSpec) -> list[Any]:
 
 def reference_check(spec: GraphRunSpec, bag: Path) -> float:
     """Largest |state difference| between the bag and the fleet reference runner (inf if the
-    bag lacks a rollout)."""
+    bag lacks a rollout); a Gymnasium plant's: of its observations, commands and rewards."""
+    if spec.env_id:
+        from planar_quad_eval.graph.gym_reference import gym_reference_check
+
+        return gym_reference_check(spec, bag)
     return largest_difference(bag, reference_rollouts(spec))
 
 

@@ -1,38 +1,40 @@
-"""The simulator's fleet mode: N rollouts per FleetState/FleetCommand message, lockstep.
+"""The plant node's fleet mode, for any plant: N rollouts per fleet message, lockstep.
 
 Each message carries every slot's (seed, episode), state and activity; a slot whose rollout
-ended (bounds, bad command) stays in the batch, inactive, until the whole batch is done.
+ended (bounds, bad command, the env's own end) stays in the batch, inactive, until the whole
+batch is done.
 """
 
 from __future__ import annotations
 
 import struct
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
 from planar_quad_common import cdr, fleet_cdr, protocol
+from planar_quad_common.plant_drivers import Driver
+from planar_quad_common.plant_node import PlantNode
 from planar_quad_common.qos import STREAM_QOS, STREAM_WRITER_QOS, episode_burst_qos
-from planar_quad_msgs.msg import FleetCommand, FleetState
-from quad_sim.sim_core import FleetSimulator, fleet_slots, sim_time
-from quad_sim.sim_drivers import Driver, SimHost, stamp_parts
+from planar_quad_common.rollouts import fleet_slots, sim_time, stamp_parts
 
 
 class FleetDriver(Driver):
-    """N rollouts per FleetState/FleetCommand message (quad/fleet/state, quad/fleet/cmd), lockstep."""
+    """N rollouts per fleet state/command message (the plant's fleet topics), lockstep."""
 
-    def __init__(self, node: SimHost) -> None:
+    def __init__(self, node: PlantNode) -> None:
         super().__init__(node)
         seeds = list(self.p["seeds"] or [self.p["seed"]])
         self.batches = fleet_slots(seeds, self.episodes, self.p["fleet_size"])
-        self.fleet = FleetSimulator(self.scenario, self.p["horizon"], self.p["state_limit"])
+        self.fleet = self.plant.fleet_core(self.p)
         self.batch = -1
         # Every slot's EpisodeInfo goes out in one burst at batch start and end: keep them all.
         self.info_qos = episode_burst_qos(self.p["fleet_size"])
-        self.pub_state = node.create_publisher(FleetState, protocol.FLEET_STATE, STREAM_WRITER_QOS)
+        types, topics = self.plant.types, self.plant.topics
+        self.pub_state = node.create_publisher(types["fleet_state"], topics["fleet_state"], STREAM_WRITER_QOS)
         self.sub_cmd = node.create_subscription(
-            FleetCommand, protocol.FLEET_COMMAND, self._on_cmd, STREAM_QOS, raw=True
+            types["fleet_command"], topics["fleet_command"], self._on_cmd, STREAM_QOS, raw=True
         )
         self._rollouts: tuple[int, bytes] = (-1, b"")
 
@@ -44,12 +46,7 @@ class FleetDriver(Driver):
         self.fleet.state_limit = limit
 
     def publish_handshake(self) -> None:
-        msg = FleetState(
-            batch=protocol.HANDSHAKE_BATCH, step=0, terminal=False, seed=[0], episode=[0], active=[True]
-        )
-        msg.header.frame_id = self.scenario.key
-        msg.state = np.asarray(self.scenario.x_op, dtype=float).tolist()
-        self.pub_state.publish(msg)
+        self.pub_state.publish(self.plant.fleet_handshake())
 
     def start(self) -> None:
         self._watch(self._watchdog)
@@ -62,17 +59,18 @@ class FleetDriver(Driver):
             return
         self.fleet.reset(self.batches[self.batch])
         self.running = True
-        for (seed, episode), x0 in zip(self.fleet.slots, self.fleet.states, strict=True):
-            self.node.publish_info(protocol.STATUS_STARTED, "", seed, episode, 0, x0=x0.copy())
+        for i, (seed, episode) in enumerate(self.fleet.slots):
+            self.node.publish_info(
+                protocol.STATUS_STARTED, "", seed, episode, 0, x0=self.fleet.initial_state(i)
+            )
         self._publish_state()
 
-    def _end_slots(self, slots: Iterable[int], reason_of: Callable[[int], str]) -> None:
+    def _end_slots(self, slots: Iterable[int]) -> None:
         for i in slots:
             seed, episode = self.fleet.slots[i]
-            reason = reason_of(i)
-            status = protocol.STATUS_ABORTED if reason else protocol.STATUS_COMPLETED
+            status, reason = self.fleet.outcome(int(i))
             self.node.publish_info(status, reason, seed, episode, self.fleet.steps_completed(i))
-            if reason:
+            if status == protocol.STATUS_ABORTED:
                 self.aborted.append((episode, reason))
                 self.node.get_logger().warning(f"rollout (seed {seed}, episode {episode}) aborted: {reason}")
             else:
@@ -80,7 +78,7 @@ class FleetDriver(Driver):
 
     def _on_cmd(self, raw: bytes) -> None:
         try:
-            batch, step, _, u = fleet_cdr.split_fleet_command(raw)
+            batch, step, _, u = fleet_cdr.split_fleet_command(raw, self.plant.act_dim)
         except (ValueError, IndexError, struct.error) as exc:
             self.node.refuse_message("fleet command", exc)
             return
@@ -90,22 +88,23 @@ class FleetDriver(Driver):
         if not self.running or batch != self.batch or step != self.fleet.step:
             self.stale += 1
             return
-        n = len(self.fleet.slots)
-        if u.size != 2 * n:
+        n, d = len(self.fleet.slots), self.plant.act_dim
+        if u.size != d * n:
             self.stale += 1
             self.node.get_logger().warning(
                 f"fleet command for batch {batch} step {step} has {u.size} "
-                f"values, expected {2 * n} (2 per slot); ignored"
+                f"values, expected {d * n} ({d} per slot); ignored"
             )
             return
         was_active = self.fleet.active.copy()
         self.fleet.apply(np.array(u, dtype=float))  # (a copy: u is a view of the message)
-        ended = np.flatnonzero(was_active & ~self.fleet.active)
-        self._end_slots(ended, lambda i: self.fleet.reasons[int(i)])
+        self._end_slots(np.flatnonzero(was_active & ~self.fleet.active))
         if self.fleet.done:
             self.running = False
+            still = np.flatnonzero(self.fleet.active)
+            self.fleet.finish()  # the horizon ends the slots still running
             self._publish_state(terminal=True)
-            self._end_slots(np.flatnonzero(self.fleet.active), lambda i: "")
+            self._end_slots(still)
             self._start_next_batch()
         else:
             self._publish_state()
@@ -119,30 +118,40 @@ class FleetDriver(Driver):
             f"cmd_timeout={self.p['cmd_timeout']} s"
         )
         active = np.flatnonzero(self.fleet.active)
-        self.fleet.active[:] = False
-        self.fleet.ended_at[active] = self.fleet.step
-        self._end_slots(active, lambda i: reason)
+        for i in active:
+            self.fleet.abort(int(i), reason)
+        self._end_slots(active)
         self._start_next_batch()
 
     def _publish_state(self, terminal: bool = False) -> None:
         """The batch's FleetState (and /clock), as bytes (:mod:`planar_quad_common.fleet_cdr`)."""
         f = self.fleet
-        sec, nanosec = stamp_parts(sim_time(self.batch, f.step, f.horizon, self.scenario.dt))
+        sec, nanosec = stamp_parts(sim_time(self.batch, f.step, f.horizon, self.plant.dt))
         if self._rollouts[0] != self.batch:  # the batch's seed and episode arrays, once per batch
             self._rollouts = (
                 self.batch,
                 fleet_cdr.rollouts([s for s, _ in f.slots], [e for _, e in f.slots]),
             )
-        raw = fleet_cdr.encode_fleet_state(
-            cdr.header(sec, nanosec, self.scenario.key),
-            self.batch,
-            f.step,
-            terminal,
-            self._rollouts[1],
-            f.active,
-            f.states,
+        raw = self.plant.encode_fleet_state(
+            cdr.header(sec, nanosec, self.plant.key), self.batch, f, terminal, self._rollouts[1]
         )
         self.t_sent = time.monotonic()
         self.pub_state.publish(raw)
         if self.p["publish_clock"]:
             self.node.pub_clock.publish(cdr.encode_clock(sec, nanosec))
+
+
+def make_driver(node: PlantNode) -> Driver:
+    """The driver the node's parameters ask for; ValueError for a combination that cannot run."""
+    from planar_quad_common.plant_drivers import LockstepDriver, RealtimeDriver
+    from planar_quad_common.plant_node import check_counters
+
+    check_counters(node.p, node.plant.dt)
+    if node.p["fleet_size"]:
+        if node.p["timing_mode"] != "lockstep":
+            raise ValueError(
+                f"parameter fleet_size={node.p['fleet_size']} refused: fleet mode needs "
+                f"timing_mode lockstep, got {node.p['timing_mode']!r}"
+            )
+        return FleetDriver(node)
+    return LockstepDriver(node) if node.p["timing_mode"] == "lockstep" else RealtimeDriver(node)

@@ -1,98 +1,103 @@
-"""The simulator node's timing modes, one driver each, chosen once at start-up.
+"""The plant node's timing modes, one driver each, chosen once at start-up, for any plant.
 
 A driver owns its topics and its state: lockstep (publish state k, wait for the command
 answering (episode, k), integrate), realtime (ticks on an absolute schedule, zero-order hold
-of the latest command, late commands counted) and fleet (:mod:`quad_sim.fleet_driver`).
-The node (:mod:`quad_sim.sim_node`) owns parameters, start-up, the handshake and episode info.
-The one-vehicle state, command and /clock go as serialized CDR (:mod:`planar_quad_common.cdr`).
+of the latest command, late commands counted) and fleet (:mod:`planar_quad_common.plant_fleet`).
+The node (:mod:`planar_quad_common.plant_node`) owns parameters, start-up, the handshake and
+episode info; the plant (:class:`Plant`: the quadrotor, a Gymnasium env) its cores, message types
+and codecs. States, commands and /clock go as serialized CDR.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from planar_quad_common import cdr, protocol
-from planar_quad_common.node import ManagedNode
+from planar_quad_common.plant_node import PlantNode
 from planar_quad_common.qos import LATCHED_QOS, STREAM_QOS, STREAM_WRITER_QOS
-from planar_quad_msgs.msg import PlanarQuadState, RotorCommand
-from quad_sim.scenarios import Scenario
-from quad_sim.sim_core import EpisodeSimulator, sim_time
+from planar_quad_common.rollouts import sim_time, stamp_parts
 
 
-def stamp_parts(t: float) -> tuple[int, int]:
-    """``(sec, nanosec)`` of simulation time ``t``."""
-    sec = math.floor(t)
-    return sec, min(round((t - sec) * 1e9), 999_999_999)
+class EpisodeCore(Protocol):
+    """One rollout at a time: ``reset(episode)``, then ``apply(u)`` per step."""
+
+    seed: int
+    episode: int
+    step: int
+    horizon: int
+    state_limit: float
+
+    def reset(self, episode: int) -> Any: ...
+
+    def check_command(self, u: np.ndarray) -> str | None: ...
+
+    def apply(self, u: np.ndarray) -> Any: ...
+
+    def outcome(self) -> tuple[int, str] | None:
+        """After a step: ``(status, reason)`` when the episode has ended, else None."""
+        ...
 
 
-class SimHost(ManagedNode):
-    """What a driver uses of the simulator node (:class:`quad_sim.sim_node.SimNode`)."""
+class FleetCore(Protocol):
+    """Several rollouts ``(seed, episode)`` advanced together (see :class:`EpisodeCore`)."""
 
-    p: dict[str, Any]
-    scenario: Scenario
-    driver: Driver
-    pub_info: Any
-    pub_clock: Any
-    #: x_0 of each rollout between its STARTED record and its last (see :meth:`publish_info`).
-    _x0: dict[tuple[int, int], np.ndarray]
+    slots: list[tuple[int, int]]
+    step: int
+    horizon: int
+    state_limit: float
+    active: np.ndarray
 
-    def publish_info(
-        self,
-        status: int,
-        reason: str,
-        seed: int,
-        episode: int,
-        steps: int,
-        late: int = 0,
-        jitter: tuple[float, float] | None = None,
-        x0: np.ndarray | None = None,
-    ) -> None:
-        """The latched EpisodeInfo of one rollout; ``jitter`` is (p99 period deviation, max period),
-        ``x0`` its initial state when the caller holds it (a fleet's reset drew it). Published as
-        bytes (:func:`planar_quad_common.cdr.encode_episode_info`): a fleet batch starts and ends
-        with one per rollout, 288 per CI-3 run."""
-        r = cdr.EpisodeInfoRecord()
-        r.frame_id = r.scenario = self.scenario.key
-        r.seed, r.episode, r.n_episodes, r.horizon = seed, episode, self.driver.n_rollouts, self.p["horizon"]
-        r.dt, r.noise_level, r.noise_kind = (
-            self.scenario.dt,
-            float(self.p["noise_level"]),
-            self.p["noise_kind"],
-        )
-        r.beta, r.condition = float(self.p["beta"]), self.p["condition"]
-        r.suppressor_mode, r.timing_mode = self.p["suppressor_mode"], self.p["timing_mode"]
-        r.status, r.steps_completed, r.late_commands, r.reason = status, steps, late, reason
-        r.period_jitter_p99, r.period_max = (
-            (float(jitter[0]), float(jitter[1])) if jitter is not None else (0.0, 0.0)
-        )
-        # the rollout's x_0, drawn once for its two records (its seeded draw costs 0.1 ms)
-        key = (seed, episode)
-        if status == protocol.STATUS_STARTED:
-            x0 = self._x0[key] = self.scenario.initial_state(seed, episode) if x0 is None else x0
-        else:
-            kept = self._x0.pop(key, None)
-            x0 = (
-                x0
-                if x0 is not None
-                else kept
-                if kept is not None
-                else self.scenario.initial_state(seed, episode)
-            )
-        r.initial_state = tuple(float(v) for v in x0)
-        sec, nanosec = stamp_parts(sim_time(episode, 0, self.p["horizon"], self.scenario.dt))
-        self.pub_info.publish(cdr.encode_episode_info(r, sec, nanosec))
+    def reset(self, slots: list[tuple[int, int]]) -> Any: ...
 
-    def handshake_answered(self) -> None:
-        raise NotImplementedError
+    def apply(self, u: np.ndarray) -> Any: ...
 
-    def finish(self) -> None:
-        raise NotImplementedError
+    def abort(self, i: int, reason: str) -> None: ...
+
+    def outcome(self, i: int) -> tuple[int, str]: ...
+
+    def initial_state(self, i: int) -> np.ndarray | None: ...
+
+    def steps_completed(self, i: int) -> int: ...
+
+    @property
+    def done(self) -> bool: ...
+
+
+class Plant(Protocol):
+    """What a plant gives the drivers: its name, period, cores, message types, topics, codecs."""
+
+    key: str
+    dt: float
+    act_dim: int
+    u_rest: np.ndarray
+    episode_info_type: type
+    #: Message types: state, command, fleet_state, fleet_command.
+    types: dict[str, type]
+    #: Topic names: state, command, fleet_state, fleet_command, episode.
+    topics: dict[str, str]
+
+    def episode_core(self, p: dict[str, Any]) -> EpisodeCore: ...
+
+    def fleet_core(self, p: dict[str, Any]) -> FleetCore: ...
+
+    def initial_state(self, seed: int, episode: int) -> np.ndarray: ...
+
+    def handshake_state(self) -> Any: ...
+
+    def fleet_handshake(self) -> Any: ...
+
+    def encode_state(self, hdr: bytes, core: Any, terminal: bool) -> bytes: ...
+
+    def decode_command(self, raw: bytes) -> tuple[int, int, Any]: ...
+
+    def encode_fleet_state(
+        self, hdr: bytes, batch: int, core: Any, terminal: bool, rollouts: bytes
+    ) -> bytes: ...
 
 
 class Driver:
@@ -100,10 +105,10 @@ class Driver:
 
     info_qos = LATCHED_QOS
 
-    def __init__(self, node: SimHost) -> None:
+    def __init__(self, node: PlantNode) -> None:
         self.node = node
         self.p = node.p
-        self.scenario = node.scenario
+        self.plant: Plant = node.plant
         self.episodes = range(self.p["first_episode"], self.p["first_episode"] + self.p["n_episodes"])
         self.completed = 0
         self.aborted: list[tuple[int, str]] = []
@@ -142,29 +147,28 @@ class Driver:
 
 
 class EpisodeDriver(Driver):
-    """One vehicle per message (quad/state, quad/cmd): what lockstep and realtime share."""
+    """One rollout per message (the plant's state and command topics): what lockstep and
+    realtime share."""
 
-    def __init__(self, node: SimHost) -> None:
+    def __init__(self, node: PlantNode) -> None:
         super().__init__(node)
-        self.sim = EpisodeSimulator(self.scenario, self.p["seed"], self.p["horizon"], self.p["state_limit"])
+        self.sim = self.plant.episode_core(self.p)
         self.next_index = 0
-        self.pub_state = node.create_publisher(PlanarQuadState, protocol.STATE, STREAM_WRITER_QOS)
+        types, topics = self.plant.types, self.plant.topics
+        self.pub_state = node.create_publisher(types["state"], topics["state"], STREAM_WRITER_QOS)
         self.sub_cmd = node.create_subscription(
-            RotorCommand, protocol.COMMAND, self._on_raw, STREAM_QOS, raw=True
+            types["command"], topics["command"], self._on_raw, STREAM_QOS, raw=True
         )
 
     def set_state_limit(self, limit: float) -> None:
         self.sim.state_limit = limit
 
     def publish_handshake(self) -> None:
-        msg = PlanarQuadState(episode=protocol.HANDSHAKE_EPISODE, step=0, terminal=False)
-        msg.header.frame_id = self.scenario.key
-        msg.state = np.asarray(self.scenario.x_op, dtype=float)
-        self.pub_state.publish(msg)
+        self.pub_state.publish(self.plant.handshake_state())
 
     def _on_raw(self, raw: bytes) -> None:
         try:
-            episode, step, u = cdr.decode_command_tuple(raw)
+            episode, step, u = self.plant.decode_command(raw)
         except ValueError as exc:
             self.node.refuse_message("command", exc)
             return
@@ -224,25 +228,15 @@ class EpisodeDriver(Driver):
             )
             return
         self.sim.apply(u)
-        bad = self.sim.out_of_bounds()
-        if bad is not None:
-            self.end_episode(protocol.STATUS_ABORTED, bad, True)
-        elif self.sim.done:
-            self.end_episode(protocol.STATUS_COMPLETED, "", True)
+        ended = self.sim.outcome()
+        if ended is not None:
+            self.end_episode(*ended, True)
         else:
             self.publish_state(terminal=False)
 
     def publish_state(self, terminal: bool) -> None:
-        sec, nanosec = stamp_parts(
-            sim_time(self.sim.episode, self.sim.step, self.sim.horizon, self.scenario.dt)
-        )
-        raw = cdr.encode_state(
-            cdr.header(sec, nanosec, self.scenario.key),
-            self.sim.episode,
-            self.sim.step,
-            terminal,
-            self.sim.state.tolist(),
-        )
+        sec, nanosec = stamp_parts(sim_time(self.sim.episode, self.sim.step, self.sim.horizon, self.plant.dt))
+        raw = self.plant.encode_state(cdr.header(sec, nanosec, self.plant.key), self.sim, terminal)
         self.t_sent = time.monotonic()
         self.pub_state.publish(raw)  # first: the state is on the lockstep's critical path, /clock is not
         if self.p["publish_clock"]:
@@ -277,9 +271,9 @@ class RealtimeDriver(EpisodeDriver):
     """Ticks at the control rate on an absolute schedule; each tick applies the command that
     answers the pending step, or holds the last one (zero-order hold) and counts it late."""
 
-    def __init__(self, node: SimHost) -> None:
+    def __init__(self, node: PlantNode) -> None:
         super().__init__(node)
-        self.period = self.scenario.dt / self.p["realtime_factor"]
+        self.period = self.plant.dt / self.p["realtime_factor"]
         # the active wait takes at most a quarter of a period (a fast realtime_factor keeps it)
         node.deadline_margin = min(float(self.p["deadline_margin"]), 0.25 * self.period)
         self.reset_episode()
@@ -289,7 +283,7 @@ class RealtimeDriver(EpisodeDriver):
         self.periods: list[float] = []  # wall-clock periods of this episode's ticks
         self.t_tick: float | None = None
         self.latest_cmd: tuple[int, tuple[float, ...]] | None = None  # (step, u) of the latest command
-        self.u_hold = np.asarray(self.scenario.u_op, dtype=float)
+        self.u_hold = np.asarray(self.plant.u_rest, dtype=float)
         self.t_last_cmd = time.monotonic()
 
     def start(self) -> None:

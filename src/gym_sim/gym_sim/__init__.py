@@ -1,0 +1,1 @@
+"""Any Gymnasium env (Box spaces) as a plant of the graph."""
