@@ -67,7 +67,9 @@ def gym_differences(bag: Path | str, ref: list[Any]) -> dict[str, float]:
             if a is None or a.shape != b.shape:
                 worst[what] = float("inf")
             elif a.size:
-                worst[what] = max(worst[what], float(np.max(np.abs(a - b))))
+                d = np.abs(a - b)
+                d[np.isnan(a) & np.isnan(b)] = 0.0  # the same NaN (an env's) on both sides
+                worst[what] = max(worst[what], float(np.max(np.where(np.isnan(d), np.inf, d))))
     return worst
 
 
