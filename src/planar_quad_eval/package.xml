@@ -13,6 +13,7 @@
   <!-- the head-to-head reads the training methods (policy_training.method_table, no torch) -->
   <exec_depend>policy_training</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <exec_depend>gym_sim</exec_depend>
   <exec_depend>suppressor_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -51,7 +51,9 @@ RECORDER_GRACE = 15.0
 class _Processes:
     """The worker's processes in one domain, their replies gathered on one queue."""
 
-    def __init__(self, log_dir: Path) -> None:
+    def __init__(self, log_dir: Path, plant: str = "quad_sim") -> None:
+        #: The simulator's package (quad_sim, or gym_sim for a Gymnasium plant).
+        self.plant = plant
         self.stack = ExitStack()
         self.domain = self.stack.enter_context(domain_lease())
         # Every node spins the EventsExecutor: the suppressor's default, the wait-set executor
@@ -62,6 +64,7 @@ class _Processes:
         self.replies: queue.Queue[tuple[str, dict[str, Any] | None]] = queue.Queue()
         self.procs: dict[str, NodeProcess] = {}
         for name, package, executable in ROLES:
+            package = plant if name == "quad_sim" else package
             node = self.procs[name] = self.graph.start(package, executable, name, pipes=True)
             threading.Thread(target=self._read, args=(name, node.proc), daemon=True).start()
 
@@ -117,10 +120,13 @@ class GraphWorker:
         """Start the processes now (a run starts them when they are not running)."""
         self._processes()
 
-    def _processes(self) -> _Processes:
+    def _processes(self, plant: str = "quad_sim") -> _Processes:
+        """The running processes, started anew when none run or they run another plant."""
+        if self._procs is not None and self._procs.plant != plant:
+            self.restart()
         if self._procs is None:
             self.generation += 1
-            self._procs = _Processes(self.log_dir / f"generation-{self.generation}")
+            self._procs = _Processes(self.log_dir / f"generation-{self.generation}", plant)
         return self._procs
 
     def run(self, spec: GraphRunSpec, out_dir: Path | str, timeout: float = 300.0) -> GraphRunResult:
@@ -134,7 +140,7 @@ class GraphWorker:
         out_dir = Path(out_dir)
         bag, logs = out_dir / "bag", out_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        procs = self._processes()
+        procs = self._processes("gym_sim" if spec.env_id else "quad_sim")
         self.runs += 1
         run_id = self.runs
         t0 = time.monotonic()
