@@ -12,8 +12,6 @@
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-gymnasium-pip</exec_depend>
 

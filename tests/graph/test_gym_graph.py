@@ -135,3 +135,56 @@ def test_the_smoothness_of_a_recorded_hopper_episode_is_the_formula(tmp_path):
         m = episode_metrics(ep.rewards, ep.u_app, [-1.0] * 3, [1.0] * 3)
         assert m["smoothness"] == pytest.approx(direct, rel=1e-12)
         assert m["clipped_fraction"] > 0  # the noise pushes some commands past the bounds
+
+
+def test_realtime_mode_runs_at_the_envs_own_period(tmp_path):
+    """Realtime: the simulator ticks at the env's control period (Pendulum-v1: 0.05 s, here 10x
+    faster) with a zero-order hold; the episodes complete and say their timing mode."""
+    from analyzer_node.gym_bags import read_gym_bag
+
+    files = sb3_policy("Pendulum-v1", tmp_path / "policy")
+    spec = GraphRunSpec(
+        env_id="Pendulum-v1",
+        seed=1,
+        n_episodes=2,
+        horizon=30,
+        timing_mode="realtime",
+        policy_params={"policy": "sb3", "policy_file": str(files["sb3"])},
+        suppressor={"beta": 0.5},
+        sim_params={"realtime_factor": 10.0},
+    )
+    result = run_graph(spec, tmp_path / "run", timeout=120)
+    assert result.ok, (result.exit_codes, result.logs)
+    episodes, _ = read_gym_bag(result.bag)
+    assert len(episodes) == 2 and all(e.status == "completed" and len(e.u_app) == 30 for e in episodes)
+    assert "mode=realtime dt=0.05" in result.logs["quad_sim"]
+
+
+def test_the_amplifier_of_a_gym_bag_is_identified_by_the_foreign_bag_path(tmp_path):
+    """A Gymnasium plant's bag read as any robot's bag: its observations and applied commands by
+    field path (``analyze --state /gym/obs:observation --command /gym/cmd:u``), the amplifier
+    ``x+ = A x + B u + c`` identified from them."""
+    import json
+
+    from analyzer_node.analyze_cli import main as analyze
+
+    files = sb3_policy("Pendulum-v1", tmp_path / "policy")
+    spec = GraphRunSpec(
+        env_id="Pendulum-v1",
+        seed=2,
+        n_episodes=4,
+        horizon=100,
+        policy_params={"policy": "sb3", "policy_file": str(files["sb3"])},
+        suppressor={"beta": 0.7, "noise_kind": "white", "noise_std": 0.5},
+    )
+    result = run_graph(spec, tmp_path / "run", timeout=120)
+    assert result.ok, (result.exit_codes, result.logs)
+    out = tmp_path / "analysis"
+    args = [str(result.bag), "--out", str(out), "--bootstrap", "50", "--no-figures"]
+    args += ["--state", "/gym/obs:observation", "--command", "/gym/cmd:u", "--raw-command", "/gym/cmd_raw:u"]
+    assert analyze([*args, "--episodes", "window:101"]) == 0
+    bag = json.loads((out / "report.json").read_text())["bags"][0]
+    assert bag["episodes"] == 4 and abs(bag["steps"] - 400) <= 4  # the windows cut the stream by count
+    amp = bag["amplifier"]
+    assert "error" not in amp, amp
+    assert len(amp["a"]) == 3 and len(amp["a"][0]) == 3

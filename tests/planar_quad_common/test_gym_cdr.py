@@ -94,3 +94,38 @@ def test_garbage_is_a_value_error() -> None:
             gym_cdr.decode_observation(cut)
     with pytest.raises(ValueError, match="ActionCommand"):
         gym_cdr.decode_action(gym_cdr.encode_action(HDR, 0, 0, np.ones(3))[:-9])
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_rosbags_reads_what_we_write(noisy: bool) -> None:
+    """A bag's analysis decodes these messages with rosbags, which wants an empty sequence at the
+    end of a message without the alignment of its values."""
+    from pathlib import Path
+
+    from analyzer_node.bag.types import load_msgdefs, make_typestore
+
+    store = make_typestore(
+        load_msgdefs([Path(__file__).resolve().parents[2] / "msgs" / "msg"], "planar_quad_msgs")
+    )
+    obs = np.array([1.0, 2.0, 3.0])
+    extra = (obs + 1, -np.ones(3)) if noisy else (None, None)
+    m = store.deserialize_cdr(
+        gym_cdr.encode_observation(HDR, 2, 7, True, 1, 0.5, obs, *extra), "planar_quad_msgs/msg/Observation"
+    )
+    assert m.observation.tolist() == obs.tolist() and m.reward == 0.5
+    raw = gym_cdr.encode_fleet_observation(
+        HDR,
+        1,
+        4,
+        False,
+        fleet_cdr.rollouts([0], [3]),
+        np.array([True]),
+        np.array([0]),
+        np.zeros(1),
+        obs[None],
+        *extra,
+    )
+    f = store.deserialize_cdr(raw, "planar_quad_msgs/msg/FleetObservation")
+    assert f.observation.tolist() == obs.tolist() and f.episode.tolist() == [3]
+    a = store.deserialize_cdr(gym_cdr.encode_action(HDR, 1, 2, obs), "planar_quad_msgs/msg/ActionCommand")
+    assert a.u.tolist() == obs.tolist()

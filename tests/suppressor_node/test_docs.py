@@ -43,6 +43,7 @@ def test_every_numeric_parameter_of_every_node_has_a_finite_documented_range():
     for module in (
         "suppressor_node.node",
         "quad_sim.sim_node",
+        "gym_sim.sim_node",
         "policy_node.node",
         "analyzer_node.nodes.recorder",
     ):

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from gym_sim.core import END_NONE, GymEpisode, GymFleet, GymPlantConfig
-from planar_quad_common import gym_cdr, protocol
+from planar_quad_common import cdr, fleet_cdr, gym_cdr, protocol
 from planar_quad_msgs.msg import ActionCommand, EpisodeInfo, FleetCommand, FleetObservation, Observation
 
 
@@ -45,20 +45,26 @@ class GymPlant:
     def initial_state(self, seed: int, episode: int) -> np.ndarray:
         return np.zeros(6)
 
-    def handshake_state(self) -> Observation:
-        msg = Observation(episode=protocol.HANDSHAKE_EPISODE, step=0, terminal=False, end=END_NONE)
-        msg.header.frame_id = self.key
-        msg.observation = self._probe_observation().tolist()
-        return msg
-
-    def fleet_handshake(self) -> FleetObservation:
-        msg = FleetObservation(
-            batch=protocol.HANDSHAKE_BATCH, step=0, terminal=False, obs_dim=self.spec.obs_dim
+    def handshake_state(self) -> bytes:
+        """The start-up probe as bytes (the codec's: rosbags reads them, as a bag's analysis does)."""
+        hdr = cdr.header(0, 0, self.key)
+        return gym_cdr.encode_observation(
+            hdr, protocol.HANDSHAKE_EPISODE, 0, False, END_NONE, 0.0, self._probe_observation()
         )
-        msg.header.frame_id = self.key
-        msg.seed, msg.episode, msg.active, msg.end, msg.reward = [0], [0], [True], [END_NONE], [0.0]
-        msg.observation = self._probe_observation().tolist()
-        return msg
+
+    def fleet_handshake(self) -> bytes:
+        hdr = cdr.header(0, 0, self.key)
+        return gym_cdr.encode_fleet_observation(
+            hdr,
+            protocol.HANDSHAKE_BATCH,
+            0,
+            False,
+            fleet_cdr.rollouts([0], [0]),
+            np.array([True]),
+            np.array([END_NONE]),
+            np.zeros(1),
+            self._probe_observation()[None, :],
+        )
 
     def _probe_observation(self) -> np.ndarray:
         """What the start-up probe carries: episode 0's reset observation (a valid input of the

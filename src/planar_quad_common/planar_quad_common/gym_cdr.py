@@ -13,12 +13,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from planar_quad_common.cdr import _ENCAPSULATION, _U32, _pad
-from planar_quad_common.fleet_cdr import _after_le_header, _align, _f64_seq, _rollouts
+from planar_quad_common.fleet_cdr import _after_le_header, _align, _rollouts
 
 _OBS_TAIL = struct.Struct("<II?B")
 _F64 = struct.Struct("<d")
 _II = struct.Struct("<II")
 _FLEET_TAIL = struct.Struct("<II?")
+
+
+def _f64_seq(buf: bytearray, values: np.ndarray) -> None:
+    """A float64 sequence: its count aligned to 4, its values aligned to 8, an empty one its count
+    alone (what rosbags' reader requires of the end of a message; rclpy reads both)."""
+    _pad(buf, 4)
+    buf += _U32.pack(values.size)
+    if values.size:
+        _pad(buf, 8)
+        buf += np.ascontiguousarray(values, dtype="<f8").tobytes()
 
 
 @dataclass

@@ -58,6 +58,10 @@ class FleetCore(Protocol):
 
     def abort(self, i: int, reason: str) -> None: ...
 
+    def finish(self) -> None:
+        """The batch is done: mark the slots the horizon ended (if the core keeps such marks)."""
+        ...
+
     def outcome(self, i: int) -> tuple[int, str]: ...
 
     def initial_state(self, i: int) -> np.ndarray | None: ...
@@ -119,7 +123,7 @@ class Driver:
 
     @property
     def n_rollouts(self) -> int:
-        return self.p["n_episodes"]
+        return int(self.p["n_episodes"])
 
     def publish_handshake(self) -> None:
         raise NotImplementedError

@@ -16,7 +16,7 @@ from std_msgs.msg import Bool
 
 from planar_quad_common import cdr, protocol
 from planar_quad_common.node import ManagedNode
-from planar_quad_common.params import (
+from planar_quad_common.param_rules import (
     SCHED_SLICE,
     ParamSpec,
     int_in,
@@ -185,7 +185,7 @@ PLANT_PARAMS = [
 ]
 
 
-def check_counters(p: dict, dt: float) -> None:
+def check_counters(p: dict[str, Any], dt: float) -> None:
     """ValueError naming the values when the run's counters or stamps do not fit the messages:
     episode numbers are uint32 below the handshake's, stamps' seconds int32."""
     last = p["first_episode"] + p["n_episodes"] - 1
@@ -356,7 +356,7 @@ class PlantNode(ManagedNode):
         )
         self.finished = True
 
-    def on_stop(self, executor) -> None:
+    def on_stop(self, executor: Any) -> None:
         """Let reliable subscribers (a recorder) acknowledge the last messages before exit, for at
         most ``ack_timeout`` in all: a reader SIGKILLed mid-run stays matched until its lease
         expires and would hold every publisher's wait for seconds."""

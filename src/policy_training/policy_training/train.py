@@ -27,65 +27,17 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from gym_sim.envs import parse_env_kwargs
 from planar_quad_common.protocol import U32_MAX
 from policy_node.folders import staged
+from policy_training.exports import Actor, _learning_curve, export_actor, export_onnx  # noqa: F401
 from policy_training.interrupt import interruptible
 from policy_training.method_table import DEFAULT_TIMESTEPS, HYPERPARAMS, METHODS, method_hyperparams
 from policy_training.models import build_model, make_env
 
 #: The largest training seed (numpy's, which SB3 seeds: a uint32).
 MAX_SEED = U32_MAX
-
-
-class Actor(nn.Module):
-    """The deterministic part of an SB3 ActorCriticPolicy: state -> mean action."""
-
-    def __init__(self, policy_net: nn.Module, action_net: nn.Module) -> None:
-        super().__init__()
-        self.policy_net = policy_net
-        self.action_net = action_net
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.action_net(self.policy_net(x))
-
-
-def export_actor(model, path: Path) -> None:
-    """TorchScript file of the actor's deterministic action (float32 weights): PPO's mean,
-    SAC's ``tanh`` of its mean."""
-    import copy
-
-    from stable_baselines3 import SAC
-
-    if isinstance(model, SAC):
-        from policy_training.trainers import SACActor
-
-        sac = SACActor(copy.deepcopy(model.actor.latent_pi), copy.deepcopy(model.actor.mu)).float().eval()
-        torch.jit.script(sac).save(str(path))
-        return
-    actor = (
-        Actor(copy.deepcopy(model.policy.mlp_extractor.policy_net), copy.deepcopy(model.policy.action_net))
-        .float()
-        .eval()
-    )
-    torch.jit.script(actor).save(str(path))
-
-
-def export_onnx(torchscript: Path, path: Path) -> None:
-    """An ONNX model of a TorchScript actor, in float64 (batch dimension free): what onnxruntime
-    runs for ``policy:=onnx`` (needs the ``onnx`` package of the development extra)."""
-    module = torch.jit.load(str(torchscript), map_location="cpu").double().eval()
-    torch.onnx.export(
-        module,
-        (torch.zeros(1, 6, dtype=torch.float64),),
-        str(path),
-        dynamo=False,
-        input_names=["state"],
-        output_names=["action"],
-        dynamic_axes={"state": {0: "n"}, "action": {0: "n"}},
-    )
 
 
 def three_formats(out: Path, seed: int = 3) -> dict[str, Path]:
@@ -206,48 +158,6 @@ def _config(scenario: str, method: str, seed: int, timesteps: int, hp: dict, wal
     return config
 
 
-def _learning_curve(
-    log_dir: Path,
-    png: Path,
-    csv: Path,
-    title: str = "nominal hover",
-    method: str = "ppo",
-    ylabel: str = "return (max 200)",
-) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = []
-    for f in sorted(log_dir.glob("*.monitor.csv")):
-        for line in f.read_text().splitlines()[2:]:
-            r, length, t = line.split(",")[:3]
-            rows.append((float(t), float(r), int(length)))
-    rows.sort()
-    data = np.array(rows, dtype=float).reshape(-1, 3)  # a very short training may end none
-    steps = np.cumsum(data[:, 2])
-    np.savetxt(
-        csv,
-        np.column_stack([steps, data[:, 1], data[:, 2]]),
-        delimiter=",",
-        header="timesteps,episode_return,episode_length",
-        comments="",
-    )
-    k = max(1, len(data) // 50)
-    smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid") if len(data) else data[:, 1]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(steps, data[:, 1], ".", ms=2, alpha=0.3, label="episode return")
-    ax.plot(steps[k - 1 :], smooth, lw=2, label=f"moving mean ({k} episodes)")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel(ylabel)
-    ax.set_title(f"{'PPO' if method == 'ppo' else method} on {title}")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-
-
 def check_task(env_id: str, method: str, env_kwargs: str | None) -> None:
     """ValueError naming the value unless ``method`` has a recipe for Gymnasium tasks and
     ``env_id`` makes a plant with ``env_kwargs`` (JSON; None: the field's)."""
@@ -259,7 +169,8 @@ def check_task(env_id: str, method: str, env_kwargs: str | None) -> None:
     make_plant_env(env_id, kwargs).close()
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line of :func:`main`."""
     ap = argparse.ArgumentParser(prog="train", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument(
@@ -297,6 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--replace", action="store_true", help="replace an existing --out folder whole at the end"
     )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
     args = ap.parse_args(argv)
     from planar_quad_common.outputs import output_folder_refusal
     from quad_sim.scenarios import get_scenario

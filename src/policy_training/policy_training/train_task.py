@@ -54,7 +54,7 @@ def train_task(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from gym_sim.envs import describe, make_plant_env
-    from policy_training.train import _learning_curve, export_actor
+    from policy_training.exports import _learning_curve, export_actor
 
     hp = field_hyperparams(method, env_id)
     kwargs = field_env_kwargs(env_id) if env_kwargs is None else dict(env_kwargs)
