@@ -24,7 +24,7 @@ ALLOWED = {
     "suppressor_node": {"planar_quad_common"},
     # the command memory of ppo_filtered is the suppressor's smoother; training runs its wrapper
     "policy_node": {"planar_quad_common", "quad_sim", "gym_sim", "suppressor_node"},
-    "analyzer_node": {"planar_quad_common", "quad_sim", "policy_node"},
+    "analyzer_node": {"planar_quad_common", "quad_sim", "gym_sim", "policy_node"},
     # training stands above what it trains for (the node's policies, the suppressor's wrapper)
     "policy_training": {"planar_quad_common", "quad_sim", "gym_sim", "suppressor_node", "policy_node"},
     "planar_quad_eval": {

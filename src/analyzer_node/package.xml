@@ -12,6 +12,7 @@
   <exec_depend>planar_quad_common</exec_depend>
   <exec_depend>planar_quad_msgs</exec_depend>
   <exec_depend>quad_sim</exec_depend>
+  <exec_depend>gym_sim</exec_depend>
   <exec_depend>policy_node</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

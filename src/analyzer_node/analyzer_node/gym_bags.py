@@ -9,13 +9,13 @@ damage; what a rollout lacks is said, never guessed.
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from analyzer_node.bag.mcap_scan import RawScan, scan_raw
+from gym_sim.reference import GymRollout
 from planar_quad_common import cdr, fleet_cdr, gym_cdr, protocol
 from planar_quad_common.protocol import bag_topic
 
@@ -26,25 +26,8 @@ FLEET_OBS, FLEET_CMD, FLEET_RAW = (
 EPISODE = bag_topic(protocol.GYM_EPISODE)
 
 
-@dataclass
-class GymEpisode:
-    """One recorded rollout of a Gymnasium plant (arrays as :class:`gym_sim.reference.GymRollout`)."""
-
-    env_id: str
-    seed: int
-    episode: int
-    observations: np.ndarray
-    true_observations: np.ndarray
-    u_pi: np.ndarray
-    u_app: np.ndarray
-    rewards: np.ndarray
-    status: str = ""
-    reason: str = ""
-    labels: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def episode_return(self) -> float:
-        return float(np.sum(self.rewards))
+#: One recorded rollout: the reference runner's record (episode info labels in ``extra``).
+GymEpisode = GymRollout
 
 
 class _Collect:
@@ -167,5 +150,5 @@ def _episode(c: _Collect, key: tuple[int, int]) -> GymEpisode:
         rewards=np.asarray([c.reward[key][k] for k in range(1, n + 1)], dtype=float),
         status=protocol.STATUS_NAMES.get(info.status, "") if info is not None else "",
         reason=info.reason if info is not None else "",
-        labels={} if info is None else {"beta": info.beta, "condition": info.condition},
+        extra={} if info is None else {"beta": info.beta, "condition": info.condition},
     )

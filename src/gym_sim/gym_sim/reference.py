@@ -13,28 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from gym_sim.core import END_NAMES, GymEpisode, GymFleet, GymPlantConfig
-
-
-class InputPath(Protocol):
-    """What sits between policy and plant (the suppressor core), one rollout at a time."""
-
-    def reset(self, episode: int) -> None: ...
-
-    def __call__(self, u_pi: np.ndarray, episode: int, step: int) -> np.ndarray: ...
-
-
-class FleetInputPath(Protocol):
-    """The fleet form of :class:`InputPath`: all slots of a batch at once."""
-
-    def reset(self, slots: list[tuple[int, int]]) -> None: ...
-
-    def __call__(self, u_pi: np.ndarray, step: int) -> np.ndarray: ...
-
+from planar_quad_common.rollouts import FleetInputPath, InputPath
 
 Batch = Callable[[np.ndarray], np.ndarray]
 

@@ -1,11 +1,29 @@
 """How a plant's rollouts are laid out in a run, no rclpy: the simulation time of each state
-(the stamps), and a fleet's batches of ``(seed, episode)`` slots. Shared by every plant's node,
-its cores and its reference runner.
+(the stamps), a fleet's batches of ``(seed, episode)`` slots, and what a reference runner puts
+between policy and plant. Shared by every plant's node, its cores and its reference runner.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Protocol
+
+
+class InputPath(Protocol):
+    """What sits between policy and plant in a reference runner (the suppressor core): maps the
+    policy command to the applied command, one rollout at a time."""
+
+    def reset(self, episode: int) -> None: ...
+
+    def __call__(self, u_pi: Any, episode: int, step: int) -> Any: ...
+
+
+class FleetInputPath(Protocol):
+    """The fleet form of :class:`InputPath`: all slots of a batch at once."""
+
+    def reset(self, slots: list[tuple[int, int]]) -> None: ...
+
+    def __call__(self, u_pi: Any, step: int) -> Any: ...
 
 
 def sim_time(episode: int, step: int, horizon: int, dt: float) -> float:

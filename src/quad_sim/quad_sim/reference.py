@@ -11,29 +11,14 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
+from planar_quad_common.rollouts import FleetInputPath, InputPath
 from quad_sim.controllers import Policy, lqr_policy, policy_batch, policy_command
 from quad_sim.scenarios import SCENARIO_KEYS, Scenario, get_scenario
 from quad_sim.sim_core import EpisodeSimulator, FleetSimulator
-
-
-class InputPath(Protocol):
-    """What sits between policy and plant: maps the policy command to the applied command."""
-
-    def reset(self, episode: int) -> None: ...
-
-    def __call__(self, u_pi: np.ndarray, episode: int, step: int) -> np.ndarray: ...
-
-
-class FleetInputPath(Protocol):
-    """The fleet form of :class:`InputPath`: all slots of a batch at once."""
-
-    def reset(self, slots: list[tuple[int, int]]) -> None: ...
-
-    def __call__(self, u_pi: np.ndarray, step: int) -> np.ndarray: ...
 
 
 @dataclass

@@ -26,6 +26,10 @@ from suppressor_node.chain import FilterChain
 from suppressor_node.core import SuppressorConfig
 from suppressor_node.filters import StateSpace, smoother_cutoff_hz
 
+#: The smoother's betas of the protocols' deployment conditions, and the one their low-pass matches.
+SMOOTHER_BETAS = (0.85, 0.5, 0.3, 0.15)
+LOWPASS_BETA = 0.3
+
 
 @dataclass(frozen=True)
 class DeploymentCondition:
@@ -100,3 +104,19 @@ class DeploymentCondition:
             return smoother_cutoff_hz(self.beta, dt)
         except ValueError:
             return None
+
+
+def standard_conditions(
+    dt: float, betas: tuple[float, ...] = SMOOTHER_BETAS, lowpass_beta: float = LOWPASS_BETA
+) -> dict[str, DeploymentCondition]:
+    """The protocols' deployment conditions by name, at control period ``dt``: unfiltered
+    (``none``), the smoother at each of ``betas``, and a second-order Butterworth low-pass at the
+    -3 dB bandwidth of the smoother at ``lowpass_beta`` (``butterworth``)."""
+    out = {"none": DeploymentCondition.unfiltered()}
+    for b in betas:
+        c = DeploymentCondition.smoother(b)
+        out[c.name] = c
+    out["butterworth"] = DeploymentCondition.lowpass(
+        "butterworth", round(smoother_cutoff_hz(lowpass_beta, dt), 6)
+    )
+    return out

@@ -16,11 +16,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from planar_quad_eval.graph.spec import GraphRunSpec
-from suppressor_node.conditions import DeploymentCondition
-from suppressor_node.filters import smoother_cutoff_hz
+from suppressor_node.conditions import LOWPASS_BETA, SMOOTHER_BETAS, DeploymentCondition, standard_conditions
 
-SMOOTHER_BETAS = (0.85, 0.5, 0.3, 0.15)
-LOWPASS_BETA = 0.3
 #: The rate limit's largest change per step, as a share of each axis's action range.
 RATE_LIMIT_SHARE = 0.1
 #: The noise settings of every condition: none, action-side (the suppressor's) and sensor-side.
@@ -37,16 +34,9 @@ def rate_limit(low: tuple[float, ...], high: tuple[float, ...], dt: float, share
 def conditions(
     dt: float, low: tuple[float, ...], high: tuple[float, ...], betas: tuple[float, ...] = SMOOTHER_BETAS
 ) -> dict[str, DeploymentCondition]:
-    """The deployment conditions by name for an env of control period ``dt`` and action bounds."""
-    out = {"none": DeploymentCondition.unfiltered()}
-    for b in betas:
-        c = DeploymentCondition.smoother(b)
-        out[c.name] = c
-    out["butterworth"] = DeploymentCondition.lowpass(
-        "butterworth", round(smoother_cutoff_hz(LOWPASS_BETA, dt), 6)
-    )
-    out["rate_limit"] = rate_limit(low, high, dt)
-    return out
+    """The deployment conditions by name for an env of control period ``dt`` and action bounds:
+    the protocols' standard ones and the rate limit."""
+    return {**standard_conditions(dt, betas, LOWPASS_BETA), "rate_limit": rate_limit(low, high, dt)}
 
 
 @dataclass(frozen=True)

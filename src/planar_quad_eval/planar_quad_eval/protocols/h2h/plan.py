@@ -24,26 +24,15 @@ from planar_quad_eval.graph.spec import GraphRunSpec
 from policy_node.folders import TrainedPolicy, trained_root
 from policy_training.method_table import METHODS
 from quad_sim.scenarios import SCENARIO_KEYS
-from suppressor_node.conditions import DeploymentCondition
-from suppressor_node.filters import smoother_cutoff_hz
+from suppressor_node.conditions import LOWPASS_BETA, SMOOTHER_BETAS, DeploymentCondition, standard_conditions
 
-#: The smoother's betas of the deployment conditions, and the one the low-pass matches.
-SMOOTHER_BETAS = (0.85, 0.5, 0.3, 0.15)
-LOWPASS_BETA = 0.3
 DT = 0.02
 
 
 def conditions(dt: float = DT) -> dict[str, DeploymentCondition]:
     """The deployment conditions by name: unfiltered, the smoother at each of
     :data:`SMOOTHER_BETAS`, the Butterworth low-pass at the bandwidth of :data:`LOWPASS_BETA`."""
-    out = {"none": DeploymentCondition.unfiltered()}
-    for b in SMOOTHER_BETAS:
-        c = DeploymentCondition.smoother(b)
-        out[c.name] = c
-    out["butterworth"] = DeploymentCondition.lowpass(
-        "butterworth", round(smoother_cutoff_hz(LOWPASS_BETA, dt), 6)
-    )
-    return out
+    return standard_conditions(dt, SMOOTHER_BETAS, LOWPASS_BETA)
 
 
 def conditions_json(dt: float = DT) -> dict[str, dict[str, Any]]:
