@@ -1,0 +1,84 @@
+"""``train --env``: a Gymnasium task trained with the field's recipe, written whole (SB3 zip,
+TorchScript actor, config, curve) and run by the policy node's loader; bad tasks refused before
+any training; ``train_methods --env`` resumable like the quadrotor's."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gym_sim.envs import make_plant_env
+from policy_node.gym_policy import GymPolicy
+from policy_training.method_table import FIELD_PPO, FIELD_TASKS, field_hyperparams, field_timesteps
+from policy_training.train import main as train
+from policy_training.train_methods import main as train_methods
+
+
+def test_a_short_training_writes_a_policy_the_node_runs(tmp_path, capsys):
+    out = tmp_path / "pendulum"
+    assert (
+        train(["--env", "Pendulum-v1", "--timesteps", "256", "--seed", "4", "--out", str(out), "--quiet"])
+        == 0
+    )
+    config = json.loads((out / "config.json").read_text())
+    assert config["env_id"] == "Pendulum-v1" and config["seed"] == 4 and config["timesteps"] == 256
+    assert config["hyperparameters"]["n_steps"] == 2048 and (config["obs_dim"], config["act_dim"]) == (3, 1)
+    zipped, script = (
+        GymPolicy(out / "policy.zip", "sb3", 3, 1),
+        GymPolicy(out / "policy.pt", "torchscript", 3, 1),
+    )
+    o = make_plant_env("Pendulum-v1").reset(seed=0)[0].astype(float)
+    assert np.allclose(zipped(o), script(o), atol=1e-5)  # the same actor: float32 in both
+    assert (out / "learning_curve.csv").is_file() and not any(tmp_path.glob(".*partial*"))
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--env", "CartPole-v1"], "its action space is Discrete(2)"),
+        (["--env", "Hoppr-v5"], "close: Hopper-v5"),
+        (["--env", "Pendulum-v1", "--method", "ppo_caps"], "has no Gymnasium-task recipe yet"),
+        (["--env", "Pendulum-v1", "--env-kwargs", "[1]"], "expected a JSON object"),
+    ],
+)
+def test_bad_tasks_are_refused_before_any_training(tmp_path, capsys, argv, expected):
+    with pytest.raises(SystemExit) as exc:
+        train([*argv, "--out", str(tmp_path / "x")])
+    assert exc.value.code == 2 and expected in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_field_recipe_is_sb3s_defaults_and_the_published_budgets():
+    assert FIELD_PPO | {"method": "ppo", "env_id": "Hopper-v5"} == field_hyperparams("ppo", "Hopper-v5")
+    assert (FIELD_PPO["n_steps"], FIELD_PPO["batch_size"], FIELD_PPO["n_epochs"], FIELD_PPO["n_envs"]) == (
+        2048,
+        64,
+        10,
+        1,
+    )
+    assert field_timesteps("Hopper-v5") == 1_000_000 and field_timesteps("Pendulum-v1") == 500_000
+    assert FIELD_TASKS["LunarLander-v3"]["env_kwargs"] == {"continuous": True}
+
+
+def test_train_methods_env_skips_complete_folders(tmp_path, capsys):
+    argv = [
+        "--env",
+        "Pendulum-v1",
+        "--seeds",
+        "1",
+        "--timesteps",
+        "128",
+        "--out",
+        str(tmp_path),
+        "--jobs",
+        "1",
+    ]
+    assert train_methods(argv) == 0
+    assert (tmp_path / "ppo_s1" / "policy.zip").is_file()
+    first = (tmp_path / "ppo_s1" / "policy.zip").read_bytes()
+    capsys.readouterr()
+    assert train_methods([*argv, "--skip-existing"]) == 0
+    assert capsys.readouterr().out == ""  # nothing to redo
+    assert (tmp_path / "ppo_s1" / "policy.zip").read_bytes() == first
