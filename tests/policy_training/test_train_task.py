@@ -82,3 +82,16 @@ def test_train_methods_env_skips_complete_folders(tmp_path, capsys):
     assert train_methods([*argv, "--skip-existing"]) == 0
     assert capsys.readouterr().out == ""  # nothing to redo
     assert (tmp_path / "ppo_s1" / "policy.zip").read_bytes() == first
+
+
+def test_the_shipped_task_policies_are_complete_and_fit_their_env():
+    from policy_node.folders import TASK_FILES, field_root, incomplete
+
+    folders = sorted(p for p in field_root().glob("*/*_s[0-9]*") if p.is_dir())
+    assert folders, f"no shipped Gymnasium-task policy under {field_root()}"
+    for f in folders:
+        assert incomplete(f, TASK_FILES) is None, incomplete(f, TASK_FILES)
+        config = json.loads((f / "config.json").read_text())
+        assert config["env_id"] == f.parent.name and f.name == f"{config['method']}_s{config['seed']}"
+        assert config["timesteps"] == field_timesteps(config["env_id"])
+        GymPolicy(f / "policy.zip", "sb3", config["obs_dim"], config["act_dim"])
