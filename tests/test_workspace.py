@@ -171,3 +171,23 @@ def test_help_answers_without_running_the_set_up(tmp_path, script):
     assert out.returncode == 0 and not venv.exists(), out.stderr
     assert ("PLANAR_QUAD_ROS_DISTRO" in out.stdout) if script == "setup.sh" else ("--quick" in out.stdout)
     assert "[setup]" not in out.stdout + out.stderr
+
+
+@pytest.mark.graph
+def test_gym_demo_script_runs_a_gymnasium_plant_with_the_suppressor(tmp_path):
+    """ros2_ws/examples/gym_demo.sh: gym_sim, the policy, the suppressor and the recorder as four
+    ``ros2 run`` processes, then the bag's metrics, one line per episode."""
+    from gym_policies import sb3_policy
+
+    files = sb3_policy("Pendulum-v1", tmp_path / "policy")
+    bag = tmp_path / "gym_bag"
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_DOMAIN_ID", None)
+    args = [str(WS / "examples" / "gym_demo.sh"), str(files["sb3"]), "Pendulum-v1", str(bag), "2", "0.5"]
+    demo = session_process(args, env)
+    try:
+        out, err = demo.communicate(timeout=180)
+    finally:
+        end_session(demo)
+    assert demo.returncode == 0, err[-3000:]
+    assert "episode 0: truncated, return" in out and "episode 1: truncated" in out and "steps 200" in out
