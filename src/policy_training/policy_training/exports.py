@@ -99,3 +99,16 @@ def _learning_curve(
     fig.tight_layout()
     fig.savefig(png, dpi=120)
     plt.close(fig)
+
+
+def smoothing_terms(model: object) -> dict | None:
+    """The config.json summary of a regulariser's logged terms (a SmoothPPO's ``term_log``), or None."""
+    log = getattr(model, "term_log", None)
+    if not log:
+        return None
+    return {
+        "updates": len(log),
+        "mean_over_training": {k: float(np.mean([e[k] for e in log])) for k in log[0]},
+        "last_update": log[-1],
+        "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update",
+    }

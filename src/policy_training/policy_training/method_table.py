@@ -10,6 +10,8 @@ the hyperparameters a config.json records can be read anywhere (``h2h``'s plan l
 
 from __future__ import annotations
 
+from typing import Any
+
 #: The shipped PPO recipe (nominal_hover_ppo; the head-to-head's ``ppo``).
 HYPERPARAMS = {
     "algorithm": "PPO",
@@ -104,9 +106,26 @@ FIELD_TASKS: dict[str, dict] = {
     "Walker2d-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
     "Ant-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
 }
-#: The training methods on a Gymnasium task (so far the field's PPO base; the regularisers at
-#: their per-task weights follow in the benchmark's method table).
-FIELD_METHODS: dict[str, dict] = {"ppo": {}}
+#: The regularisers' published PPO weights per task (ASAP's appendix; shared/SMOOTHING_BENCHMARKS.md):
+#: CAPS (lambda_T, lambda_S), Grad-CAPS lambda_T.
+FIELD_WEIGHTS: dict[str, dict[str, Any]] = {
+    "Pendulum-v1": {"ppo_caps": (0.01, 0.05), "ppo_gradcaps": 0.01},
+    "LunarLander-v3": {"ppo_caps": (0.001, 0.005), "ppo_gradcaps": 0.001},
+    "Reacher-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
+    "Hopper-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
+    "Walker2d-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
+    "Ant-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
+}
+#: CAPS's spatial sigma on every observation value (ASAP's setting).
+FIELD_CAPS_SIGMA = 0.2
+#: The training methods on a Gymnasium task: the field's PPO base and the regularisers at their
+#: per-task weights (:data:`FIELD_WEIGHTS`), every loss averaged over the action axes as the
+#: field's code writes it (0.5 MSE).
+FIELD_METHODS: dict[str, dict] = {
+    "ppo": {},
+    "ppo_caps": {"per_task": True},
+    "ppo_gradcaps": {"per_task": True},
+}
 #: Environment steps on a task outside :data:`FIELD_TASKS` when --timesteps is not given.
 FIELD_DEFAULT_TIMESTEPS = 1_000_000
 
@@ -116,13 +135,29 @@ def field_hyperparams(method: str, env_id: str) -> dict:
 
     >>> field_hyperparams("ppo", "Hopper-v5")["n_steps"]
     2048
+    >>> field_hyperparams("ppo_caps", "Hopper-v5")["smoothing"]["lambda_s"]
+    0.5
     """
     if method not in FIELD_METHODS:
         raise ValueError(
             f"training method {method!r} has no Gymnasium-task recipe yet; expected one of "
             f"{', '.join(FIELD_METHODS)}"
         )
-    return {**FIELD_PPO, **FIELD_METHODS[method], "method": method, "env_id": env_id}
+    hp: dict[str, Any] = {**FIELD_PPO, "method": method, "env_id": env_id}
+    if FIELD_METHODS[method].get("per_task"):
+        weights = FIELD_WEIGHTS.get(env_id, {}).get(method)
+        if weights is None:
+            raise ValueError(
+                f"training method {method!r} has no published weight for {env_id!r}; tasks with one: "
+                f"{', '.join(FIELD_WEIGHTS)}"
+            )
+        if method == "ppo_caps":
+            lt, ls = weights
+            term = {"kind": "caps", "lambda_t": lt, "lambda_s": ls, "sigma": FIELD_CAPS_SIGMA}
+        else:
+            term = {"kind": "gradcaps", "weight": weights}
+        hp["smoothing"] = {**term, "reduce": "mean"}
+    return hp
 
 
 def field_timesteps(env_id: str) -> int:

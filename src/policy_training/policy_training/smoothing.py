@@ -41,9 +41,16 @@ def state_triplets(
     return full[:-2][keep], full[1:-1][keep], full[2:][keep]
 
 
-def half_squared(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """CAPS's distance ``D``: half the squared error, summed over the action axes, averaged."""
-    return 0.5 * ((a - b) ** 2).sum(dim=-1).mean()
+def _over_axes(x: torch.Tensor, reduce: str) -> torch.Tensor:
+    """``x`` per sample and action axis, summed (``sum``) or averaged (``mean``: 0.5 MSE, as the
+    field's benchmark code writes every loss) over the axes, then averaged over the samples."""
+    return (x.sum(dim=-1) if reduce == "sum" else x.mean(dim=-1)).mean()
+
+
+def half_squared(a: torch.Tensor, b: torch.Tensor, reduce: str = "sum") -> torch.Tensor:
+    """CAPS's distance ``D``: half the squared error, summed (or averaged, ``reduce``) over the
+    action axes, averaged over the samples."""
+    return _over_axes(0.5 * (a - b) ** 2, reduce)
 
 
 def caps_terms(
@@ -52,24 +59,30 @@ def caps_terms(
     s_next: torch.Tensor,
     sigma: torch.Tensor,
     generator: torch.Generator | None = None,
+    reduce: str = "sum",
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """CAPS's temporal ``D(pi(s_t), pi(s_{t+1}))`` and spatial ``D(pi(s), pi(s~))`` with
-    ``s~ = s + sigma * N(0, 1)``, ``sigma`` one value per state dimension."""
+    ``s~ = s + sigma * N(0, 1)``, ``sigma`` one value per state dimension (or one for all)."""
     a = pi(s)
     s_tilde = s + sigma * torch.randn(s.shape, generator=generator, dtype=s.dtype)
-    return half_squared(a, pi(s_next)), half_squared(a, pi(s_tilde))
+    return half_squared(a, pi(s_next), reduce), half_squared(a, pi(s_tilde), reduce)
 
 
 def gradcaps_term(
-    pi: Callable[[torch.Tensor], torch.Tensor], s_prev: torch.Tensor, s: torch.Tensor, s_next: torch.Tensor
+    pi: Callable[[torch.Tensor], torch.Tensor],
+    s_prev: torch.Tensor,
+    s: torch.Tensor,
+    s_next: torch.Tensor,
+    reduce: str = "sum",
 ) -> torch.Tensor:
     """Grad-CAPS: ``0.5 (2 pi(s_t) - pi(s_{t+1}) - pi(s_{t-1}))^2`` weighted per axis by
     ``stopgrad(tanh(1 / (a_{t+1} - a_{t-1} + eps)^2))`` (the displacement normalisation: a large
-    move between the neighbours is not penalised), summed over axes, averaged."""
+    move between the neighbours is not penalised), summed (or averaged, ``reduce``) over the axes,
+    averaged over the samples."""
     a_prev, a, a_next = pi(s_prev), pi(s), pi(s_next)
     d2 = 2.0 * a - a_next - a_prev
     weight = torch.tanh(1.0 / (a_next - a_prev + GRADCAPS_EPS) ** 2).detach()
-    return (0.5 * d2**2 * weight).sum(dim=-1).mean()
+    return _over_axes(0.5 * d2**2 * weight, reduce)
 
 
 class PinkStreams:

@@ -31,7 +31,7 @@ import torch
 from gym_sim.envs import parse_env_kwargs
 from planar_quad_common.protocol import U32_MAX
 from policy_node.folders import staged
-from policy_training.exports import Actor, _learning_curve, export_actor, export_onnx  # noqa: F401
+from policy_training.exports import Actor, _learning_curve, export_actor, export_onnx, smoothing_terms  # noqa: F401
 from policy_training.interrupt import interruptible
 from policy_training.method_table import DEFAULT_TIMESTEPS, HYPERPARAMS, METHODS, method_hyperparams
 from policy_training.models import build_model, make_env
@@ -147,14 +147,9 @@ def _config(scenario: str, method: str, seed: int, timesteps: int, hp: dict, wal
             "(0 at an episode start); run with the policy node's obs_command_beta"
         )
         config["policy_params"] = {"obs_command_beta": hp["env_filter_beta"]}
-    if getattr(model, "term_log", None):
-        log = model.term_log
-        config["smoothing_terms"] = {
-            "updates": len(log),
-            "mean_over_training": {k: float(np.mean([e[k] for e in log])) for k in log[0]},
-            "last_update": log[-1],
-            "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update",
-        }
+    terms = smoothing_terms(model)
+    if terms:
+        config["smoothing_terms"] = terms
     return config
 
 

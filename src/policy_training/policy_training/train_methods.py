@@ -232,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         from policy_training.train import check_task
 
         try:
-            check_task(args.env, methods[0], None)
+            for m in methods:
+                check_task(args.env, m, None)
         except ValueError as exc:
             ap.error(str(exc))
     out = args.out or (field_root() / args.env if args.env else trained_root())

@@ -22,12 +22,15 @@ from policy_training.method_table import field_env_kwargs, field_hyperparams, fi
 
 
 def build_task_model(hp: dict, venv: Any, seed: int):
-    """The SB3 PPO of the field's recipe on ``venv``."""
+    """The SB3 PPO of the field's recipe on ``venv`` (with a regulariser's term: SmoothPPO)."""
     from stable_baselines3 import PPO
+
+    from policy_training.trainers import SmoothPPO
 
     keys = ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range")
     policy_kwargs = {"net_arch": hp["net_arch"], "activation_fn": nn.Tanh, "log_std_init": hp["log_std_init"]}
-    return PPO(
+    extra = {"smoothing": hp["smoothing"]} if "smoothing" in hp else {}
+    return (SmoothPPO if extra else PPO)(
         "MlpPolicy",
         venv,
         seed=seed,
@@ -36,6 +39,7 @@ def build_task_model(hp: dict, venv: Any, seed: int):
         ent_coef=hp["ent_coef"],
         policy_kwargs=policy_kwargs,
         **{k: hp[k] for k in keys},
+        **extra,
     )
 
 
@@ -54,7 +58,7 @@ def train_task(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from gym_sim.envs import describe, make_plant_env
-    from policy_training.exports import _learning_curve, export_actor
+    from policy_training.exports import _learning_curve, export_actor, smoothing_terms
 
     hp = field_hyperparams(method, env_id)
     kwargs = field_env_kwargs(env_id) if env_kwargs is None else dict(env_kwargs)
@@ -78,6 +82,9 @@ def train_task(
     model.save(out / "policy.zip")
     export_actor(model, out / "policy.pt")
     config = task_config(env_id, kwargs, method, seed, timesteps, hp, wall, spec.obs_dim, spec.act_dim)
+    terms = smoothing_terms(model)
+    if terms:
+        config["smoothing_terms"] = terms
     (out / "config.json").write_text(json.dumps(config, indent=2))
     _learning_curve(log_dir, out / "learning_curve.png", out / "learning_curve.csv", env_id, method, "return")
     return config

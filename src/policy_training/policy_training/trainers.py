@@ -58,11 +58,11 @@ class SmoothPPO(PPO):
 
         if sm["kind"] == "caps":
             sigma = torch.as_tensor(sm["sigma"], dtype=torch.float32)
-            lt, ls = caps_terms(pi, batch[0], batch[1], sigma, self._term_gen)
+            lt, ls = caps_terms(pi, batch[0], batch[1], sigma, self._term_gen, sm.get("reduce", "sum"))
             term = sm["lambda_t"] * lt + sm["lambda_s"] * ls
             parts = {"temporal": sm["lambda_t"] * lt.item(), "spatial": sm["lambda_s"] * ls.item()}
             return term, parts
-        lg = gradcaps_term(pi, *batch)
+        lg = gradcaps_term(pi, *batch, reduce=sm.get("reduce", "sum"))
         return sm["weight"] * lg, {"second_difference": sm["weight"] * lg.item()}
 
     def train(self) -> None:
