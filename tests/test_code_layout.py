@@ -215,7 +215,7 @@ def _eval_imports() -> dict[str, set[str]]:
 def test_planar_quad_eval_has_two_wings_and_every_protocol_the_same_rooms():
     base = ROOT / "src/planar_quad_eval/planar_quad_eval"
     protocols = sorted(p.name for p in (base / "protocols").iterdir() if (p / "__init__.py").exists())
-    assert protocols == ["ci3", "gym", "h2h", "sweep", "synthetic"]
+    assert protocols == ["ci3", "field", "gym", "h2h", "sweep", "synthetic"]
     for p in protocols:
         rooms = {f.stem for f in (base / "protocols" / p).glob("*.py")}
         assert PROTOCOL_ROOMS <= rooms, f"protocols/{p} lacks {PROTOCOL_ROOMS - rooms}"

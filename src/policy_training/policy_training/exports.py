@@ -101,14 +101,33 @@ def _learning_curve(
     plt.close(fig)
 
 
-def smoothing_terms(model: object) -> dict | None:
-    """The config.json summary of a regulariser's logged terms (a SmoothPPO's ``term_log``), or None."""
+def smoothing_terms(model: object, csv_path: Path | None = None) -> dict | None:
+    """The config.json summary of a regulariser's logged terms (a SmoothPPO's ``term_log``: the
+    weighted terms, |PPO's policy-gradient loss| and the term's share of the actor's gradient, per
+    update), or None; with ``csv_path`` every update's row is written there too."""
     log = getattr(model, "term_log", None)
     if not log:
         return None
+    keys = list(dict.fromkeys(k for e in log for k in e))
+    if csv_path is not None:
+        import csv
+
+        with open(csv_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["update", *keys])
+            for i, e in enumerate(log):
+                w.writerow([i, *(repr(float(e.get(k, float("nan")))) for k in keys)])
+    with np.errstate(all="ignore"):
+        means = {k: float(np.nanmean([e.get(k, np.nan) for e in log])) for k in keys}
+        medians = {
+            k: float(np.nanmedian([e[k] for e in log if k in e])) for k in keys if k.startswith("grad_")
+        }
     return {
         "updates": len(log),
-        "mean_over_training": {k: float(np.mean([e[k] for e in log])) for k in log[0]},
+        "mean_over_training": means,
+        "median_over_training": medians,
         "last_update": log[-1],
-        "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update",
+        "scale": "weighted terms beside |PPO policy-gradient loss| (advantage-normalised), per update; "
+        "grad_ratio = |term's gradient| / |PPO loss's gradient| on the actor's parameters, per minibatch "
+        "before clipping (median, mean over an update's minibatches), grad_cos their cosine",
     }

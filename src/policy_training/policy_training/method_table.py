@@ -107,17 +107,50 @@ FIELD_TASKS: dict[str, dict] = {
     "Ant-v5": {"env_kwargs": {}, "timesteps": 1_000_000},
 }
 #: The regularisers' published PPO weights per task (ASAP's appendix; shared/SMOOTHING_BENCHMARKS.md):
-#: CAPS (lambda_T, lambda_S), Grad-CAPS lambda_T.
+#: CAPS (lambda_T, lambda_S), Grad-CAPS lambda_T, ASAP (lambda_T, lambda_S, lambda_P), L2C2
+#: (lambda_U, lambda_D).
 FIELD_WEIGHTS: dict[str, dict[str, Any]] = {
-    "Pendulum-v1": {"ppo_caps": (0.01, 0.05), "ppo_gradcaps": 0.01},
-    "LunarLander-v3": {"ppo_caps": (0.001, 0.005), "ppo_gradcaps": 0.001},
-    "Reacher-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
-    "Hopper-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
-    "Walker2d-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
-    "Ant-v5": {"ppo_caps": (0.1, 0.5), "ppo_gradcaps": 0.1},
+    "Pendulum-v1": {
+        "ppo_caps": (0.01, 0.05),
+        "ppo_gradcaps": 0.01,
+        "ppo_asap": (0.005, 0.03, 2.0),
+        "ppo_l2c2": (1.0, 0.01),
+    },
+    "LunarLander-v3": {
+        "ppo_caps": (0.001, 0.005),
+        "ppo_gradcaps": 0.001,
+        "ppo_asap": (0.005, 0.03, 2.0),
+        "ppo_l2c2": (0.1, 0.001),
+    },
+    "Reacher-v5": {
+        "ppo_caps": (0.1, 0.5),
+        "ppo_gradcaps": 0.1,
+        "ppo_asap": (0.1, 0.1, 2.0),
+        "ppo_l2c2": (10.0, 0.1),
+    },
+    "Hopper-v5": {
+        "ppo_caps": (0.1, 0.5),
+        "ppo_gradcaps": 0.1,
+        "ppo_asap": (0.07, 0.3, 2.0),
+        "ppo_l2c2": (10.0, 0.1),
+    },
+    "Walker2d-v5": {
+        "ppo_caps": (0.1, 0.5),
+        "ppo_gradcaps": 0.1,
+        "ppo_asap": (0.05, 0.3, 2.0),
+        "ppo_l2c2": (10.0, 0.1),
+    },
+    "Ant-v5": {
+        "ppo_caps": (0.1, 0.5),
+        "ppo_gradcaps": 0.1,
+        "ppo_asap": (0.05, 0.3, 2.0),
+        "ppo_l2c2": (10.0, 0.1),
+    },
 }
 #: CAPS's spatial sigma on every observation value (ASAP's setting).
 FIELD_CAPS_SIGMA = 0.2
+#: L2C2's sigma and value-term beta (ASAP's settings for every task).
+FIELD_L2C2 = {"sigma": 1.0, "beta": 0.1}
 #: The training methods on a Gymnasium task: the field's PPO base and the regularisers at their
 #: per-task weights (:data:`FIELD_WEIGHTS`), every loss averaged over the action axes as the
 #: field's code writes it (0.5 MSE).
@@ -125,7 +158,25 @@ FIELD_METHODS: dict[str, dict] = {
     "ppo": {},
     "ppo_caps": {"per_task": True},
     "ppo_gradcaps": {"per_task": True},
+    "ppo_asap": {"per_task": True},
+    "ppo_l2c2": {"per_task": True},
 }
+
+
+def _field_term(method: str, weights: Any) -> dict[str, Any]:
+    """The ``smoothing`` entry of ``method`` at its published ``weights``."""
+    if method == "ppo_caps":
+        lt, ls = weights
+        return {"kind": "caps", "lambda_t": lt, "lambda_s": ls, "sigma": FIELD_CAPS_SIGMA}
+    if method == "ppo_asap":
+        lt, ls, lp = weights
+        return {"kind": "asap", "lambda_t": lt, "lambda_s": ls, "lambda_p": lp}
+    if method == "ppo_l2c2":
+        lu, ld = weights
+        return {"kind": "l2c2", "lambda_u": lu, "lambda_d": ld, **FIELD_L2C2}
+    return {"kind": "gradcaps", "weight": weights}
+
+
 #: Environment steps on a task outside :data:`FIELD_TASKS` when --timesteps is not given.
 FIELD_DEFAULT_TIMESTEPS = 1_000_000
 
@@ -151,12 +202,7 @@ def field_hyperparams(method: str, env_id: str) -> dict:
                 f"training method {method!r} has no published weight for {env_id!r}; tasks with one: "
                 f"{', '.join(FIELD_WEIGHTS)}"
             )
-        if method == "ppo_caps":
-            lt, ls = weights
-            term = {"kind": "caps", "lambda_t": lt, "lambda_s": ls, "sigma": FIELD_CAPS_SIGMA}
-        else:
-            term = {"kind": "gradcaps", "weight": weights}
-        hp["smoothing"] = {**term, "reduce": "mean"}
+        hp["smoothing"] = {**_field_term(method, weights), "reduce": "mean"}
     return hp
 
 

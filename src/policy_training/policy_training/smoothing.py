@@ -1,8 +1,10 @@
-"""Training-time smoothing terms (CAPS, Grad-CAPS) and per-env pink exploration noise: the pure
-pieces of the smoothing trainers in :mod:`policy_training.train`, tested on toy cases.
+"""Training-time smoothing terms (CAPS, Grad-CAPS, ASAP, L2C2) and per-env pink exploration
+noise: the pure pieces of the smoothing trainers in :mod:`policy_training.trainers`, tested on toy
+cases.
 
-Formulas: ``../shared/SMOOTHING_METHODS.md`` (Mysore et al. 2021; Lee et al. 2024; Eberhard et
-al. 2023). ``pi`` is always the deterministic mean action of the actor.
+Formulas: ``../shared/SMOOTHING_METHODS.md`` and ``SMOOTHING_BENCHMARKS.md`` (Mysore et al. 2021;
+Lee et al. 2024; Kwak & Hwang 2026; Kobayashi 2022; Eberhard et al. 2023). ``pi`` is always the
+deterministic mean action of the actor.
 """
 
 from __future__ import annotations
@@ -83,6 +85,66 @@ def gradcaps_term(
     d2 = 2.0 * a - a_next - a_prev
     weight = torch.tanh(1.0 / (a_next - a_prev + GRADCAPS_EPS) ** 2).detach()
     return _over_axes(0.5 * d2**2 * weight, reduce)
+
+
+def asap_terms(
+    pi: Callable[[torch.Tensor], torch.Tensor],
+    predict: Callable[[torch.Tensor], torch.Tensor],
+    s_prev: torch.Tensor,
+    s: torch.Tensor,
+    reduce: str = "mean",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """ASAP's spatial and predictor terms on time-ordered pairs ``(s_{t-1}, s_t)``:
+    ``L_S = D(pi(s_t), stopgrad(pi_P(s_{t-1})))`` pulls the action towards what the predictor head
+    expected from the previous state, ``L_P = D(pi_P(s_{t-1}), stopgrad(pi(s_t)))`` trains the
+    head; ``D`` half the squared error (ASAP's ``0.5 MSE``). Its temporal term is Grad-CAPS's."""
+    a, a_hat = pi(s), predict(s_prev)
+    return half_squared(a, a_hat.detach(), reduce), half_squared(a_hat, a.detach(), reduce)
+
+
+def l2c2_eps(lambda_u: float, lambda_d: float, sigma: float) -> float:
+    """L2C2's floor ``eps = sigma lambda_D / (lambda_U - sigma lambda_D)`` (lambda_U > sigma lambda_D)."""
+    if lambda_u <= sigma * lambda_d:
+        raise ValueError(
+            f"L2C2 needs lambda_U > sigma * lambda_D; got lambda_U {lambda_u}, sigma {sigma}, "
+            f"lambda_D {lambda_d}"
+        )
+    return sigma * lambda_d / (lambda_u - sigma * lambda_d)
+
+
+def gaussian_hellinger_sq(mu_a: torch.Tensor, mu_b: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """Squared Hellinger distance of two diagonal Gaussians with one std (SB3's state-independent
+    one): ``1 - exp(-sum_j (mu_a - mu_b)_j^2 / (8 std_j^2))``, one value per sample. It is the
+    expectation ASAP's L2C2 estimates by Monte Carlo (``1 - E_p sqrt(q / p)``, 4 draws)."""
+    return 1.0 - torch.exp(-(((mu_a - mu_b) / std) ** 2).sum(dim=-1) / 8.0)
+
+
+def l2c2_term(
+    pi: Callable[[torch.Tensor], torch.Tensor],
+    value: Callable[[torch.Tensor], torch.Tensor],
+    std: torch.Tensor,
+    s: torch.Tensor,
+    s_next: torch.Tensor,
+    lambda_u: float,
+    lambda_d: float,
+    sigma: float,
+    beta: float,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """L2C2 (Kobayashi 2022, as ASAP's code writes it) on time-ordered pairs ``(s_t, s_{t+1})``:
+    ``s~ = s + (s' - s) u``, ``u ~ U(-w, w)`` per value (``w = sigma + (sigma - 1) eps``),
+    ``d = ||u||_inf + eps``; the mean over samples of ``(eps lambda_U / d) H^2(pi(.|s), pi(.|s~))``
+    plus ``(beta eps lambda_U / d^2) |V(s) - V(s~)| / 2``. Returns the term and its two parts."""
+    eps = l2c2_eps(lambda_u, lambda_d, sigma)
+    width = sigma + (sigma - 1.0) * eps
+    u = (torch.rand(s.shape, generator=generator, dtype=s.dtype) * 2.0 - 1.0) * width
+    s_bar = s + (s_next - s) * u
+    d = u.abs().amax(dim=-1) + eps
+    lambda_pi = eps * lambda_u / d
+    policy_part = lambda_pi * gaussian_hellinger_sq(pi(s), pi(s_bar), std)
+    value_part = beta * lambda_pi / d * (value(s) - value(s_bar)).abs().squeeze(-1) / 2.0
+    p, v = policy_part.mean(), value_part.mean()
+    return p + v, {"policy": p.item(), "value": v.item()}
 
 
 class PinkStreams:

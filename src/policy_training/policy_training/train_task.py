@@ -79,10 +79,13 @@ def train_task(
     t0 = time.monotonic()
     model.learn(total_timesteps=timesteps, progress_bar=not quiet)
     wall = time.monotonic() - t0
+    head = model.strip_heads() if hasattr(model, "strip_heads") else None
+    if head is not None:  # ASAP's predictor: kept beside the policy, not in what is served
+        torch.save(head.state_dict(), out / "predictor_head.pt")
     model.save(out / "policy.zip")
     export_actor(model, out / "policy.pt")
     config = task_config(env_id, kwargs, method, seed, timesteps, hp, wall, spec.obs_dim, spec.act_dim)
-    terms = smoothing_terms(model)
+    terms = smoothing_terms(model, out / "smoothing_terms.csv")
     if terms:
         config["smoothing_terms"] = terms
     (out / "config.json").write_text(json.dumps(config, indent=2))

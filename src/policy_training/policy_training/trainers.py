@@ -1,4 +1,4 @@
-"""The smoothing trainers over stable-baselines3: PPO with CAPS or Grad-CAPS in the actor loss
+"""The smoothing trainers over stable-baselines3: PPO with CAPS, Grad-CAPS, ASAP or L2C2 in its loss
 (:class:`SmoothPPO`), SAC with per-env pink exploration noise (:class:`PinkSAC`), and the SAC
 actor's deterministic action as a module (exported by :func:`policy_training.train.export_actor`).
 Needs the development extra.
@@ -13,7 +13,16 @@ import torch
 from stable_baselines3 import PPO, SAC
 from torch import nn
 
-from policy_training.smoothing import PinkStreams, caps_terms, gradcaps_term, next_state_pairs, state_triplets
+from policy_training.grad_share import GradientShare
+from policy_training.smoothing import (
+    PinkStreams,
+    asap_terms,
+    caps_terms,
+    gradcaps_term,
+    l2c2_term,
+    next_state_pairs,
+    state_triplets,
+)
 
 
 def mean_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
@@ -23,13 +32,19 @@ def mean_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
 
 
 class SmoothPPO(PPO):
-    """PPO whose actor loss carries a smoothness term: ``caps`` (``lambda_T L_T + lambda_S L_S``)
-    or ``gradcaps`` (``weight * L_G``).
+    """PPO whose actor loss carries a smoothness term: ``caps`` (``lambda_T L_T + lambda_S L_S``),
+    ``gradcaps`` (``weight * L_G``), ``asap`` (``lambda_T L_G + lambda_S L_S + lambda_P L_P`` with a
+    predictor head) or ``l2c2`` (its policy and value terms).
 
     The pairs (triplets) come from the rollout in time order, before SB3 shuffles it, and never
     cross a reset (:func:`policy_training.smoothing.next_state_pairs`). At every minibatch update a
     batch of them, as large as the PPO minibatch, is drawn and the term's gradient is added to
-    the PPO loss's before the gradient clipping and the step: the update of ``loss + term``."""
+    the PPO loss's before the gradient clipping and the step: the update of ``loss + term``. The
+    term's share of the actor's gradient is measured on the way (:class:`GradientShare`).
+
+    ASAP's predictor head ``pi_P`` is a linear layer on the actor's latent (ASAP's PPO code), a
+    submodule of the policy while training (so clipped and stepped with it); :meth:`strip_heads`
+    takes it off before the save, so ``policy.zip`` is a plain SB3 policy."""
 
     def __init__(self, *args: Any, smoothing: dict[str, Any], **kwargs: Any) -> None:
         self.smoothing = dict(smoothing)
@@ -37,11 +52,44 @@ class SmoothPPO(PPO):
         super().__init__(*args, **kwargs)
         self._term_rng = np.random.default_rng(int(self.seed or 0) + 7_000_001)
         self._term_gen = torch.Generator().manual_seed(int(self.seed or 0) + 7_000_003)
+        if self.smoothing["kind"] == "asap":
+            self._add_predictor_head()
+        self._share = GradientShare(actor_parameters(self.policy))
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "term_log", "_term_rng", "_term_gen", "_share"]
+
+    def _add_predictor_head(self) -> None:
+        policy = self.policy
+        latent = policy.mlp_extractor.latent_dim_pi
+        policy.add_module("next_action_net", nn.Linear(latent, policy.action_dist.action_dim))
+        policy.optimizer = policy.optimizer_class(
+            policy.parameters(), lr=self.lr_schedule(1), **policy.optimizer_kwargs
+        )
+
+    def strip_heads(self) -> nn.Module | None:
+        """Take the training-only predictor head off the policy (returned), keeping the
+        optimiser's state of every other parameter; None when there is none."""
+        policy = self.policy
+        head = getattr(policy, "next_action_net", None)
+        if head is None:
+            return None
+        self._share.remove()
+        del policy.next_action_net
+        old = policy.optimizer
+        keep = len(list(policy.parameters()))
+        state = old.state_dict()
+        policy.optimizer = policy.optimizer_class(policy.parameters(), lr=old.param_groups[0]["lr"],
+                                                  **policy.optimizer_kwargs)  # fmt: skip
+        state["state"] = {i: v for i, v in state["state"].items() if i < keep}
+        state["param_groups"][0]["params"] = list(range(keep))
+        policy.optimizer.load_state_dict(state)
+        return head
 
     def _rollout_samples(self) -> tuple[torch.Tensor, ...]:
         buf = self.rollout_buffer
         parts = (buf.observations, buf.episode_starts, self._last_obs, self._last_episode_starts)
-        if self.smoothing["kind"] == "caps":
+        if self.smoothing["kind"] in ("caps", "l2c2"):
             rows = next_state_pairs(*parts)
         else:
             rows = state_triplets(*parts)
@@ -52,17 +100,29 @@ class SmoothPPO(PPO):
         idx = torch.as_tensor(self._term_rng.integers(0, n, size=min(n, self.batch_size)))
         batch = [r[idx] for r in rows]
         sm = self.smoothing
+        reduce = sm.get("reduce", "sum")
 
         def pi(s: torch.Tensor) -> torch.Tensor:
             return mean_action(self.policy, s)
 
         if sm["kind"] == "caps":
             sigma = torch.as_tensor(sm["sigma"], dtype=torch.float32)
-            lt, ls = caps_terms(pi, batch[0], batch[1], sigma, self._term_gen, sm.get("reduce", "sum"))
+            lt, ls = caps_terms(pi, batch[0], batch[1], sigma, self._term_gen, reduce)
             term = sm["lambda_t"] * lt + sm["lambda_s"] * ls
-            parts = {"temporal": sm["lambda_t"] * lt.item(), "spatial": sm["lambda_s"] * ls.item()}
+            return term, {"temporal": sm["lambda_t"] * lt.item(), "spatial": sm["lambda_s"] * ls.item()}
+        if sm["kind"] == "l2c2":
+            term, parts = l2c2_term(
+                pi, self.policy.predict_values, self.policy.log_std.exp(), batch[0], batch[1],
+                sm["lambda_u"], sm["lambda_d"], sm["sigma"], sm["beta"], self._term_gen,
+            )  # fmt: skip
             return term, parts
-        lg = gradcaps_term(pi, *batch, reduce=sm.get("reduce", "sum"))
+        if sm["kind"] == "asap":
+            lg = gradcaps_term(pi, *batch, reduce=reduce)
+            ls, lp = asap_terms(pi, lambda s: predicted_action(self.policy, s), batch[0], batch[1], reduce)
+            term = sm["lambda_t"] * lg + sm["lambda_s"] * ls + sm["lambda_p"] * lp
+            parts = {"temporal": sm["lambda_t"] * lg.item(), "spatial": sm["lambda_s"] * ls.item()}
+            return term, {**parts, "predictor": sm["lambda_p"] * lp.item()}
+        lg = gradcaps_term(pi, *batch, reduce=reduce)
         return sm["weight"] * lg, {"second_difference": sm["weight"] * lg.item()}
 
     def train(self) -> None:
@@ -73,9 +133,11 @@ class SmoothPPO(PPO):
 
         def zero_grad_then_term(set_to_none: bool = True) -> None:
             zero_grad(set_to_none=set_to_none)
+            self._share.close()  # the previous minibatch's RL gradient has landed
             if len(rows[0]):
                 term, parts = self._term(rows)
                 term.backward()
+                self._share.term_done()
                 logged.append(parts)
 
         opt.zero_grad = zero_grad_then_term  # type: ignore[method-assign]
@@ -83,13 +145,25 @@ class SmoothPPO(PPO):
             super().train()
         finally:
             del opt.zero_grad  # the optimiser's own method again
+        share = self._share.summary()
         if logged:
             entry = {k: float(np.mean([p[k] for p in logged])) for k in logged[0]}
             entry["policy_gradient_loss_abs"] = abs(
                 float(self.logger.name_to_value.get("train/policy_gradient_loss", np.nan))
             )
             entry["pairs"] = float(len(rows[0]))
-            self.term_log.append(entry)
+            self.term_log.append({**entry, **share})
+
+
+def actor_parameters(policy: Any) -> list[nn.Parameter]:
+    """The parameters of the deterministic action ``pi(s)`` (the actor's trunk and mean layer)."""
+    return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+
+
+def predicted_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
+    """ASAP's predictor head on the actor's latent: the next action expected from ``obs``."""
+    features = policy.extract_features(obs, policy.pi_features_extractor)
+    return policy.next_action_net(policy.mlp_extractor.forward_actor(features))
 
 
 class PinkSAC(SAC):
