@@ -42,13 +42,32 @@ def _finite(values: list[float]) -> bool:
     return all(map(math.isfinite, values))
 
 
+def observed_command(obs: np.ndarray, applied: np.ndarray) -> np.ndarray:
+    """What a policy that observes its command sees: the env's observation, then the command the
+    plant applied at the previous step (clipped to the action space; zeros at an episode start).
+    The training env of filter-aware policies builds the same vector (``policy_training.gym_env``)."""
+    return np.concatenate(
+        [np.asarray(obs, dtype=np.float64).ravel(), np.asarray(applied, dtype=np.float64).ravel()]
+    )
+
+
 class EnvRollout:
-    """One env and the rollout it is on: ``reset(seed, episode)``, then ``apply(u)`` per step."""
+    """One env and the rollout it is on: ``reset(seed, episode)``, then ``apply(u)`` per step.
+    With ``observe_command`` the policy's observation ends with the last applied command
+    (:func:`observed_command`); the sensor noise is on the env's part only."""
 
     def __init__(
-        self, env: Any, spec: EnvSpec, horizon: int, std: np.ndarray, obs_limit: float = 0.0
+        self,
+        env: Any,
+        spec: EnvSpec,
+        horizon: int,
+        std: np.ndarray,
+        obs_limit: float = 0.0,
+        observe_command: bool = False,
     ) -> None:
         self.env, self.spec = env, spec
+        self.observe_command = bool(observe_command)
+        self.last_applied = np.zeros(spec.act_dim)
         self.horizon = int(horizon)
         self.std = std
         self.noisy = bool(np.any(std > 0))
@@ -58,8 +77,11 @@ class EnvRollout:
         self.reward = 0.0
         self.ret = 0.0
         self.clipped = 0
-        self.true_obs = np.zeros(spec.obs_dim)
-        self.noise = np.zeros(spec.obs_dim)
+        self.env_obs = np.zeros(spec.obs_dim)
+        self.true_obs = (
+            observed_command(self.env_obs, self.last_applied) if self.observe_command else self.env_obs
+        )
+        self.noise = np.zeros(len(self.true_obs))
         self.obs = self.true_obs
 
     def reset(self, seed: int, episode: int) -> np.ndarray:
@@ -68,13 +90,23 @@ class EnvRollout:
         self.end, self.reason, self.reward, self.ret, self.clipped = END_NONE, "", 0.0, 0.0, 0
         self.rng = episode_rng(self.seed, self.episode, STREAM_SENSOR_NOISE) if self.noisy else None
         obs, _ = self.env.reset(seed=reset_seed(self.seed, self.episode))
+        self.last_applied = np.zeros(self.spec.act_dim)
         self._observe(obs)
         return self.obs
 
     def _observe(self, obs: Any) -> None:
-        self.true_obs = np.asarray(obs, dtype=np.float64).reshape(self.spec.obs_dim)
-        if self.rng is not None:
-            self.noise = self.std * self.rng.standard_normal(self.spec.obs_dim)
+        """``env_obs`` the env's observation; ``true_obs``/``noise``/``obs`` what is published (the
+        observed command appended, noise-free, when ``observe_command``)."""
+        self.env_obs = np.asarray(obs, dtype=np.float64).reshape(self.spec.obs_dim)
+        noise = self.std * self.rng.standard_normal(self.spec.obs_dim) if self.rng is not None else None
+        if self.observe_command:
+            self.true_obs = observed_command(self.env_obs, self.last_applied)
+            if noise is not None:
+                noise = np.concatenate([noise, np.zeros(self.spec.act_dim)])
+        else:
+            self.true_obs = self.env_obs
+        if noise is not None:
+            self.noise = noise
             self.obs = self.true_obs + self.noise
         else:
             self.obs = self.true_obs
@@ -101,22 +133,23 @@ class EnvRollout:
         applied = self.spec.clip(u)
         self.clipped += int(np.any(applied != u))
         obs, reward, terminated, truncated, _ = self.env.step(applied)
+        self.last_applied = applied
         self.step += 1
         self.reward = float(reward)
         self._observe(obs)
         if not math.isfinite(self.reward):
             self.end, self.reason = END_ABORTED, f"reward {self.reward} is not finite at step {self.step}"
-        elif not _finite(self.true_obs.tolist()):
+        elif not _finite(self.env_obs.tolist()):
             self.end, self.reason = (
                 END_ABORTED,
-                (f"observation became non-finite at step {self.step}: {self.true_obs.tolist()}"),
+                (f"observation became non-finite at step {self.step}: {self.env_obs.tolist()}"),
             )
-        elif self.obs_limit > 0 and float(np.max(np.abs(self.true_obs))) > self.obs_limit:
+        elif self.obs_limit > 0 and float(np.max(np.abs(self.env_obs))) > self.obs_limit:
             self.end, self.reason = (
                 END_ABORTED,
                 (
                     f"observation left the bound |o_i| <= {self.obs_limit:g} at step {self.step}: "
-                    f"{np.round(self.true_obs, 4).tolist()}"
+                    f"{np.round(self.env_obs, 4).tolist()}"
                 ),
             )
         else:
@@ -150,7 +183,8 @@ def _check_run(horizon: int, obs_limit: float) -> None:
 
 class GymPlantConfig:
     """What makes the plant's envs: the id, the ``gymnasium.make`` arguments, the run's horizon
-    (0: the env's own time limit), the sensor noise and the observation bound."""
+    (0: the env's own time limit), the sensor noise, the observation bound and whether the policy
+    observes the last applied command (a filter-aware policy's input)."""
 
     def __init__(
         self,
@@ -159,8 +193,10 @@ class GymPlantConfig:
         horizon: int = 0,
         obs_noise_std: Any = 0.0,
         obs_limit: float = 0.0,
+        observe_command: bool = False,
     ) -> None:
         self.env_id, self.env_kwargs = env_id, dict(env_kwargs or {})
+        self.observe_command = bool(observe_command)
         env = make_plant_env(env_id, self.env_kwargs)
         self.spec = describe(env, env_id)
         env.close()
@@ -177,8 +213,18 @@ class GymPlantConfig:
     def rollout(self) -> EnvRollout:
         """A fresh env for one rollout at a time."""
         return EnvRollout(
-            make_plant_env(self.env_id, self.env_kwargs), self.spec, self.horizon, self.std, self.obs_limit
+            make_plant_env(self.env_id, self.env_kwargs),
+            self.spec,
+            self.horizon,
+            self.std,
+            self.obs_limit,
+            self.observe_command,
         )
+
+    @property
+    def policy_obs_dim(self) -> int:
+        """Values per observation the policy receives (the env's, plus the command when observed)."""
+        return self.spec.obs_dim + (self.spec.act_dim if self.observe_command else 0)
 
 
 class GymEpisode:

@@ -56,6 +56,14 @@ PARAMS = [
         True,
     ),
     ParamSpec(
+        "observe_command",
+        False,
+        "Append the command applied at the previous step (clipped to the action space; zeros at an "
+        "episode start) to every published observation: the input of a filter-aware policy.",
+        None,
+        True,
+    ),
+    ParamSpec(
         "state_limit",
         0.0,
         "Abort the episode when any |observation component| exceeds this, in [0, 1e9] (0 disables).",
@@ -87,6 +95,7 @@ class GymSimNode(PlantNode):
             self.p["horizon"],
             list(self.p["obs_noise_std"] or [0.0]),
             self.p["state_limit"],
+            bool(self.p["observe_command"]),
         )
         self.p["horizon"] = config.horizon  # the env's own limit when 0: stamps and records use it
         self.plant = GymPlant(config)

@@ -19,6 +19,7 @@ DEFAULTS: dict[str, Any] = {
     "obs_var": None,
     "obs_clip": 10.0,
     "obs_epsilon": 1e-8,
+    "observe_command": False,
 }
 
 
@@ -57,7 +58,7 @@ def gym_policy_from_params(params: dict[str, Any]) -> GymPolicy:
     return GymPolicy(
         p["policy_file"],
         p["policy"],
-        spec.obs_dim,
+        spec.obs_dim + (spec.act_dim if p["observe_command"] else 0),
         spec.act_dim,
         norm,
         bool(p["policy_file_trusted"]),

@@ -147,6 +147,14 @@ PARAMS = [
         "env_kwargs", "", "With env_id: gymnasium.make keyword arguments as JSON ('' for none).", None, True
     ),
     ParamSpec(
+        "observe_command",
+        False,
+        "With env_id: the policy observes the command the plant applied at the previous step after "
+        "the env's observation (a filter-aware policy; the plant runs with observe_command:=true too).",
+        None,
+        True,
+    ),
+    ParamSpec(
         "obs_norm_file",
         "",
         "With env_id: an SB3 VecNormalize.save file (vec_normalize.pkl) whose observation statistics "

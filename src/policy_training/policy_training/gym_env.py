@@ -73,3 +73,65 @@ class ObservedCommand(gym.ObservationWrapper):
         last = getattr(self.env, "last", None)
         y = np.zeros(2) if last is None else last.u_app
         return np.concatenate([np.asarray(observation, dtype=float), y]).astype(np.float32)
+
+
+class ObservedAppliedCommand(gym.ObservationWrapper):
+    """Any Box env's observation followed by the command applied at the previous step, clipped to
+    ``[low, high]`` (zeros at an episode start): what gym_sim publishes with ``observe_command``
+    (:func:`gym_sim.core.observed_command`, one definition for both). The wrapped env is a
+    :class:`suppressor_node.gym_wrapper.SuppressorWrapper` (its ``last.u_app``)."""
+
+    def __init__(self, env: gym.Env, low: np.ndarray, high: np.ndarray) -> None:
+        super().__init__(env)
+        self.low, self.high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+        obs = env.observation_space
+        o_low = np.concatenate([np.asarray(obs.low, dtype=np.float64).ravel(), self.low])
+        o_high = np.concatenate([np.asarray(obs.high, dtype=np.float64).ravel(), self.high])
+        self.observation_space = gym.spaces.Box(o_low, o_high, dtype=np.float64)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        from gym_sim.core import observed_command
+
+        last = getattr(self.env, "last", None)
+        applied = np.zeros(self.low.shape) if last is None else np.clip(last.u_app, self.low, self.high)
+        return observed_command(observation, applied)
+
+
+class _ClipToSpace(gym.ActionWrapper):
+    """Clip the action to the env's own space, the space unchanged (gymnasium's ClipAction
+    declares an unbounded one): what the plant does to the command it receives."""
+
+    def action(self, action: Any) -> np.ndarray:
+        return np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+
+
+class _WideActions(gym.ActionWrapper):
+    """Declares an action space :data:`WIDE_ACTIONS` times the env's half range around its centre,
+    so SB3's clip of the agent's action to the declared space (before the env) does not act: the
+    smoother then sees the policy's own output, as the deployed suppressor does."""
+
+    def __init__(self, env: gym.Env, low: np.ndarray, high: np.ndarray) -> None:
+        super().__init__(env)
+        centre, half = (high + low) / 2, (high - low) / 2
+        lo, hi = centre - WIDE_ACTIONS * half, centre + WIDE_ACTIONS * half
+        self.action_space = gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+
+    def action(self, action: Any) -> np.ndarray:
+        return np.asarray(action, dtype=np.float64)
+
+
+#: How much wider than the env's the filter-aware training env's declared action space is.
+WIDE_ACTIONS = 100.0
+
+
+def filter_aware_env(env: gym.Env, beta: float) -> gym.Env:
+    """A Gymnasium task with the suppressor's smoother at ``beta`` between the agent and the env
+    (its output clipped to the action space, as the plant applies it) and that applied command
+    observed: the training env of a filter-aware policy, deployed behind the same smoother. The
+    policy's output reaches the smoother unclipped (:class:`_WideActions`), as in the graph."""
+    from suppressor_node.gym_wrapper import SuppressorWrapper
+
+    low = np.asarray(env.action_space.low, dtype=np.float64)
+    high = np.asarray(env.action_space.high, dtype=np.float64)
+    smoothed = SuppressorWrapper(_ClipToSpace(env), beta=beta)
+    return _WideActions(ObservedAppliedCommand(smoothed, low, high), low, high)

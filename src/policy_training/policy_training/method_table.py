@@ -151,6 +151,9 @@ FIELD_WEIGHTS: dict[str, dict[str, Any]] = {
 FIELD_CAPS_SIGMA = 0.2
 #: L2C2's sigma and value-term beta (ASAP's settings for every task).
 FIELD_L2C2 = {"sigma": 1.0, "beta": 0.1}
+#: The smoother's beta inside a filter-aware policy's training env (the middle of the deployment
+#: betas 0.85 / 0.5 / 0.3 / 0.15; deployed at the same beta).
+FIELD_FILTER_BETA = 0.5
 #: The training methods on a Gymnasium task: the field's PPO base and the regularisers at their
 #: per-task weights (:data:`FIELD_WEIGHTS`), every loss averaged over the action axes as the
 #: field's code writes it (0.5 MSE).
@@ -160,6 +163,8 @@ FIELD_METHODS: dict[str, dict] = {
     "ppo_gradcaps": {"per_task": True},
     "ppo_asap": {"per_task": True},
     "ppo_l2c2": {"per_task": True},
+    # filter-aware: the suppressor's smoother inside the env, its applied command observed
+    "ppo_filtered": {"env_filter_beta": FIELD_FILTER_BETA},
 }
 
 
@@ -195,6 +200,7 @@ def field_hyperparams(method: str, env_id: str) -> dict:
             f"{', '.join(FIELD_METHODS)}"
         )
     hp: dict[str, Any] = {**FIELD_PPO, "method": method, "env_id": env_id}
+    hp.update({k: v for k, v in FIELD_METHODS[method].items() if k != "per_task"})
     if FIELD_METHODS[method].get("per_task"):
         weights = FIELD_WEIGHTS.get(env_id, {}).get(method)
         if weights is None:

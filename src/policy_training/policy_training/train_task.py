@@ -72,7 +72,12 @@ def train_task(
     log_dir.mkdir(exist_ok=True)
 
     def make():
-        return Monitor(make_plant_env(env_id, kwargs), str(log_dir / "env0"))
+        env = make_plant_env(env_id, kwargs)
+        if hp.get("env_filter_beta"):
+            from policy_training.gym_env import filter_aware_env
+
+            env = filter_aware_env(env, hp["env_filter_beta"])
+        return Monitor(env, str(log_dir / "env0"))
 
     venv = DummyVecEnv([make] * hp["n_envs"])
     model = build_task_model(hp, venv, seed)
@@ -108,7 +113,7 @@ def task_config(
     import gymnasium
     import stable_baselines3
 
-    return {
+    config: dict[str, Any] = {
         "env_id": env_id,
         "env_kwargs": env_kwargs,
         "method": method,
@@ -130,3 +135,13 @@ def task_config(
         "action": "mean of the Gaussian, unclipped (the plant clips to its action space)",
         "policy_params": {"policy": "sb3", "policy_file": "policy.zip"},
     }
+    beta = hp.get("env_filter_beta")
+    if beta:  # filter-aware: deployed behind the smoother it was trained with, its command observed
+        config["policy_params"]["observe_command"] = True
+        config["sim_params"] = {"observe_command": True}
+        config["deployment"] = {"condition": f"smoother_{beta:g}", "beta": beta}
+        config["observation"] = (
+            "the env's observation, unscaled, then the command applied at the previous step "
+            "(the smoother's output clipped to the action space; zeros at an episode start)"
+        )
+    return config

@@ -23,6 +23,7 @@ def plant_config(spec: GraphRunSpec):
         spec.horizon,
         list(p.get("obs_noise_std") or [0.0]),
         float(p.get("state_limit", 0.0)),
+        bool(p.get("observe_command", False)),
     )
 
 

@@ -30,6 +30,8 @@ class FieldPolicy:
     method: str
     seed: int
     file: str
+    #: A filter-aware policy: it observes the command applied at the previous step.
+    observe_command: bool = False
 
     @property
     def name(self) -> str:
@@ -105,6 +107,7 @@ class FieldPlan:
                 dt=self.dt,
                 low=self.low,
                 high=self.high,
+                observe_command=p.observe_command,
             )
             for p in self.policies
         }
@@ -134,7 +137,7 @@ class FieldPlan:
 def find_policies(root: Path, methods: list[str] | None, seeds: list[int] | None) -> list[FieldPolicy]:
     """The complete policy folders ``root/<method>_s<seed>/`` (policy.zip and config.json), in
     method then seed order; ``methods``/``seeds`` keep only those (None: all found)."""
-    from policy_node.folders import TASK_FILES, incomplete
+    from policy_node.folders import TASK_FILES, incomplete, read_config
 
     found = []
     for folder in sorted(Path(root).glob("*_s*")):
@@ -142,7 +145,8 @@ def find_policies(root: Path, methods: list[str] | None, seeds: list[int] | None
         if not seed.isdigit() or incomplete(folder, TASK_FILES):
             continue
         if (methods is None or method in methods) and (seeds is None or int(seed) in seeds):
-            found.append(FieldPolicy(method, int(seed), str((folder / "policy.zip").resolve())))
+            observe = bool(read_config(folder).get("policy_params", {}).get("observe_command", False))
+            found.append(FieldPolicy(method, int(seed), str((folder / "policy.zip").resolve()), observe))
     order = {m: i for i, m in enumerate(methods or [])}
     return sorted(found, key=lambda p: (order.get(p.method, len(order)), p.method != "ppo", p.method, p.seed))
 

@@ -3,6 +3,7 @@ under the deployment conditions, with no noise, action-side noise and sensor noi
 
     ros2 run planar_quad_eval gym_eval --env Hopper-v5 --policy-file FILE --out DIR
         [--policy-format sb3|onnx|torchscript] [--env-kwargs JSON] [--obs-norm-file vec_normalize.pkl]
+        [--observe-command]
         [--episodes 10] [--horizon 0] [--action-noise 0.1] [--sensor-noise 0.05] [--betas ...]
         [--quick] [--jobs 2] [--backend local|ray [--address ADDR]] [--seeds 0 1 2]
 
@@ -39,6 +40,11 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--policy-format", choices=["sb3", "onnx", "torchscript"], default="sb3")
     ap.add_argument("--env-kwargs", default="", help="gymnasium.make keyword arguments as JSON")
     ap.add_argument("--obs-norm-file", type=Path, default=None, help="SB3 VecNormalize.save statistics")
+    ap.add_argument(
+        "--observe-command",
+        action="store_true",
+        help="the policy observes the command applied at the previous step (a filter-aware policy)",
+    )
     ap.add_argument("--episodes", type=int, default=None, help="episodes per seed (default 10)")
     ap.add_argument(
         "--horizon", type=int, default=None, help="steps per episode at most (default: the env's limit)"
@@ -87,6 +93,7 @@ def problems(args: argparse.Namespace) -> list[str]:
                 "env_id": args.env,
                 "env_kwargs": json.dumps(kwargs),
                 "obs_norm_file": str(args.obs_norm_file or ""),
+                "observe_command": args.observe_command,
             }
         )
     except ValueError as exc:
@@ -112,6 +119,7 @@ def plan_of(args: argparse.Namespace) -> GymPlan:
         obs_norm_file=str(args.obs_norm_file.resolve()) if args.obs_norm_file else "",
         action_noise=args.action_noise,
         sensor_noise=args.sensor_noise,
+        observe_command=args.observe_command,
         noises=NOISES,
         jobs=args.jobs,
         **kw,

@@ -70,6 +70,9 @@ class GymPlan:
     betas: tuple[float, ...] = SMOOTHER_BETAS
     noises: tuple[str, ...] = NOISES
     jobs: int = 2
+    #: The policy observes the command applied at the previous step (a filter-aware policy): the
+    #: plant appends it and the policy node expects it.
+    observe_command: bool = False
     #: The env's control period and action bounds (filled from the env by :func:`make_plan`).
     dt: float = 0.0
     low: tuple[float, ...] = ()
@@ -86,6 +89,7 @@ class GymPlan:
 
     def policy_params(self) -> dict[str, Any]:
         params = {"policy": self.policy_format, "policy_file": self.policy_file}
+        params |= {"observe_command": True} if self.observe_command else {}
         return params | ({"obs_norm_file": self.obs_norm_file} if self.obs_norm_file else {})
 
     def noise_std(self) -> float:
@@ -98,7 +102,8 @@ class GymPlan:
         cond = self.conditions()[run.condition]
         std = self.noise_std() if run.noise == "action" else 0.0
         sup = cond.run_params("command", "white" if std else "none", std)
-        sim = {"obs_noise_std": [float(self.sensor_noise)]} if run.noise == "sensor" else {}
+        sim: dict[str, Any] = {"obs_noise_std": [float(self.sensor_noise)]} if run.noise == "sensor" else {}
+        sim |= {"observe_command": True} if self.observe_command else {}
         return GraphRunSpec.fleet_run(
             self.env_id,
             list(self.seeds),

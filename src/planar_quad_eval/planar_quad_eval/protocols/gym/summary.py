@@ -96,6 +96,9 @@ def linear_loops(plan: GymPlan) -> dict[str, Any]:
     from policy_node.gym_node import gym_policy_from_params
     from policy_node.linearise import chain_command_closed_loop
 
+    if plan.observe_command:
+        note = "not linearised: the policy observes its applied command (that loop is not built here)"
+        return {"point": None, "note": note, "conditions": {}}
     env = make_plant_env(plan.env_id, plan.env_kwargs)
     policy = gym_policy_from_params(
         {**plan.policy_params(), "env_id": plan.env_id, "env_kwargs": plan.env_kwargs}
