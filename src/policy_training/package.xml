@@ -21,6 +21,8 @@
   <!-- sac_pink's exploration noise -->
   <exec_depend>python3-pink-noise-rl-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- train_methods --backend ray -->
+  <exec_depend>python3-ray-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -4,6 +4,7 @@ a time (each training single-threaded and seeded, so a rerun gives the same weig
 
     ros2 run policy_training train_methods [--out DIR] [--methods ...] [--seeds 0 1 2] [--jobs 2]
                                        [--timesteps N] [--skip-existing] [--env ENV_ID]
+                                       [--backend local|ray [--address HOST:PORT]]
 
 With ``--env`` (a Gymnasium task) the policies are trained with the field's recipe into
 ``OUT/<method>_s<seed>/`` (SB3 zip, TorchScript, config, curve) and not evaluated here.
@@ -44,6 +45,7 @@ from policy_node.folders import (
 )
 from policy_training.interrupt import interruptible
 from policy_training.method_table import FIELD_METHODS, METHODS
+from policy_training.ray_training import train_task_commands
 
 #: Seconds a stopped child gets to clean up after SIGINT before it is killed.
 STOP_GRACE = 10.0
@@ -77,22 +79,13 @@ class _Job:
         """The child of the current stage (a training starts from an empty staging folder)."""
         if self.log is not None:
             self.log.close()
+        cmds = train_task_commands(self.staging, self.method, self.seed, self.timesteps, self.env_id)
         if self.stage == "train":
             self.t0 = time.monotonic()  # the policy's wall time: from its training's start
             shutil.rmtree(self.staging, ignore_errors=True)
-            cmd = ["-m", "policy_training.train", "--out", str(self.staging), "--method", self.method]
-            cmd += ["--seed", str(self.seed), "--quiet"]
-            cmd += ["--timesteps", str(self.timesteps)] if self.timesteps else []
-            cmd += ["--env", self.env_id] if self.env_id else []
+            cmd = cmds[0]
         else:
-            cmd = [
-                "-m",
-                "policy_training.evaluate",
-                "--policy-dir",
-                str(self.staging),
-                "--out",
-                str(self.staging),
-            ]
+            cmd = cmds[1]
         self.log = tempfile.TemporaryFile("w+")
         # its own session: a Ctrl-C in the terminal reaches this process, which stops the children
         self.proc = subprocess.Popen(
@@ -188,9 +181,7 @@ def _run(
         raise
 
 
-def main(argv: list[str] | None = None) -> int:
-    from planar_quad_common.outputs import output_folder_refusal
-
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="train_methods", description=" ".join(__doc__.split("\n\n")[0].split()))
     ap.add_argument(
         "--out",
@@ -211,6 +202,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds (default 0 1 2)")
     ap.add_argument("--jobs", type=int, default=2, help="trainings at a time (default 2, one per core)")
     ap.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="local processes (default) or Ray tasks of one CPU each on the cluster of --address "
+        "(each finished folder shipped back and swapped in here)",
+    )
+    ap.add_argument(
+        "--address",
+        default=None,
+        help="--backend ray: the cluster to join (default: RAY_ADDRESS, else a new local one)",
+    )
+    ap.add_argument(
         "--timesteps",
         type=int,
         default=None,
@@ -221,6 +224,13 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="keep the complete policy folders, redo the incomplete ones",
     )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from planar_quad_common.outputs import output_folder_refusal
+
+    ap = _parser()
     args = ap.parse_args(argv)
     table = FIELD_METHODS if args.env else METHODS
     methods = args.methods or list(table)
@@ -239,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or (field_root() / args.env if args.env else trained_root())
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs}: expected at least 1")
+    if args.address is not None and args.backend != "ray":
+        ap.error(f"--address {args.address!r} is for --backend ray")
     if args.timesteps is not None and args.timesteps < 1:
         ap.error(f"--timesteps {args.timesteps}: expected a positive number of environment steps")
     bad = [s for s in args.seeds if not 0 <= s <= U32_MAX]
@@ -258,7 +270,12 @@ def main(argv: list[str] | None = None) -> int:
     todo.sort(key=lambda ms: table[ms[0]].get("algorithm") != "SAC")
     rows: list[dict[str, Any]] = []
     with interruptible("train_methods") as stopped:
-        _run(out, todo, args.jobs, rows, args.timesteps, args.env)
+        if args.backend == "ray":
+            from policy_training.ray_training import run_on_ray
+
+            run_on_ray(out, todo, args.jobs, rows, args.timesteps, args.env, args.address)
+        else:
+            _run(out, todo, args.jobs, rows, args.timesteps, args.env)
     _write_times(out, rows)
     if stopped.signal:
         print(

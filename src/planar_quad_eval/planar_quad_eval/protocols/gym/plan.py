@@ -88,7 +88,7 @@ class GymPlan:
         return f"{run.condition}__{run.noise}"
 
     def policy_params(self) -> dict[str, Any]:
-        params = {"policy": self.policy_format, "policy_file": self.policy_file}
+        params: dict[str, Any] = {"policy": self.policy_format, "policy_file": self.policy_file}
         params |= {"observe_command": True} if self.observe_command else {}
         return params | ({"obs_norm_file": self.obs_norm_file} if self.obs_norm_file else {})
 
