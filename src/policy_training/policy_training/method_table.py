@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 #: The shipped PPO recipe (nominal_hover_ppo; the head-to-head's ``ppo``).
 HYPERPARAMS = {
     "algorithm": "PPO",
@@ -165,6 +167,8 @@ FIELD_METHODS: dict[str, dict] = {
     "ppo_l2c2": {"per_task": True},
     # filter-aware: the suppressor's smoother inside the env, its applied command observed
     "ppo_filtered": {"env_filter_beta": FIELD_FILTER_BETA},
+    # autoregressive exploration noise: AR(3), alpha 0.5, as ARP's MuJoCo example
+    "ppo_arp": {"exploration": "ar", "ar_order": 3, "ar_alpha": 0.5},
 }
 
 
@@ -201,6 +205,13 @@ def field_hyperparams(method: str, env_id: str) -> dict:
         )
     hp: dict[str, Any] = {**FIELD_PPO, "method": method, "env_id": env_id}
     hp.update({k: v for k, v in FIELD_METHODS[method].items() if k != "per_task"})
+    if hp.get("exploration") == "ar":
+        from policy_training.ar_noise import ar_coefficients, ar_sigma_z
+
+        # the Gaussian's std is the conditional one (marginal std x sigma_Z): the marginal starts at
+        # 1, as log_std_init 0 starts every other method
+        sigma_z = ar_sigma_z(ar_coefficients(hp["ar_order"], hp["ar_alpha"]))
+        hp["log_std_init"] = round(float(np.log(sigma_z)), 12)
     if FIELD_METHODS[method].get("per_task"):
         weights = FIELD_WEIGHTS.get(env_id, {}).get(method)
         if weights is None:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.vec_env import VecEnvWrapper
 from torch import nn
 
 from policy_training.grad_share import GradientShare
@@ -193,6 +194,57 @@ class PinkSAC(SAC):
                           dones: np.ndarray, infos: Any) -> None:  # fmt: skip
         self.pink.restart(dones)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+
+class ARExploration(VecEnvWrapper):
+    """Autoregressive exploration for PPO (Korenkevych et al. 2019, AR(p) noise): the policy's
+    Gaussian draw ``a' = mu + sigma_c eps`` becomes ``u = mu + (sigma_c / sigma_Z) X_t`` with
+    ``X_t = sum_k phi_k X_{t-k} + sigma_Z eps_t`` (marginal N(0, 1); per env, zeros at an episode
+    start), clipped to the env's space. Given the history, ``u`` is ``N(mu + b_t, sigma_c^2)``
+    with ``b_t = (sigma_c / sigma_Z) sum_k phi_k X_{t-k}``: SB3's stored ``a'`` and its log
+    probability are that conditional density's, the history's offset taken as it was drawn (ARP's
+    code recomputes the past noise under the updated network; here it is kept from the rollout).
+    The declared action space is :data:`policy_training.gym_env.WIDE_ACTIONS` times wider, so
+    SB3's clip of ``a'`` does not act. :meth:`attach` gives it the policy (its mean and std)."""
+
+    def __init__(self, venv: Any, phi: np.ndarray, sigma_z: float) -> None:
+        from gymnasium import spaces
+
+        from policy_training.ar_noise import ARNoise
+        from policy_training.gym_env import WIDE_ACTIONS
+
+        space = venv.action_space
+        self.low, self.high = space.low.astype(np.float64), space.high.astype(np.float64)
+        centre, half = (self.high + self.low) / 2, (self.high - self.low) / 2
+        wide = spaces.Box((centre - WIDE_ACTIONS * half).astype(np.float32),
+                          (centre + WIDE_ACTIONS * half).astype(np.float32), dtype=np.float32)  # fmt: skip
+        super().__init__(venv, action_space=wide)
+        self.noise = ARNoise(venv.num_envs, int(space.shape[0]), phi, sigma_z)
+        self.policy: Any = None
+        self._obs: Any = None
+
+    def attach(self, policy: Any) -> None:
+        self.policy = policy
+
+    def reset(self) -> Any:
+        self._obs = self.venv.reset()
+        self.noise.restart(np.ones(self.num_envs, dtype=bool))
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        with torch.no_grad():
+            obs, _ = self.policy.obs_to_tensor(self._obs)
+            mu = mean_action(self.policy, obs).numpy().astype(np.float64)
+            sigma = self.policy.log_std.exp().numpy().astype(np.float64)
+        eps = (np.asarray(actions, dtype=np.float64) - mu) / sigma
+        u = mu + sigma / self.noise.sigma_z * self.noise.step(eps)
+        self.venv.step_async(np.clip(u, self.low, self.high))
+
+    def step_wait(self) -> Any:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        self.noise.restart(dones)
+        return obs, rewards, dones, infos
 
 
 class SACActor(nn.Module):
