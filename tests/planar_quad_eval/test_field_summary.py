@@ -9,13 +9,13 @@ from scipy import stats
 
 from planar_quad_eval.protocols.field.plan import FieldPlan, FieldPolicy
 from planar_quad_eval.protocols.field.summary import answers, cells, reproduction, t_interval
+from planar_quad_eval.protocols.gym.plan import GymPlan
 
 
 def _plan() -> FieldPlan:
     policies = [FieldPolicy(m, s, "") for m in ("ppo", "ppo_caps") for s in (0, 1, 2)]
-    return FieldPlan(
-        "Pendulum-v1", policies, betas=(0.5,), noises=("none",), dt=0.05, low=(-2.0,), high=(2.0,)
-    )
+    settings = GymPlan("Pendulum-v1", "", betas=(0.5,), noises=("none",), dt=0.05, low=(-2.0,), high=(2.0,))
+    return FieldPlan(policies, settings)
 
 
 def _table():

@@ -22,13 +22,14 @@ from typing import Any
 
 from analyzer_node.reporting.jsonio import write_json
 from planar_quad_eval.graph.backends import make_backend
-from planar_quad_eval.graph.contracts import Backend, failed_or_differing
+from planar_quad_eval.graph.contracts import Backend
 from planar_quad_eval.graph.execute import execute_with_bar
 from planar_quad_eval.protocols import common
 from planar_quad_eval.protocols.field.plan import FieldPlan, find_policies, make_field_plan
 from planar_quad_eval.protocols.field.report import markdown, pareto_figure
 from planar_quad_eval.protocols.field.summary import summarise
 from planar_quad_eval.protocols.gym.plan import NOISES
+from planar_quad_eval.protocols.gym.summary import run_record
 
 QUICK = dict(episodes=2, horizon=60, betas=(0.5,))
 QUICK_HELP = "2 episodes x 60 steps per policy, the smoother at beta 0.5 only"
@@ -124,21 +125,7 @@ def run_field_eval(plan: FieldPlan, out: Path, quick: bool, backend: Backend) ->
     out.mkdir(parents=True, exist_ok=True)
     rows, wall = execute_with_bar(plan, out / "bags", backend, f"field_eval graph runs ({plan.env_id})")
     rep = summarise(plan, rows)
-    rep.update(
-        {
-            "plan": plan.to_json(),
-            "conditions": {
-                n: {"family": c.family, "beta": c.beta, "chain": c.stages()}
-                for n, c in plan.conditions().items()
-            },
-            "action_noise_std": plan.noise_std(),
-            "runs": [r.to_json() for r in rows],
-            "graph_runs": len(rows),
-            "graph_wall_s": round(wall, 1),
-            "all_equal_to_reference": not failed_or_differing(rows),
-            "quick": quick,
-        }
-    )
+    rep.update({"plan": plan.to_json(), **run_record(plan, rows, wall, quick)})
     rep["figures"] = pareto_figure(rep, out)
     write_json(out / "report.json", rep)
     (out / "report.md").write_text(markdown(rep))

@@ -10,14 +10,14 @@ pair by episode and by seed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from planar_quad_eval.graph.spec import GraphRunSpec
-from planar_quad_eval.protocols.gym.plan import NOISES, GymPlan, GymRun, conditions, make_plan
-from suppressor_node.conditions import SMOOTHER_BETAS, DeploymentCondition
+from planar_quad_eval.protocols.gym.plan import GymPlan, GymRun, make_plan
+from suppressor_node.conditions import DeploymentCondition
 
 #: The evaluation seeds of every run: their episodes' reset seeds are ``reset_seed(seed, k)``.
 EVAL_SEEDS = (0,)
@@ -53,29 +53,39 @@ class FieldRun:
 
 @dataclass
 class FieldPlan:
-    """The runs of every policy of one task (see the module docstring)."""
+    """The runs of every policy of one task (see the module docstring): ``settings`` is every
+    run's ``gym_eval`` plan (its env, episodes, noise, conditions), each policy's file and
+    ``observe_command`` put in per policy."""
 
-    env_id: str
     policies: list[FieldPolicy]
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    eval_seeds: list[int] = field(default_factory=lambda: list(EVAL_SEEDS))
-    episodes: int = 10
-    horizon: int = 0
-    action_noise: float = 0.1
-    sensor_noise: float = 0.05
-    betas: tuple[float, ...] = SMOOTHER_BETAS
-    noises: tuple[str, ...] = NOISES
-    jobs: int = 2
-    dt: float = 0.0
-    low: tuple[float, ...] = ()
-    high: tuple[float, ...] = ()
+    settings: GymPlan
 
-    def conditions(self) -> dict[str, DeploymentCondition]:
-        return conditions(self.dt, self.low, self.high, tuple(self.betas))
+    @property
+    def env_id(self) -> str:
+        return self.settings.env_id
+
+    @property
+    def noises(self) -> tuple[str, ...]:
+        return tuple(self.settings.noises)
+
+    @property
+    def low(self) -> tuple[float, ...]:
+        return self.settings.low
+
+    @property
+    def high(self) -> tuple[float, ...]:
+        return self.settings.high
+
+    @property
+    def jobs(self) -> int:
+        return self.settings.jobs
 
     @property
     def methods(self) -> list[str]:
         return list(dict.fromkeys(p.method for p in self.policies))
+
+    def conditions(self) -> dict[str, DeploymentCondition]:
+        return self.settings.conditions()
 
     def runs(self) -> list[FieldRun]:
         return [
@@ -90,25 +100,8 @@ class FieldPlan:
 
     @cached_property
     def _gym(self) -> dict[tuple[str, int], GymPlan]:
-        """One ``gym_eval`` plan per policy: the run settings are that protocol's own."""
         return {
-            (p.method, p.seed): GymPlan(
-                env_id=self.env_id,
-                policy_file=p.file,
-                env_kwargs=dict(self.env_kwargs),
-                seeds=list(self.eval_seeds),
-                episodes=self.episodes,
-                horizon=self.horizon,
-                action_noise=self.action_noise,
-                sensor_noise=self.sensor_noise,
-                betas=tuple(self.betas),
-                noises=tuple(self.noises),
-                jobs=self.jobs,
-                dt=self.dt,
-                low=self.low,
-                high=self.high,
-                observe_command=p.observe_command,
-            )
+            (p.method, p.seed): replace(self.settings, policy_file=p.file, observe_command=p.observe_command)
             for p in self.policies
         }
 
@@ -116,22 +109,16 @@ class FieldPlan:
         return self._gym[(method, seed)]
 
     def noise_std(self) -> float:
-        return self.gym_plan(self.policies[0].method, self.policies[0].seed).noise_std()
+        return self.settings.noise_std()
 
     def spec(self, run: FieldRun) -> GraphRunSpec:
         return self.gym_plan(run.method, run.seed).spec(GymRun(run.condition, run.noise))
 
     def to_json(self) -> dict[str, Any]:
-        keys = ("env_id", "env_kwargs", "eval_seeds", "episodes", "horizon", "action_noise", "sensor_noise")
-        out: dict[str, Any] = {k: getattr(self, k) for k in keys}
-        return out | {
-            "policies": [p.__dict__ for p in self.policies],
-            "betas": list(self.betas),
-            "noises": list(self.noises),
-            "dt": self.dt,
-            "low": list(self.low),
-            "high": list(self.high),
-        }
+        out = asdict(self.settings)
+        for k in ("policy_file", "policy_format", "obs_norm_file", "observe_command"):
+            out.pop(k)
+        return {**out, "eval_seeds": out.pop("seeds"), "policies": [asdict(p) for p in self.policies]}
 
 
 def find_policies(root: Path, methods: list[str] | None, seeds: list[int] | None) -> list[FieldPolicy]:
@@ -151,7 +138,10 @@ def find_policies(root: Path, methods: list[str] | None, seeds: list[int] | None
     return sorted(found, key=lambda p: (order.get(p.method, len(order)), p.method != "ppo", p.method, p.seed))
 
 
-def make_field_plan(**fields: Any) -> FieldPlan:
-    """A :class:`FieldPlan` with the env's period and action bounds read from the env."""
-    probe = make_plan(env_id=fields["env_id"], env_kwargs=fields.get("env_kwargs") or {}, policy_file="")
-    return FieldPlan(**fields, dt=probe.dt, low=probe.low, high=probe.high)
+def make_field_plan(policies: list[FieldPolicy], **settings: Any) -> FieldPlan:
+    """A :class:`FieldPlan` of ``policies``; ``settings`` are a :class:`GymPlan`'s (``eval_seeds``
+    its ``seeds``), the env's period and action bounds read from the env."""
+    if "eval_seeds" in settings:
+        settings["seeds"] = list(settings.pop("eval_seeds"))
+    settings.setdefault("seeds", list(EVAL_SEEDS))
+    return FieldPlan(policies, make_plan(policy_file="", **settings))

@@ -23,12 +23,12 @@ from typing import Any
 
 from analyzer_node.reporting.jsonio import write_json
 from planar_quad_eval.graph.backends import make_backend
-from planar_quad_eval.graph.contracts import Backend, failed_or_differing
+from planar_quad_eval.graph.contracts import Backend
 from planar_quad_eval.graph.execute import execute_with_bar
 from planar_quad_eval.protocols import common
 from planar_quad_eval.protocols.gym.plan import NOISES, SMOOTHER_BETAS, GymPlan, make_plan
 from planar_quad_eval.protocols.gym.report import markdown, pareto_figure
-from planar_quad_eval.protocols.gym.summary import linear_loops, summarise
+from planar_quad_eval.protocols.gym.summary import linear_loops, run_record, summarise
 
 QUICK = dict(seeds=[0], episodes=2, horizon=60, betas=(0.5,))
 QUICK_HELP = "1 seed x 2 episodes x 60 steps, the smoother at beta 0.5 only"
@@ -131,22 +131,7 @@ def run_gym_eval(plan: GymPlan, out: Path, quick: bool, backend: Backend) -> tup
     out.mkdir(parents=True, exist_ok=True)
     rows, wall = execute_with_bar(plan, out / "bags", backend, f"gym_eval graph runs ({plan.env_id})")
     rep = summarise(plan, rows, n_boot=200 if quick else 2000)
-    rep.update(
-        {
-            "plan": asdict(plan),
-            "conditions": {
-                n: {"family": c.family, "beta": c.beta, "chain": c.stages()}
-                for n, c in plan.conditions().items()
-            },
-            "action_noise_std": plan.noise_std(),
-            "runs": [r.to_json() for r in rows],
-            "graph_runs": len(rows),
-            "graph_wall_s": round(wall, 1),
-            "all_equal_to_reference": not failed_or_differing(rows),
-            "linear": linear_loops(plan),
-            "quick": quick,
-        }
-    )
+    rep.update({"plan": asdict(plan), **run_record(plan, rows, wall, quick), "linear": linear_loops(plan)})
     rep["figures"] = pareto_figure(rep, out)
     write_json(out / "report.json", rep)
     (out / "report.md").write_text(markdown(rep))

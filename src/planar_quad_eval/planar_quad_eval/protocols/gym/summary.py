@@ -13,7 +13,7 @@ import numpy as np
 from analyzer_node.gym_bags import read_gym_bag
 from analyzer_node.gym_metrics import GYM_METRICS, episode_metrics
 from analyzer_node.statistics import bootstrap_ci
-from planar_quad_eval.graph.contracts import RunRow
+from planar_quad_eval.graph.contracts import RunRow, failed_or_differing
 from planar_quad_eval.protocols.gym.plan import GymPlan, GymRun
 
 #: The metrics whose paired change against ``none`` is reported (percent of none's mean).
@@ -65,6 +65,22 @@ def summarise(plan: GymPlan, rows: list[RunRow[GymRun]], n_boot: int = 1000) -> 
                 }
         out.setdefault(noise, {})[cond] = entry
     return {"table": out, "episodes": sum(len(e) for e in table.values())}
+
+
+def run_record(plan: Any, rows: list[RunRow[Any]], wall: float, quick: bool) -> dict[str, Any]:
+    """What every Gymnasium-plant report says of its runs: the conditions, the action noise's
+    std, each run's row, their count and wall time, whether every one equals the reference."""
+    return {
+        "conditions": {
+            n: {"family": c.family, "beta": c.beta, "chain": c.stages()} for n, c in plan.conditions().items()
+        },
+        "action_noise_std": plan.noise_std(),
+        "runs": [r.to_json() for r in rows],
+        "graph_runs": len(rows),
+        "graph_wall_s": round(wall, 1),
+        "all_equal_to_reference": not failed_or_differing(rows),
+        "quick": quick,
+    }
 
 
 def operating_point(env: Any, policy: Any, plan: GymPlan) -> tuple[np.ndarray, int]:
