@@ -6,6 +6,7 @@ import os
 from collections.abc import Iterator
 
 import pytest
+from tiers import in_integration_tier
 
 from planar_quad_eval.graph.launcher import Graph, domain_lease
 
@@ -120,6 +121,14 @@ def end_session(proc, sig: int | None = None, grace: float = 30.0) -> None:
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the integration tier before ``-m`` selects (this hook runs first)."""
+    for item in items:
+        if in_integration_tier(item.nodeid):
+            item.add_marker(pytest.mark.integration)
 
 
 WORKER_TEARDOWN_SECONDS = 60.0  # a worker's teardowns stop a graph or two: SIGINT, then SIGKILL after 5 s

@@ -20,6 +20,7 @@
   <exec_depend>python3-stable-baselines3-pip</exec_depend>
   <!-- sac_pink's exploration noise -->
   <exec_depend>python3-pink-noise-rl-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- train_methods --backend ray -->
   <exec_depend>python3-ray-pip</exec_depend>
