@@ -12,6 +12,8 @@ from typing import Any
 def _ci(stat: dict[str, Any] | None, fmt: str = "{:.3f}") -> str:
     if not stat or not math.isfinite(stat.get("mean", math.nan)):
         return "-"
+    if stat.get("n", 2) < 2:
+        return f"{fmt.format(stat['mean'])} (1 seed)"
     lo, hi = stat["ci"]
     return f"{fmt.format(stat['mean'])} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
@@ -19,6 +21,8 @@ def _ci(stat: dict[str, Any] | None, fmt: str = "{:.3f}") -> str:
 def _pct(stat: dict[str, Any] | None) -> str:
     if not stat or not math.isfinite(stat.get("mean", math.nan)):
         return "-"
+    if stat.get("n", 2) < 2:
+        return f"{stat['mean']:+.1f} % (1 seed)"
     return f"{stat['mean']:+.1f} % [{stat['ci'][0]:+.1f}, {stat['ci'][1]:+.1f}]"
 
 
@@ -80,7 +84,8 @@ def markdown(rep: dict[str, Any]) -> str:
         f"reference: {rep['all_equal_to_reference']}.",
         "",
         "Metrics on the command the plant applies (clipped to the action space); Sm is ASAP's score. "
-        "Means over training seeds with 95 % Student-t CIs; changes paired by training seed.",
+        "Means over training seeds with 95 % Student-t CIs (a method of one seed so far: its value, "
+        "marked 1 seed); changes paired by training seed.",
         "",
         "## Reproduction: ours beside ASAP's Table 2 (PPO), undeployed, no noise",
         "",
