@@ -221,11 +221,6 @@ class GymPlantConfig:
             self.observe_command,
         )
 
-    @property
-    def policy_obs_dim(self) -> int:
-        """Values per observation the policy receives (the env's, plus the command when observed)."""
-        return self.spec.obs_dim + (self.spec.act_dim if self.observe_command else 0)
-
 
 class GymEpisode:
     """One rollout at a time on one env (the vehicle form of the node)."""

@@ -105,16 +105,21 @@ class _ClipToSpace(gym.ActionWrapper):
         return np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
 
 
+def wide_action_space(low: np.ndarray, high: np.ndarray) -> gym.spaces.Box:
+    """An action space :data:`WIDE_ACTIONS` times ``[low, high]``'s half range around its centre:
+    declared where SB3's clip of the agent's action to the declared space must not act."""
+    centre, half = (high + low) / 2, (high - low) / 2
+    lo, hi = centre - WIDE_ACTIONS * half, centre + WIDE_ACTIONS * half
+    return gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+
+
 class _WideActions(gym.ActionWrapper):
-    """Declares an action space :data:`WIDE_ACTIONS` times the env's half range around its centre,
-    so SB3's clip of the agent's action to the declared space (before the env) does not act: the
-    smoother then sees the policy's own output, as the deployed suppressor does."""
+    """Declares :func:`wide_action_space`, so SB3's clip of the agent's action (before the env)
+    does not act: the smoother then sees the policy's own output, as the deployed suppressor does."""
 
     def __init__(self, env: gym.Env, low: np.ndarray, high: np.ndarray) -> None:
         super().__init__(env)
-        centre, half = (high + low) / 2, (high - low) / 2
-        lo, hi = centre - WIDE_ACTIONS * half, centre + WIDE_ACTIONS * half
-        self.action_space = gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+        self.action_space = wide_action_space(low, high)
 
     def action(self, action: Any) -> np.ndarray:
         return np.asarray(action, dtype=np.float64)

@@ -55,7 +55,7 @@ def train_task(
     """Train, export and document one policy of ``method`` on ``env_id`` into ``out``."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from gym_sim.envs import describe, make_plant_env
     from policy_training.exports import _learning_curve, export_actor, smoothing_terms
@@ -80,15 +80,16 @@ def train_task(
         return Monitor(env, str(log_dir / "env0"))
 
     venv = DummyVecEnv([make] * hp["n_envs"])
+    ar = None
     if hp.get("exploration") == "ar":
         from policy_training.ar_noise import ar_coefficients, ar_sigma_z
         from policy_training.trainers import ARExploration
 
         phi = ar_coefficients(hp["ar_order"], hp["ar_alpha"])
-        venv = ARExploration(venv, phi, ar_sigma_z(phi))
+        venv = ar = ARExploration(venv, phi, ar_sigma_z(phi))
     model = build_task_model(hp, venv, seed)
-    if isinstance(venv, VecEnvWrapper):
-        venv.attach(model.policy)
+    if ar is not None:
+        ar.attach(model.policy)  # its draws need the policy's mean and std
     t0 = time.monotonic()
     model.learn(total_timesteps=timesteps, progress_bar=not quiet)
     wall = time.monotonic() - t0

@@ -26,10 +26,16 @@ from policy_training.smoothing import (
 )
 
 
+def actor_latent(policy: Any, obs: torch.Tensor) -> torch.Tensor:
+    """The actor's latent of an SB3 ActorCriticPolicy (what its mean layer and ASAP's predictor
+    head read), with gradient."""
+    features = policy.extract_features(obs, policy.pi_features_extractor)
+    return policy.mlp_extractor.forward_actor(features)
+
+
 def mean_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
     """The deterministic mean action of an SB3 ActorCriticPolicy, with gradient."""
-    features = policy.extract_features(obs, policy.pi_features_extractor)
-    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+    return policy.action_net(actor_latent(policy, obs))
 
 
 class SmoothPPO(PPO):
@@ -163,8 +169,7 @@ def actor_parameters(policy: Any) -> list[nn.Parameter]:
 
 def predicted_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
     """ASAP's predictor head on the actor's latent: the next action expected from ``obs``."""
-    features = policy.extract_features(obs, policy.pi_features_extractor)
-    return policy.next_action_net(policy.mlp_extractor.forward_actor(features))
+    return policy.next_action_net(actor_latent(policy, obs))
 
 
 class PinkSAC(SAC):
@@ -204,21 +209,16 @@ class ARExploration(VecEnvWrapper):
     with ``b_t = (sigma_c / sigma_Z) sum_k phi_k X_{t-k}``: SB3's stored ``a'`` and its log
     probability are that conditional density's, the history's offset taken as it was drawn (ARP's
     code recomputes the past noise under the updated network; here it is kept from the rollout).
-    The declared action space is :data:`policy_training.gym_env.WIDE_ACTIONS` times wider, so
-    SB3's clip of ``a'`` does not act. :meth:`attach` gives it the policy (its mean and std)."""
+    The declared action space is :func:`policy_training.gym_env.wide_action_space`, so SB3's
+    clip of ``a'`` does not act. :meth:`attach` gives it the policy (its mean and std)."""
 
     def __init__(self, venv: Any, phi: np.ndarray, sigma_z: float) -> None:
-        from gymnasium import spaces
-
         from policy_training.ar_noise import ARNoise
-        from policy_training.gym_env import WIDE_ACTIONS
+        from policy_training.gym_env import wide_action_space
 
         space = venv.action_space
         self.low, self.high = space.low.astype(np.float64), space.high.astype(np.float64)
-        centre, half = (self.high + self.low) / 2, (self.high - self.low) / 2
-        wide = spaces.Box((centre - WIDE_ACTIONS * half).astype(np.float32),
-                          (centre + WIDE_ACTIONS * half).astype(np.float32), dtype=np.float32)  # fmt: skip
-        super().__init__(venv, action_space=wide)
+        super().__init__(venv, action_space=wide_action_space(self.low, self.high))
         self.noise = ARNoise(venv.num_envs, int(space.shape[0]), phi, sigma_z)
         self.policy: Any = None
         self._obs: Any = None
